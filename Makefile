@@ -1,0 +1,29 @@
+# The two quick-start commands are `make demo` and `make test`; each sets itself up.
+SHELL := /bin/bash
+PY := .venv/bin/python
+export MUJOCO_GL ?= egl
+export WANDB_MODE ?= offline
+export HF_HUB_OFFLINE ?= 1
+
+.PHONY: setup demo test test-slow bench lock clean
+
+setup:
+	@scripts/bootstrap.sh
+
+demo: setup
+	$(PY) -m dexbev.demo $(ARGS)
+
+test: setup
+	$(PY) -m pytest $(ARGS)
+
+test-slow: setup
+	$(PY) -m pytest -m slow $(ARGS)
+
+bench: setup
+	$(PY) benchmarks/geometry.py $(ARGS)
+
+lock:
+	@scripts/lock.sh
+
+clean:
+	rm -rf outputs .pytest_cache

@@ -1,0 +1,1 @@
+"""Dagster software-defined assets of the DexBEV platform: thin wrappers over the `dexbev` library."""

@@ -1,0 +1,26 @@
+from omegaconf import OmegaConf
+
+from dexbev.config import conf_dir, load_config
+from dexbev.geometry import BevGrid
+from dexbev.temporal import normalize_timeline
+
+
+def test_bev_defaults_agree_with_the_library():
+    cfg = OmegaConf.load(conf_dir() / "bev" / "default.yaml")
+    assert BevGrid(cfg.extent, cfg.resolution, cfg.z_min, cfg.z_max) == BevGrid()
+    assert cfg.frame in ("robot_base", "roi_bottom_center")
+
+
+def test_temporal_defaults_are_usable():
+    import numpy as np
+
+    cfg = OmegaConf.load(conf_dir() / "temporal" / "default.yaml")
+    p = np.zeros((3, 1, 3))
+    p[:, 0, 0] = [0.0, 0.01, 0.02]
+    tau, keep = normalize_timeline([0, 1, 2], p, np.tile([0, 0, 0, 1.0], (3, 1, 1)), cfg.v_std, cfg.omega_std, cfg.static, cfg.eps)
+    assert tau[-1] == 0.02 / cfg.v_std and len(keep) == 3
+
+
+def test_demo_config_composes_with_overrides():
+    cfg = load_config("demo", ["cameras.front=[0,30,2.0]"])
+    assert list(cfg.cameras.front) == [0, 30, 2.0] and len(cfg.cameras) == 3

@@ -1,0 +1,1 @@
+"""The Dagster code location of the DexBEV platform (`workflows.definitions`)."""
