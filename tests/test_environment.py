@@ -46,7 +46,10 @@ def test_dagster_selection_parser_and_hydra_compose_share_one_antlr4():
 
 
 def test_only_dexbev_is_the_distribution():
-    files = md.files("dexbev") or []
-    top_levels = {Path(str(f)).parts[0] for f in files}
-    assert "assets" not in top_levels and "workflows" not in top_levels
-    assert not any(Path(p, "assets").is_dir() and Path(p, "assets", "demo.py").exists() for p in sys.path if "site-packages" in p)
+    import importlib.util
+
+    top_levels = {Path(str(f)).parts[0] for f in md.files("dexbev") or []}
+    assert not top_levels & {"assets", "workflows"}
+    # The project code is found from the repository root, not from site-packages.
+    for name in ("assets", "workflows"):
+        assert Path(importlib.util.find_spec(name).origin).resolve().parents[1] == ROOT

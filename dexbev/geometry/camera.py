@@ -102,7 +102,7 @@ def scale_intrinsics(K, from_hw: tuple[int, int], to_hw: tuple[int, int]) -> np.
     return K
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CameraView:
     """One calibrated camera observation: RGB, optional metric depth, ``K`` and ``T_bev_cam``.
 
