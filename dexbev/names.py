@@ -1,0 +1,14 @@
+"""Names that become paths (robot, dataset, experiment): slug-like, validated once here."""
+
+import re
+
+_SLUG = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
+
+
+def check_name(name: str, kind: str = "name") -> str:
+    """Refuse names with '/', '..', control characters, commas or '|' (DESIGN.md §5, §7)."""
+    if not isinstance(name, str) or not _SLUG.match(name) or ".." in name:
+        raise ValueError(
+            f"invalid {kind} name {name!r}: use letters, digits, '_', '-' and '.', starting with a letter or digit"
+        )
+    return name
