@@ -49,6 +49,9 @@ def test_robosuite_depth_back_projects_onto_the_table(lift_env):
     from robosuite.utils import camera_utils
 
     sim = lift_env.sim
+    # robosuite renders without making its GL context current; other renderers in this process
+    # (ours, in other tests) may have switched it.
+    sim._render_context_offscreen.gl_ctx.make_current()
     obs = lift_env._get_observations(force_update=True)
     depth = camera_utils.get_real_depth_map(sim, obs["agentview_depth"][..., 0])
     rgb = obs["agentview_image"]
