@@ -16,9 +16,7 @@ def lift_env():
     import robosuite
 
     env = robosuite.make(
-        "Lift", robots="Panda", has_renderer=False, has_offscreen_renderer=True, use_camera_obs=True,
-        camera_names=["agentview", "frontview"], camera_heights=H, camera_widths=W, camera_depths=True,
-        ignore_done=True,
+        "Lift", robots="Panda", has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, ignore_done=True
     )
     env.reset()
     yield env
@@ -44,32 +42,52 @@ def table_top_z(env):
     return float(env.model.mujoco_arena.table_offset[2])
 
 
-def test_robosuite_depth_back_projects_onto_the_table(lift_env):
-    from robosuite import macros
-    from robosuite.utils import camera_utils
-
+def test_rendered_depth_back_projects_onto_the_table(lift_env):
     sim = lift_env.sim
-    # robosuite renders without making its GL context current; other renderers in this process
-    # (ours, in other tests) may have switched it.
-    sim._render_context_offscreen.gl_ctx.make_current()
-    obs = lift_env._get_observations(force_update=True)
-    depth = camera_utils.get_real_depth_map(sim, obs["agentview_depth"][..., 0])
-    rgb = obs["agentview_image"]
-    if macros.IMAGE_CONVENTION == "opengl":  # robosuite's default: row 0 at the bottom
-        depth, rgb = depth[::-1], rgb[::-1]
-    K, T_world_cam = camera_from_mujoco(sim.model._model, sim.data._data, "agentview", W, H)
-    P = aligned_vertex_map(depth.astype(np.float32), K, T_world_cam)
-    # Segment the table top through our own renderer of the same model, and compare depth too.
     model, data = sim.model._model, sim.data._data
     with RgbdRenderer(model, W, H) as renderer:
-        ours = renderer.render(data, "agentview", segmentation=True)
-    table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table_visual")
-    top = ours.segmentation == table
+        frame = renderer.render(data, "agentview", segmentation=True)
+    P = aligned_vertex_map(frame.depth, frame.K, frame.T_world_cam)
+    top = frame.segmentation == mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table_visual")
     assert top.sum() > 500
-    # robosuite reads the normalised depth buffer back over a 1 cm - 530 m range, which costs it
-    # about 2 mm here; object edges differ by a pixel. Our renderer's metric depth is exact.
-    err_rs = np.abs(P[top, 2] - table_top_z(lift_env))
-    assert np.percentile(err_rs, 95) < 2.5e-3
-    P_ours = aligned_vertex_map(ours.depth, ours.K, ours.T_world_cam)
-    assert np.abs(P_ours[top, 2] - table_top_z(lift_env)).max() < 1e-4
-    assert np.median(np.abs(ours.depth - depth)[ours.depth > 0]) < 3e-3
+    assert np.abs(P[top, 2] - table_top_z(lift_env)).max() < 1e-4
+
+
+ROBOSUITE_RENDER = """
+import json, os
+os.environ["MUJOCO_GL"] = "egl"
+import numpy as np, robosuite
+from robosuite import macros
+from robosuite.utils import camera_utils
+from dexbev.sim import RgbdRenderer
+env = robosuite.make("Lift", robots="Panda", has_renderer=False, has_offscreen_renderer=True, use_camera_obs=True,
+                     camera_names=["agentview"], camera_heights=%(H)d, camera_widths=%(W)d, camera_depths=True)
+obs = env.reset()
+depth = camera_utils.get_real_depth_map(env.sim, obs["agentview_depth"][..., 0])
+rgb = obs["agentview_image"]
+if macros.IMAGE_CONVENTION == "opengl":  # robosuite's default: row 0 at the bottom
+    depth, rgb = depth[::-1], rgb[::-1]
+with RgbdRenderer(env.sim.model._model, %(W)d, %(H)d) as renderer:
+    ours = renderer.render(env.sim.data._data, "agentview")
+valid = ours.depth > 0
+print(json.dumps({"depth_median": float(np.median(np.abs(ours.depth - depth)[valid])),
+                  "rgb_mean": float(np.abs(ours.rgb.astype(int) - rgb.astype(int)).mean())}))
+"""
+
+
+def test_robosuite_rendered_images_match_ours_after_the_flip():
+    """robosuite's own camera observables, flipped to OpenCV rows, match our renderer.
+
+    Run in a fresh process: robosuite's EGL renderer and MuJoCo's cannot share one process.
+    """
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", ROBOSUITE_RENDER % {"W": W, "H": H}], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    # robosuite reads the normalised depth buffer back over a 1 cm - 530 m range (about 2 mm
+    # error here); unflipped, the rows would disagree by decimetres.
+    assert result["depth_median"] < 3e-3, result
+    assert result["rgb_mean"] < 10, result
