@@ -65,7 +65,11 @@ class RgbdFrame:
 
 
 class RgbdRenderer:
-    """Offscreen RGB-D (and optional geom-segmentation) rendering of MuJoCo cameras, shadows off."""
+    """Offscreen RGB-D (and optional geom-segmentation) rendering of MuJoCo cameras.
+
+    Tuned for headless CPU rendering: one render pass gives both colour and (reverse-Z, float32)
+    depth; shadows, reflections, the skybox and MSAA are off.
+    """
 
     def __init__(self, model: mujoco.MjModel, width: int, height: int):
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
@@ -74,29 +78,71 @@ class RgbdRenderer:
                 f"{model.vis.global_.offwidth}x{model.vis.global_.offheight} (set <visual><global offwidth/offheight>)"
             )
         self.model, self.width, self.height = model, width, height
-        self._renderer = mujoco.Renderer(model, height=height, width=width)
-        self._far = model.vis.map.zfar * model.stat.extent
+        self._gl = mujoco.GLContext(width, height)
+        self._gl.make_current()
+        samples = model.vis.quality.offsamples
+        model.vis.quality.offsamples = 0  # no MSAA (read when the context is made)
+        try:
+            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        finally:
+            model.vis.quality.offsamples = samples
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._scene = mujoco.MjvScene(model, maxgeom=10000)
+        self._option = mujoco.MjvOption()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        # Depth buffer -> metric z, as mujoco.Renderer does for reverse-Z float depth.
+        extent = model.stat.extent
+        znear, zfar = np.float32(model.vis.map.znear * extent), np.float32(model.vis.map.zfar * extent)
+        c = -(zfar + znear) / (zfar - znear)
+        d = -(np.float32(2) * zfar * znear) / (zfar - znear)
+        self._c, self._d = float(np.float32(-0.5) * c - np.float32(0.5)), float(np.float32(-0.5) * d)
+        self._far = float(zfar)
 
     def render(self, data: mujoco.MjData, camera_name: str, segmentation: bool = False) -> RgbdFrame:
-        r = self._renderer
-        r.update_scene(data, camera=camera_name)
-        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        rgb = r.render().copy()
-        r.enable_depth_rendering()
-        depth = r.render().astype(np.float32)
-        r.disable_depth_rendering()
-        depth[depth >= 0.999 * self._far] = 0.0  # background: no surface was hit
-        seg = None
-        if segmentation:
-            r.enable_segmentation_rendering()
-            ids = r.render()
-            r.disable_segmentation_rendering()
-            seg = np.where(ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), ids[..., 0], -1).astype(np.int32)
+        self._gl.make_current()
+        self._camera.fixedcamid = camera_id(self.model, camera_name)
+        mujoco.mjv_updateScene(self.model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
+        rgb = np.empty((self.height, self.width, 3), np.uint8)
+        buffer = np.empty((self.height, self.width), np.float32)
+        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        mujoco.mjr_readPixels(rgb, buffer, self._rect, self._ctx)
+        depth = (self._d / (buffer[::-1].astype(np.float64) + self._c)).astype(np.float32)
+        depth[(depth >= 0.999 * self._far) | ~np.isfinite(depth)] = 0.0  # background: nothing was hit
+        seg = self._segmentation() if segmentation else None
         K, T_world_cam = camera_from_mujoco(self.model, data, camera_name, self.width, self.height)
-        return RgbdFrame(camera_name, rgb, depth, K, T_world_cam, seg)
+        return RgbdFrame(camera_name, np.ascontiguousarray(rgb[::-1]), depth, K, T_world_cam, seg)
+
+    def _segmentation(self) -> np.ndarray:
+        """Geom id per pixel (-1 for background or non-geom objects), by MuJoCo's id-colour pass."""
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        ids = np.empty((self.height, self.width, 3), np.uint8)
+        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        mujoco.mjr_readPixels(ids, None, self._rect, self._ctx)
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        segid = ids[::-1].astype(np.int64)
+        segid = segid[..., 0] + (segid[..., 1] << 8) + (segid[..., 2] << 16)
+        lookup = np.full(self._scene.ngeom + 1, -1, np.int32)
+        for g in self._scene.geoms[: self._scene.ngeom]:
+            if g.segid != -1 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lookup[g.segid + 1] = g.objid
+        return lookup[np.clip(segid, 0, self._scene.ngeom)]
 
     def close(self):
-        self._renderer.close()
+        if self._ctx is not None:
+            self._gl.make_current()
+            self._ctx.free()
+            self._gl.free()
+            self._ctx = None
 
     def __enter__(self):
         return self
