@@ -1,0 +1,158 @@
+"""Generate scripted-expert demonstrations as a LeRobot v3.0 dataset, with lerobot's own writer.
+
+    python -m dexbev.sim.generate task=lift robot=ur5e condition=camera+layout n_episodes=20 seed=0
+
+Each frame holds, for every camera (third-person and wrist): RGB (PNG, lossless), metric depth
+(float32 metres, lossless), ``K`` and ``T_world_cam`` (float64); the joint positions, per-arm
+gripper state and TCP pose (position + ``[x, y, z, w]`` quaternion in the robot base frame),
+``T_world_base``, the action (OSC deltas), the instruction as the frame's task, and a success flag.
+``meta/dexbev_episodes.jsonl`` records, per episode, its seed, the sampled perturbation, the
+operator speed factor and the outcome, so the dataset alone carries everything later stages need.
+
+The dataset is written under a temporary folder and renamed into place when finalised, so an
+interrupted run never leaves a half-written dataset under the final name; rerunning starts over.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import numpy as np  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from dexbev.config import load_config  # noqa: E402
+from dexbev.geometry.se3 import transform_to_pose  # noqa: E402
+from dexbev.names import check_name  # noqa: E402
+from dexbev.sim.benchmark import BenchmarkEnv  # noqa: E402
+from dexbev.sim.experts import ScriptedExpert  # noqa: E402
+from dexbev.sim.perturbation import check_condition  # noqa: E402
+
+
+def camera_key(camera: str) -> str:
+    return camera.replace(".", "_")
+
+
+def dataset_features(env: BenchmarkEnv) -> dict:
+    h, w = env.image_size
+    n_arms = len(env.robot.arms)
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (len(env.robot.joint_names),), "names": env.robot.joint_names},
+        "observation.gripper": {"dtype": "float32", "shape": (n_arms,), "names": env.robot.arm_names},
+        "observation.tcp_pose": {
+            "dtype": "float64",
+            "shape": (n_arms, 7),
+            "names": {"arms": env.robot.arm_names, "pose": ["x", "y", "z", "qx", "qy", "qz", "qw"]},
+        },
+        "observation.T_world_base": {"dtype": "float64", "shape": (4, 4), "names": None},
+        "action": {"dtype": "float32", "shape": (env.env.action_dim,), "names": None},
+        "next.success": {"dtype": "bool", "shape": (1,), "names": None},
+    }
+    for cam in env.cameras:
+        key = camera_key(cam)
+        features[f"observation.images.{key}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        features[f"observation.depth.{key}"] = {"dtype": "float32", "shape": (h, w), "names": ["height", "width"]}
+        features[f"observation.camera.{key}.K"] = {"dtype": "float64", "shape": (3, 3), "names": None}
+        features[f"observation.camera.{key}.T_world_cam"] = {"dtype": "float64", "shape": (4, 4), "names": None}
+    return features
+
+
+def frame_from(env: BenchmarkEnv, obs: dict, action: np.ndarray, success: bool) -> dict:
+    tcp = np.stack([np.concatenate(transform_to_pose(obs["T_base_tcp"][arm])) for arm in env.robot.arms])
+    frame = {
+        "observation.state": obs["joint_positions"].astype(np.float32),
+        "observation.gripper": np.array([obs["gripper"][a] for a in env.robot.arms], np.float32),
+        "observation.tcp_pose": tcp,
+        "observation.T_world_base": obs["T_world_base"],
+        "action": np.asarray(action, np.float32),
+        "next.success": np.array([success]),
+        "task": obs["instruction"],
+    }
+    for cam in env.cameras:
+        key = camera_key(cam)
+        frame[f"observation.images.{key}"] = obs["images"][cam]
+        frame[f"observation.depth.{key}"] = obs["depth"][cam]
+        frame[f"observation.camera.{key}.K"] = obs["K"][cam]
+        frame[f"observation.camera.{key}.T_world_cam"] = obs["T_world_cam"][cam]
+    return frame
+
+
+def generate(cfg: DictConfig) -> Path:
+    """Write the dataset for a composed ``conf/generate.yaml``; returns its root folder."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    check_condition(cfg.condition)
+    robot = cfg.robot.name
+    repo_id = cfg.repo_id or f"dexbev/{cfg.task}_{robot}_{cfg.condition.replace('+', '_')}"
+    for part in repo_id.split("/"):
+        check_name(part, "dataset")
+    root = Path(cfg.out_dir) / repo_id
+    if root.exists() and not cfg.overwrite:
+        raise FileExistsError(f"{root} exists; pass overwrite=true to regenerate it")
+    tmp = root.with_name(f".{root.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+
+    episodes = []
+    with BenchmarkEnv(cfg.task, robot, image_size=tuple(cfg.image_size) if cfg.image_size else None) as env:
+        dataset = LeRobotDataset.create(
+            repo_id, fps=int(env.spec.control_freq), features=dataset_features(env), root=tmp,
+            robot_type=robot, use_videos=False,
+        )
+        expert = ScriptedExpert(cfg.task, env.arm_order)
+        seeds = range(cfg.seed, cfg.seed + cfg.n_episodes * cfg.max_attempts_per_episode)
+        bar = tqdm(total=cfg.n_episodes, desc=f"{repo_id}", unit="episode")
+        for seed in seeds:
+            if len([e for e in episodes if e["kept"]]) >= cfg.n_episodes:
+                break
+            obs = env.reset(seed, cfg.condition)
+            expert.reset(seed)
+            frames, success = [], False
+            while env.steps < env.spec.horizon and not success:
+                action = expert.act(obs)[0]
+                next_obs, success = env.step(action)
+                frames.append(frame_from(env, obs, action, success))
+                obs = next_obs
+            kept = bool(success) or bool(cfg.keep_failed)
+            if kept:
+                for frame in frames:
+                    dataset.add_frame(frame)
+                dataset.save_episode()
+                bar.update(1)
+            episodes.append({
+                "episode_index": int(dataset.meta.total_episodes - 1) if kept else None,
+                "seed": seed, "kept": kept, "success": bool(success), "steps": env.steps,
+                "speed_factor": expert.speed, "perturbation": env.perturbation.to_dict(),
+            })
+        bar.close()
+        dataset.finalize()
+    images = tmp / "images"  # lerobot's staging folder for PNGs; empty once they are in the parquet files
+    if images.exists() and not any(p.is_file() for p in images.rglob("*")):
+        shutil.rmtree(images)
+    kept = [e for e in episodes if e["kept"]]
+    if len(kept) < cfg.n_episodes:
+        raise RuntimeError(f"{repo_id}: only {len(kept)} of {cfg.n_episodes} episodes succeeded in {len(episodes)} attempts")
+    with open(tmp / "meta" / "dexbev_episodes.jsonl", "w") as f:
+        for e in episodes:
+            f.write(json.dumps(e) + "\n")
+    if root.exists():
+        shutil.rmtree(root)
+    os.replace(tmp, root)
+    return root
+
+
+def main(argv=None) -> int:
+    cfg = load_config("generate", sys.argv[1:] if argv is None else argv)
+    root = generate(cfg)
+    print(f"wrote {root}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
