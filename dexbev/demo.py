@@ -14,7 +14,6 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-import dexbev.sim  # noqa: F401  (selects a headless GL backend before mujoco loads)
 import mujoco
 import numpy as np
 from omegaconf import DictConfig, OmegaConf

@@ -12,20 +12,17 @@ out of the gripper along the approach direction, x along the line between the ja
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-
-from dexbev.config import conf_dir  # noqa: E402
-from dexbev.geometry.se3 import invert_transform, make_transform  # noqa: E402
-from dexbev.names import check_name  # noqa: E402
+from dexbev.config import conf_dir
+from dexbev.geometry.se3 import invert_transform, make_transform
+from dexbev.names import check_name
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dexbev.sim  # noqa: F401  (headless GL before mujoco loads)
 import mujoco
 import numpy as np
 

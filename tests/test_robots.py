@@ -1,6 +1,5 @@
 """The robot registry: MuJoCo FK against robosuite's live simulation, and the TCP between the pads."""
 
-import dexbev.sim  # noqa: F401  (headless GL first)
 import mujoco
 import numpy as np
 import pytest

@@ -1,6 +1,5 @@
 """`camera_from_mujoco` against robosuite's camera_utils, and robosuite-rendered depth onto known geometry."""
 
-import dexbev.sim  # noqa: F401  (headless GL first)
 import mujoco
 import numpy as np
 import pytest

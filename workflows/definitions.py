@@ -2,7 +2,6 @@
 
 import dagster as dg
 
-import dexbev.sim  # noqa: F401  (headless GL before mujoco loads)
 from assets import demo
 
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass
 
-import dexbev.sim  # noqa: F401  (headless GL before mujoco loads)
 import mujoco
 import numpy as np
 from omegaconf import OmegaConf
@@ -24,7 +23,7 @@ from dexbev.config import conf_dir
 from dexbev.geometry.camera import aligned_vertex_map
 from dexbev.geometry.se3 import invert_transform, make_transform
 from dexbev.names import check_name
-from dexbev.robots import Robot, body_pose, load_robot, site_pose
+from dexbev.robots import Robot, load_robot, site_pose
 from dexbev.sim.cameras import R_GL_CV, RgbdRenderer, camera_from_mujoco, camera_id
 from dexbev.sim.perturbation import (
     Perturbation,
@@ -97,7 +96,10 @@ class BenchmarkEnv:
 
     # -- canonical values, read once, restored before every reset ---------------------------------
     def _root_bodies(self) -> list[int]:
-        return [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, r.robot_model.root_body) for r in self.env.robots]
+        bodies = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, r.robot_model.root_body) for r in self.env.robots]
+        if any(self.model.body_parentid[b] != 0 for b in bodies):
+            raise RuntimeError(f"{self.task}: robot root bodies must be children of the world to be moved")
+        return bodies
 
     def _read_canonical(self) -> dict:
         m = self.model
@@ -154,9 +156,8 @@ class BenchmarkEnv:
             T_scene = T_pivot @ scene.T @ invert_transform(T_pivot)  # about the table-top centre
             self._move_bodies([self._canonical["table"]], T_scene)
             self._move_free_objects(T_scene)
-            for body, pos, quat in self._canonical["roots"]:
-                T_base_world = body_pose(m, d, mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body))
-                pivot_base = make_transform(t=T_base_world[:3, 3])
+            for body, pos, quat in self._canonical["roots"]:  # world children: pos is the base origin
+                pivot_base = make_transform(t=pos)
                 self._move_bodies([(body, pos, quat)], pivot_base @ base.T @ invert_transform(pivot_base))
             mujoco.mj_forward(m, d)
             if self._solve_ik(T_world_tcp0):
