@@ -9,21 +9,28 @@ and temporal alignment has real work to do.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Callable, ClassVar
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 OPEN, CLOSE = -1.0, 1.0
 
 
 @dataclass
 class Waypoint:
-    """Move every arm's grip site to ``targets[arm]`` with the gripper command, until within ``tol``."""
+    """Move every arm's TCP to ``targets(state)[arm]`` with the gripper command, until within ``tol``.
 
-    targets: dict[int, np.ndarray]
+    ``targets`` is re-evaluated every step on the simulator state, so a waypoint tracks an object
+    that is still settling or being pushed. A ``timed`` waypoint ends after that many steps whether
+    or not it is reached (closing on an object stops the fingers short of the target).
+    """
+
+    targets: Callable[[dict], dict[int, np.ndarray]]
     grip: dict[int, float]
     tol: float = 0.01
-    hold: int = 0  # extra steps once reached (e.g. to let the gripper close)
+    hold: int = 0  # extra steps once reached
+    timed: int | None = None
     jaw: dict[int, np.ndarray] | None = None  # world direction the jaw line should take (about z)
 
 
@@ -43,12 +50,13 @@ class ScriptedExpert:
     _plan: list = field(default_factory=list)
     _held: int = 0
     _pause: int = 0
+    _trail: list = field(default_factory=list)
     _rng: np.random.Generator = field(default_factory=np.random.default_rng)
 
     def reset(self, seed: int):
         self._rng = np.random.default_rng([seed, 7])
         self.speed = float(self._rng.uniform(*self.speed_range))
-        self._plan, self._held, self._pause = [], 0, 0
+        self._plan, self._held, self._pause, self._trail = [], 0, 0, []
 
     @property
     def n_arms(self) -> int:
@@ -56,9 +64,10 @@ class ScriptedExpert:
 
     def act(self, observation: dict) -> np.ndarray:
         state = observation["privileged"]
-        eef = [np.asarray(state[f"robot{i}_eef_pos"]) for i in range(self.n_arms)]
+        # Control the TCP (between the jaw tips), not robosuite's grip site: they differ by up to 3 cm.
+        eef = [self._tcp(observation, i)[:3, 3] for i in range(self.n_arms)]
         if not self._plan:
-            self._plan = self._make_plan(state)
+            self._plan = self._make_plan(state, observation)
         action = np.zeros((self.n_arms, 7))
         wp = self._plan[0]
         for i in range(self.n_arms):
@@ -66,62 +75,87 @@ class ScriptedExpert:
         if self._pause > 0:
             self._pause -= 1
             return action.reshape(1, -1)
-        reached = all(np.linalg.norm(wp.targets[i] - eef[i]) < wp.tol for i in range(self.n_arms))
-        if reached:
+        targets = wp.targets(state)
+        reached = all(np.linalg.norm(targets[i] - eef[i]) < wp.tol for i in range(self.n_arms))
+        # A move stopped by contact (fingertips on the table) counts as reached once it stalls.
+        self._trail = (self._trail + [np.concatenate(eef)])[-12:]
+        stalled = len(self._trail) == 12 and np.abs(self._trail[-1] - self._trail[0]).max() < 1e-3
+        reached = reached or stalled
+        if reached or wp.timed is not None:
             self._held += 1
-            if self._held > wp.hold and len(self._plan) > 1:
+            if self._held > (wp.timed if wp.timed is not None else wp.hold) and len(self._plan) > 1:
                 self._plan.pop(0)
                 self._held = 0
+                self._trail = []
                 if self._rng.random() < self.pause_probability:
                     self._pause = int(self._rng.integers(*self.pause_steps))
                 wp = self._plan[0]
+                targets = wp.targets(state)
         limit = 0.6 * self.speed
         for i in range(self.n_arms):
-            action[i, :3] = np.clip(self.gain * self.speed * (wp.targets[i] - eef[i]), -limit, limit)
+            action[i, :3] = np.clip(self.gain * self.speed * (targets[i] - eef[i]), -limit, limit)
             action[i, 6] = wp.grip[i]
             if wp.jaw is not None:
                 action[i, 5] = np.clip(2.0 * self._yaw_error(observation, i, wp.jaw[i]), -limit, limit)
         return action.reshape(1, -1)
 
+    def _tcp(self, observation: dict, arm_index: int) -> np.ndarray:
+        return observation["T_world_base"] @ observation["T_base_tcp"][self.arms[arm_index]]
+
     def _yaw_error(self, observation: dict, arm_index: int, direction: np.ndarray) -> float:
         """Signed angle about world z from the TCP's jaw line (its x axis) to ``direction``, mod 180 deg."""
-        jaw = (observation["T_world_base"] @ observation["T_base_tcp"][self.arms[arm_index]])[:3, 0]
+        jaw = self._tcp(observation, arm_index)[:3, 0]
         err = np.arctan2(direction[1], direction[0]) - np.arctan2(jaw[1], jaw[0])
         return float((err + np.pi / 2) % np.pi - np.pi / 2)
 
-    def _make_plan(self, s: dict) -> list[Waypoint]:
+    def _cube_jaw(self, observation: dict, quat, away_from=None) -> dict[int, np.ndarray]:
+        """Grasp a cube across two faces: of its x and y axes, the one nearer the jaw line now, or,
+        with ``away_from`` (a neighbour's position), the one across the line to it, so that the open
+        fingers do not land on the neighbour."""
+        R = Rotation.from_quat(quat).as_matrix()
+        axes = [R[:, 0], R[:, 1]]
+        if away_from is None:
+            return {0: min(axes, key=lambda a: abs(self._yaw_error(observation, 0, a)))}
+        d = np.asarray(away_from[:2]) / max(np.linalg.norm(away_from[:2]), 1e-9)
+        return {0: min(axes, key=lambda a: abs(a[:2] @ d))}
+
+    def _make_plan(self, s: dict, observation: dict) -> list[Waypoint]:
         up = np.array([0.0, 0.0, 1.0])
+        at = lambda key, offset=0.0: lambda st: {0: np.asarray(st[key]) + offset * up}  # noqa: E731
         if self.task == "lift":
-            cube = np.asarray(s["cube_pos"])
+            jaw = self._cube_jaw(observation, s["cube_quat"])
+            top = np.asarray(s["cube_pos"]) + 0.25 * up
             return [
-                Waypoint({0: cube + 0.10 * up}, {0: OPEN}, tol=0.02),
-                Waypoint({0: cube - 0.005 * up}, {0: OPEN}, tol=0.008),
-                Waypoint({0: cube - 0.005 * up}, {0: CLOSE}, hold=12),
-                Waypoint({0: cube + 0.25 * up}, {0: CLOSE}),
+                Waypoint(at("cube_pos", 0.10), {0: OPEN}, tol=0.02, jaw=jaw),
+                Waypoint(at("cube_pos"), {0: OPEN}, tol=0.008, jaw=jaw),
+                Waypoint(at("cube_pos"), {0: CLOSE}, timed=15),
+                Waypoint(lambda st: {0: top}, {0: CLOSE}),
             ]
         if self.task == "stack":
             a, b = np.asarray(s["cubeA_pos"]), np.asarray(s["cubeB_pos"])
-            place = b + 0.047 * up  # cubeB half height 0.025 + cubeA half height 0.02, plus 2 mm
+            jaw = self._cube_jaw(observation, s["cubeA_quat"], away_from=b - a)
+            place = 0.047  # cubeB half height 0.025 + cubeA half height 0.02, plus 2 mm
             return [
-                Waypoint({0: a + 0.10 * up}, {0: OPEN}, tol=0.02),
-                Waypoint({0: a - 0.003 * up}, {0: OPEN}, tol=0.008),
-                Waypoint({0: a - 0.003 * up}, {0: CLOSE}, hold=12),
-                Waypoint({0: a + 0.12 * up}, {0: CLOSE}, tol=0.02),
-                Waypoint({0: place + 0.06 * up}, {0: CLOSE}, tol=0.01),
-                Waypoint({0: place}, {0: CLOSE}, tol=0.006),
-                Waypoint({0: place}, {0: OPEN}, hold=8),
-                Waypoint({0: place + 0.10 * up}, {0: OPEN}),
+                Waypoint(at("cubeA_pos", 0.10), {0: OPEN}, tol=0.02, jaw=jaw),
+                Waypoint(at("cubeA_pos"), {0: OPEN}, tol=0.008, jaw=jaw),
+                Waypoint(at("cubeA_pos"), {0: CLOSE}, timed=15),
+                Waypoint(lambda st: {0: a + 0.12 * up}, {0: CLOSE}, tol=0.02),
+                Waypoint(at("cubeB_pos", place + 0.06), {0: CLOSE}, tol=0.01),
+                Waypoint(at("cubeB_pos", place), {0: CLOSE}, tol=0.006),
+                Waypoint(at("cubeB_pos", place), {0: OPEN}, timed=10),
+                Waypoint(at("cubeB_pos", place + 0.10), {0: OPEN}),
             ]
         if self.task == "two_arm_lift":
             h = [np.asarray(s["handle0_xpos"]), np.asarray(s["handle1_xpos"])]
             # Grasp across each handle bar: the jaw line along the line between the two handles.
             across = (h[1] - h[0]) / np.linalg.norm(h[1] - h[0])
             jaw = {0: across, 1: across}
-            both = lambda f, g, **kw: Waypoint({0: f(h[0]), 1: f(h[1])}, {0: g, 1: g}, jaw=jaw, **kw)  # noqa: E731
+            handles = lambda offset: lambda st: {0: np.asarray(st["handle0_xpos"]) + offset * up, 1: np.asarray(st["handle1_xpos"]) + offset * up}  # noqa: E731
+            lifted = {0: h[0] + 0.25 * up, 1: h[1] + 0.25 * up}
             return [
-                both(lambda p: p + 0.10 * up, OPEN, tol=0.02),
-                both(lambda p: p - 0.01 * up, OPEN, tol=0.01),
-                both(lambda p: p - 0.01 * up, CLOSE, hold=15),
-                both(lambda p: p + 0.25 * up, CLOSE),
+                Waypoint(handles(0.10), {0: OPEN, 1: OPEN}, tol=0.02, jaw=jaw),
+                Waypoint(handles(-0.01), {0: OPEN, 1: OPEN}, tol=0.01, jaw=jaw),
+                Waypoint(handles(-0.01), {0: CLOSE, 1: CLOSE}, timed=18),
+                Waypoint(lambda st: lifted, {0: CLOSE, 1: CLOSE}),
             ]
         raise ValueError(f"no scripted expert for task {self.task!r}")
