@@ -3,6 +3,7 @@
     python -m dexbev.sim.expert_success                       # every task, robot and condition, 20 seeds
     python -m dexbev.sim.expert_success tasks=[lift] robots=[panda] n_episodes=5
     python -m dexbev.sim.expert_success out=outputs/expert_success.jsonl
+    python -m dexbev.sim.expert_success report=[a.jsonl,b.jsonl]    # the table of earlier runs
 
 Each episode's result (success, steps, timing, and the sampled perturbation) is one JSON line, so the
 table can be rebuilt and every episode reproduced from its seed.
@@ -24,7 +25,7 @@ from dexbev.sim.experts import ScriptedExpert
 from dexbev.sim.perturbation import CONDITIONS
 
 DEFAULTS = {"tasks": ["lift", "stack", "two_arm_lift"], "robots": None, "conditions": list(CONDITIONS),
-            "n_episodes": 20, "seed": 0, "out": "outputs/expert_success.jsonl"}
+            "n_episodes": 20, "seed": 0, "out": "outputs/expert_success.jsonl", "report": None}
 
 
 def evaluate(tasks, robots, conditions, n_episodes: int, seed: int, out: Path) -> list[dict]:
@@ -63,6 +64,10 @@ def table(results: list[dict]) -> str:
 
 def main(argv=None) -> int:
     cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), OmegaConf.from_dotlist(sys.argv[1:] if argv is None else argv))
+    if cfg.report:
+        results = [json.loads(line) for path in cfg.report for line in Path(path).read_text().splitlines() if line]
+        print(table(results))
+        return 0
     start = time.perf_counter()
     results = evaluate(cfg.tasks, cfg.robots, cfg.conditions, cfg.n_episodes, cfg.seed, Path(cfg.out))
     steps = sum(r["steps"] for r in results)
