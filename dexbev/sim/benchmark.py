@@ -275,6 +275,8 @@ class BenchmarkEnv:
             "T_base_tcp": self.robot.tcp_poses(m, d),
             "gripper": self.robot.gripper_state(m, d),
             "instruction": str(self.spec.instruction),
+            # Forced: robosuite's own per-step observables can lag a step when their sampling
+            # timer rounds the wrong way, which made experts' runs differ by a step.
             "privileged": self.env._get_observations(force_update=True),
         }
 
