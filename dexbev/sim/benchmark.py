@@ -127,7 +127,7 @@ class BenchmarkEnv:
         self.env.model.mujoco_arena.table_offset = np.array(offset)
 
     # -- episodes ---------------------------------------------------------------------------------
-    def reset(self, seed: int, condition: str = "official") -> dict:
+    def reset(self, seed: int, condition: str = "official", render: bool = True) -> dict:
         check_condition(condition)
         rng = np.random.default_rng(seed)
         np.random.seed(seed % (2**32))  # robosuite's object placement draws from numpy's global RNG
@@ -142,7 +142,7 @@ class BenchmarkEnv:
         self.perturbation = perturbation
         self._success_streak = 0
         self.steps = 0
-        return self.observation()
+        return self.observation(render)
 
     def _apply_layout(self, rng, perturbation: Perturbation):
         m, d = self.model, self.data
@@ -170,9 +170,7 @@ class BenchmarkEnv:
         """Pre-multiply the canonical pose of world-attached bodies by a world-frame transform."""
         m = self.model
         for body, pos, quat in bodies:
-            T = T_world_delta @ make_transform(Rotation.from_quat(quat, scalar_first=True).as_matrix(), pos)
-            m.body_pos[body] = T[:3, 3]
-            m.body_quat[body] = Rotation.from_matrix(T[:3, :3]).as_quat(scalar_first=True)
+            m.body_pos[body], m.body_quat[body] = _to_mujoco_pose(T_world_delta @ _from_mujoco_pose(pos, quat))
 
     def _move_free_objects(self, T_world_delta):
         m, d = self.model, self.data
@@ -180,9 +178,7 @@ class BenchmarkEnv:
             if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE:
                 continue
             a = m.jnt_qposadr[j]
-            T = T_world_delta @ make_transform(Rotation.from_quat(d.qpos[a + 3 : a + 7], scalar_first=True).as_matrix(), d.qpos[a : a + 3])
-            d.qpos[a : a + 3] = T[:3, 3]
-            d.qpos[a + 3 : a + 7] = Rotation.from_matrix(T[:3, :3]).as_quat(scalar_first=True)
+            d.qpos[a : a + 3], d.qpos[a + 3 : a + 7] = _to_mujoco_pose(T_world_delta @ _from_mujoco_pose(d.qpos[a : a + 3], d.qpos[a + 3 : a + 7]))
 
     def _world_tcp_poses(self) -> dict[str, np.ndarray]:
         mujoco.mj_forward(self.model, self.data)
@@ -292,6 +288,16 @@ class BenchmarkEnv:
         self.close()
 
 
+def _from_mujoco_pose(pos, quat_wxyz) -> np.ndarray:
+    """``T`` from a MuJoCo position and scalar-first quaternion."""
+    return make_transform(Rotation.from_quat(quat_wxyz, scalar_first=True).as_matrix(), pos)
+
+
+def _to_mujoco_pose(T) -> tuple[np.ndarray, np.ndarray]:
+    """(position, scalar-first quaternion) of ``T``, as MuJoCo stores poses."""
+    return T[:3, 3].copy(), Rotation.from_matrix(T[:3, :3]).as_quat(scalar_first=True)
+
+
 @dataclass
 class EpisodeResult:
     task: str
@@ -317,9 +323,7 @@ def rollout(policy, task: str, robot: str, condition: str, seed: int, env: Bench
     start = time.perf_counter()
     try:
         render = getattr(policy, "needs_images", True)
-        obs = env.reset(seed, condition)
-        if not render:
-            obs = env.observation(render=False)
+        obs = env.reset(seed, condition, render=render)
         if hasattr(policy, "reset"):
             policy.reset(seed)
         success = False
