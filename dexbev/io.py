@@ -35,3 +35,34 @@ def write_text(path, text: str) -> Path:
 
 def write_json(path, obj) -> Path:
     return write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+class PartialDir:
+    """A folder built under ``.<name>.partial-<key>/`` beside ``final`` and swapped into place by ``commit``.
+
+    Readers only ever see a complete folder; a crash leaves the previous version intact, and a
+    rerun with the same ``key`` (a config hash) finds the partial folder and resumes in it.
+    """
+
+    def __init__(self, final: str | os.PathLike, key: str):
+        self.final = Path(final)
+        self.path = self.final.with_name(f".{self.final.name}.partial-{key}")
+        self.path.mkdir(parents=True, exist_ok=True)
+
+    def abandon_others(self) -> None:
+        """Remove partial folders of other keys (runs with another config can never be resumed)."""
+        import shutil
+
+        for p in self.final.parent.glob(f".{self.final.name}.partial-*"):
+            if p != self.path:
+                shutil.rmtree(p, ignore_errors=True)
+
+    def commit(self) -> Path:
+        import shutil
+
+        old = self.final.with_name(f".{self.final.name}.old-{os.getpid()}")
+        if self.final.exists():
+            os.replace(self.final, old)
+        os.replace(self.path, self.final)
+        shutil.rmtree(old, ignore_errors=True)
+        return self.final

@@ -193,7 +193,12 @@ def load_robot(name: str) -> Robot:
     path = conf_dir() / "robot" / f"{name}.yaml"
     if not path.exists():
         raise ValueError(f"unknown robot {name!r}: {path} does not exist; known robots: {robot_names()}")
-    cfg = OmegaConf.load(path)
+    return robot_from_config(OmegaConf.load(path), str(path))
+
+
+def robot_from_config(cfg: DictConfig, path: str = "robot config") -> Robot:
+    """A ``Robot`` from a robot config already loaded (e.g. composed into a dataset config)."""
+    name = check_name(str(cfg.get("name")), "robot")
     try:
         arms = {
             arm: ArmSpec(

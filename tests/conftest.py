@@ -12,3 +12,24 @@ import pytest  # noqa: E402
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+#: A small sim dataset for the data-stage tests: 2 Lift episodes on the Panda under mutated cameras and layouts.
+SIM_OVERRIDES = ["source.n_episodes=2"]
+
+
+@pytest.fixture(scope="session")
+def sim_storage(tmp_path_factory):
+    """raw -> aligned -> cache for sim_lift_panda, built once per session by the real stages."""
+    from dexbev.data.pipeline import run
+
+    storage = tmp_path_factory.mktemp("store")
+    out = run("sim_lift_panda", storage, SIM_OVERRIDES, stages=("raw", "aligned", "cache"), progress=False)
+    return storage, out
+
+
+@pytest.fixture(scope="session")
+def sim_cfg():
+    from dexbev.config import load_dataset_config
+
+    return load_dataset_config("sim_lift_panda", SIM_OVERRIDES)

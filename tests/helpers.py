@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from dexbev.align.depth import TorchDepthEstimator
 from dexbev.geometry import CameraView, compose, invert_transform
 from dexbev.sim.cameras import RgbdRenderer
 from dexbev.sim.tabletop import Camera, Shape, TabletopScene, orbit_camera
@@ -47,3 +48,57 @@ def render_scene(scene: TabletopScene, width: int, height: int, segmentation: bo
 def views_in_bev(scene: TabletopScene, frames) -> list[CameraView]:
     T_bev_world = invert_transform(scene.T_world_bev)
     return [CameraView(f.rgb, f.depth, f.K, compose(T_bev_world, f.T_world_cam), f.name) for f in frames]
+
+
+def write_tabletop_lerobot(root, frames, n_frames: int = 3, fps: int = 10, tcp_pose=(0.3, 0.0, 0.3, 0.0, 1.0, 0.0, 0.0)):
+    """A LeRobot v3.0 dataset (written by lerobot itself) of a static box scene seen by rendered cameras.
+
+    Like a public dataset it has no joint positions: only an EE pose feature, a gripper feature and,
+    per camera, the image, metric depth, ``K`` and ``T_world_cam``. Returns the dataset root.
+    """
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    h, w = frames[0].rgb.shape[:2]
+    features = {
+        "observation.ee_pose": {"dtype": "float64", "shape": (1, 7), "names": None},
+        "observation.gripper": {"dtype": "float32", "shape": (1,), "names": None},
+    }
+    for f in frames:
+        features[f"observation.images.{f.name}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        features[f"observation.depth.{f.name}"] = {"dtype": "float32", "shape": (h, w), "names": ["height", "width"]}
+        features[f"observation.camera.{f.name}.K"] = {"dtype": "float64", "shape": (3, 3), "names": None}
+        features[f"observation.camera.{f.name}.T_world_cam"] = {"dtype": "float64", "shape": (4, 4), "names": None}
+    ds = LeRobotDataset.create("test/tabletop", fps=fps, features=features, root=root, robot_type="panda", use_videos=False)
+    for t in range(n_frames):
+        pose = np.array(tcp_pose, np.float64)
+        pose[0] += 0.01 * t  # the TCP moves 1 cm per frame along x
+        frame = {"observation.ee_pose": pose[None], "observation.gripper": np.array([0.2], np.float32), "task": "look at the boxes"}
+        for f in frames:
+            frame[f"observation.images.{f.name}"] = f.rgb
+            frame[f"observation.depth.{f.name}"] = f.depth
+            frame[f"observation.camera.{f.name}.K"] = f.K
+            frame[f"observation.camera.{f.name}.T_world_cam"] = f.T_world_cam
+        ds.add_frame(frame)
+    ds.save_episode()
+    ds.finalize()
+    return root
+
+
+def tabletop_source(root, cameras) -> dict:
+    """The dataset-config ``source`` mapping for ``write_tabletop_lerobot``."""
+    return {
+        "type": "lerobot", "root": str(root),
+        "fields": {"joint_positions": None, "gripper": "observation.gripper", "tcp_pose": "observation.ee_pose",
+                   "T_world_base": None, "action": None},
+        "cameras": {c: {"rgb": f"observation.images.{c}", "depth": f"observation.depth.{c}", "K": f"observation.camera.{c}.K",
+                        "T_world_cam": f"observation.camera.{c}.T_world_cam"} for c in cameras},
+    }
+
+
+class PlaneDepthEstimator(TorchDepthEstimator):
+    """A one-layer 'network' the tests set by hand: a 1x1 conv whose bias is the depth of a plane."""
+
+    def build(self, **options):
+        import torch
+
+        return torch.nn.Conv2d(3, 1, kernel_size=1)

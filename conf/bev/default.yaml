@@ -6,3 +6,7 @@ extent: 1.5
 resolution: 224
 z_min: -0.05
 z_max: 1.0
+# The table-top RoI in the world frame, {center: [x, y, z], size: [sx, sy, sz], yaw_deg}; its bottom
+# face centre is the BEV origin for roi_bottom_center. `suggest` fits it from the data (RANSAC table
+# plane, then the extent of what stands on it).
+roi: suggest

@@ -24,10 +24,12 @@ from dexbev.geometry.se3 import (
     matrix_to_quat,
     matrix_to_rot6d,
     pose_to_transform,
+    poses_to_transforms,
     quat_to_matrix,
     rot6d_to_matrix,
     transform_points,
     transform_to_pose,
+    transforms_to_poses,
 )
 from dexbev.geometry.spectrum import lid_depths, vertex_spectrum
 
@@ -53,11 +55,13 @@ __all__ = [
     "matrix_to_rot6d",
     "pixel_rays",
     "pose_to_transform",
+    "poses_to_transforms",
     "quat_to_matrix",
     "render_bev",
     "rot6d_to_matrix",
     "scale_intrinsics",
     "transform_points",
     "transform_to_pose",
+    "transforms_to_poses",
     "vertex_spectrum",
 ]

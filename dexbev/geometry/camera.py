@@ -13,6 +13,9 @@ import numpy as np
 
 from dexbev.geometry.se3 import check_transform
 
+#: OpenGL / MuJoCo camera axes (x right, y up, z backward) -> OpenCV axes: ``R_world_cv = R_world_gl @ R_GL_CV``.
+R_GL_CV = np.diag([1.0, -1.0, -1.0])
+
 
 def check_intrinsics(K, name: str = "K") -> np.ndarray:
     """Validate a 3x3 pinhole matrix (positive focal lengths, last row ``[0, 0, 1]``); float64."""

@@ -160,3 +160,21 @@ def _check_rotation(R, name: str) -> np.ndarray:
     if err > RIGID_TOL or np.any(np.abs(np.linalg.det(R) - 1.0) > RIGID_TOL):
         raise ValueError(f"{name}: not a rotation (max |R^T R - I| = {err:.3g}, or det != +1)")
     return R
+
+
+def poses_to_transforms(poses, name: str = "poses") -> np.ndarray:
+    """(..., 4, 4) transforms from (..., 7) poses ``[x, y, z, qx, qy, qz, qw]``."""
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.shape[-1:] != (7,) or not np.all(np.isfinite(poses[..., :3])):
+        raise ValueError(f"{name}: expected finite poses of shape (..., 7), got {poses.shape}")
+    T = np.zeros(poses.shape[:-1] + (4, 4))
+    T[..., :3, :3] = quat_to_matrix(poses[..., 3:], name)
+    T[..., :3, 3] = poses[..., :3]
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def transforms_to_poses(T, name: str = "T") -> np.ndarray:
+    """(..., 7) poses ``[x, y, z, qx, qy, qz, qw]`` (``qw >= 0``) from (..., 4, 4) rigid transforms."""
+    T = np.asarray(T, dtype=np.float64)
+    return np.concatenate([T[..., :3, 3], matrix_to_quat(T[..., :3, :3], name)], axis=-1)

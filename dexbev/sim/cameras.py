@@ -13,8 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-#: Flip from the OpenGL camera axes to the OpenCV ones (and back: it is its own inverse).
-R_GL_CV = np.diag([1.0, -1.0, -1.0])
+from dexbev.geometry.camera import R_GL_CV
 
 
 def camera_id(model: mujoco.MjModel, camera_name: str) -> int:

@@ -7,7 +7,8 @@ Each frame holds, for every camera (third-person and wrist): RGB (PNG, lossless)
 gripper state and TCP pose (position + ``[x, y, z, w]`` quaternion in the robot base frame),
 ``T_world_base``, the action (OSC deltas), the instruction as the frame's task, and a success flag.
 ``meta/dexbev_episodes.jsonl`` records, per episode, its seed, the sampled perturbation, the
-operator speed factor and the outcome, so the dataset alone carries everything later stages need.
+operator speed factor and the outcome, and ``meta/dexbev_generate.json`` the generator's config,
+so the dataset alone carries everything later stages need (a replay rebuilds each scene).
 
 The dataset is written under a temporary folder and renamed into place when finalised, so an
 interrupted run never leaves a half-written dataset under the final name; rerunning starts over.
@@ -24,7 +25,7 @@ from pathlib import Path
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from dexbev.config import load_config  # noqa: E402
@@ -141,6 +142,7 @@ def generate(cfg: DictConfig) -> Path:
     with open(tmp / "meta" / "dexbev_episodes.jsonl", "w") as f:
         for e in episodes:
             f.write(json.dumps(e) + "\n")
+    (tmp / "meta" / "dexbev_generate.json").write_text(json.dumps(OmegaConf.to_container(cfg, resolve=True), indent=2) + "\n")
     if root.exists():
         shutil.rmtree(root)
     os.replace(tmp, root)

@@ -1,0 +1,223 @@
+"""The BEV cache: training-ready, memory-mappable samples built from an aligned store.
+
+    <root>/cache.json                       index: fields, shapes, tasks, grid, shards, config hash
+    <root>/shards/episode_000000/<field>.npy one ``.npy`` per field, opened with ``mmap_mode="r"``
+
+Per sample (one per aligned frame, or every ``sample_spacing_s`` of normalised time):
+
+* ``bev_rgb`` (R, R, 3) uint8 and ``bev_height`` (R, R) float16 (NaN empty); the BEV vertex map
+  is ``(x_c, y_c, height)`` with the grid's cell centres (the loader builds it on request);
+* per camera ``<cam>.rgb`` (h, w, 3) uint8 resized to ``view_size``, and ``<cam>.vertex``
+  (h, w, 3) float16 in the BEV frame when the view has depth; always ``<cam>.K`` (resized) and
+  ``<cam>.T_bev_cam``, the inputs of the vertex spectrum for views without depth;
+* ``proprio`` (20,) float32 and ``arm_mask`` (2,) bool in the DESIGN layout (``dexbev.layout``);
+* ``actions`` (M, 20) float32: the TCP spline at ``tau + m * chunk_spacing_s``, m = 1..M;
+* ``task_id`` int32, an index into ``cache.json``'s ``tasks``; ``episode_index``, ``frame_index``, ``tau``.
+
+Shards are built in parallel over episodes (processes), each written to a temporary folder and
+renamed; the cache is built under a partial folder and swapped into place, so a crashed build
+resumes with the shards already done.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig
+from tqdm import tqdm
+
+from dexbev.data.ingest import stage_hash
+from dexbev.data.store import EpisodeStore
+from dexbev.io import PartialDir, write_json
+from dexbev.layout import STATE_DIM, pack_state
+
+CACHE_FORMAT = "dexbev-bev-cache/1"
+CACHE_KEYS = ("cache", "bev")
+
+
+def cache_hash(cfg: DictConfig, aligned_hash: str) -> str:
+    return stage_hash(cfg, CACHE_KEYS, aligned_hash)
+
+
+@dataclass(frozen=True)
+class CacheSpec:
+    """What one shard holds, derived from the config and the aligned store (picklable for workers)."""
+
+    aligned_root: str
+    extent: float
+    resolution: int
+    z_min: float
+    z_max: float
+    chunk_steps: int
+    chunk_spacing: float
+    sample_spacing: float | None
+    view_size: tuple[int, int]
+    views: bool
+    cameras: tuple[str, ...]
+    depth_cameras: tuple[str, ...]
+    tasks: tuple[str, ...]
+
+    def fields(self) -> dict[str, tuple[str, tuple[int, ...]]]:
+        """field -> (dtype, per-sample shape)."""
+        R, (h, w), M = self.resolution, self.view_size, self.chunk_steps
+        out = {
+            "bev_rgb": ("uint8", (R, R, 3)), "bev_height": ("float16", (R, R)),
+            "proprio": ("float32", (STATE_DIM,)), "arm_mask": ("bool", (2,)), "actions": ("float32", (M, STATE_DIM)),
+            "task_id": ("int32", ()), "episode_index": ("int32", ()), "frame_index": ("int32", ()), "tau": ("float64", ()),
+        }
+        if self.views:
+            for cam in self.cameras:
+                out[f"{cam}.rgb"] = ("uint8", (h, w, 3))
+                if cam in self.depth_cameras:
+                    out[f"{cam}.vertex"] = ("float16", (h, w, 3))
+                out[f"{cam}.K"] = ("float32", (3, 3))
+                out[f"{cam}.T_bev_cam"] = ("float32", (4, 4))
+        return out
+
+
+def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, workers: int | None = None,
+                progress: bool = True) -> dict:
+    """Build (or resume) the BEV cache of an aligned store; returns the cache index (``cache.json``)."""
+    c = cfg.cache
+    tasks = tuple(sorted({e["task"] for e in aligned.info.episodes}))
+    spec = CacheSpec(
+        aligned_root=str(aligned.root), extent=float(cfg.bev.extent), resolution=int(cfg.bev.resolution),
+        z_min=float(cfg.bev.z_min), z_max=float(cfg.bev.z_max), chunk_steps=int(c.chunk_steps),
+        chunk_spacing=float(c.chunk_spacing_s), sample_spacing=None if c.sample_spacing_s is None else float(c.sample_spacing_s),
+        view_size=tuple(int(x) for x in c.view_size), views=bool(c.views), cameras=tuple(aligned.info.cameras),
+        depth_cameras=tuple(k for k, v in aligned.info.cameras.items() if v["depth"]), tasks=tasks,
+    )
+    key = cache_hash(cfg, aligned.info.config_hash)
+    try:
+        existing = load_cache_index(out_root)
+        if existing["config_hash"] == key:
+            return existing
+    except (FileNotFoundError, ValueError):
+        pass
+    partial = PartialDir(out_root, key)
+    partial.abandon_others()
+    shards_dir = partial.path / "shards"
+    shards_dir.mkdir(exist_ok=True)
+    todo, shards = [], {}
+    for i, entry in enumerate(aligned.info.episodes):
+        done = shards_dir / f"episode_{entry['index']:06d}" / "shard.json"
+        if done.exists():
+            shards[entry["index"]] = json.loads(done.read_text())
+        else:
+            todo.append(i)
+    workers = int(c.workers if workers is None else workers)
+    bar = tqdm(total=len(aligned.info.episodes), initial=len(shards), desc=f"bev cache {cfg.name}", unit="episode",
+               disable=not progress)
+    if workers <= 1 or len(todo) <= 1:
+        for i in todo:
+            meta = build_shard(spec, i, str(shards_dir))
+            shards[meta["episode_index"]] = meta
+            bar.update(1)
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=mp.get_context("spawn")) as pool:
+            futures = [pool.submit(build_shard, spec, i, str(shards_dir)) for i in todo]
+            for fut in as_completed(futures):
+                meta = fut.result()
+                shards[meta["episode_index"]] = meta
+                bar.update(1)
+    bar.close()
+    index = {
+        "format": CACHE_FORMAT, "name": cfg.name, "config_hash": key, "aligned_hash": aligned.info.config_hash,
+        "robot": aligned.info.robot, "arms": aligned.info.arms, "tasks": list(tasks),
+        "grid": {"extent": spec.extent, "resolution": spec.resolution, "z_min": spec.z_min, "z_max": spec.z_max},
+        "chunk": {"steps": spec.chunk_steps, "spacing_s": spec.chunk_spacing},
+        "cameras": {cam: {"depth": cam in spec.depth_cameras, "size": list(spec.view_size)} for cam in spec.cameras},
+        "fields": {k: {"dtype": d, "shape": list(s)} for k, (d, s) in spec.fields().items()},
+        "shards": [shards[k] for k in sorted(shards)],
+        "samples": int(sum(s["samples"] for s in shards.values())),
+    }
+    write_json(partial.path / "cache.json", index)
+    partial.commit()
+    return index
+
+
+def sample_frames(tau: np.ndarray, spacing: float | None) -> np.ndarray:
+    """Aligned frames that become samples: all of them, or the first frame at or after each grid time."""
+    if spacing is None:
+        return np.arange(len(tau))
+    grid = np.arange(tau[0], tau[-1] + 1e-12, spacing)
+    return np.unique(np.clip(np.searchsorted(tau, grid), 0, len(tau) - 1))
+
+
+def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
+    """Compute and write one episode's shard; returns its ``shard.json`` record."""
+    import cv2
+
+    from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, bev_from_views, scale_intrinsics
+    from dexbev.temporal import resample
+
+    store = EpisodeStore(spec.aligned_root)
+    ep = store.read(i)
+    frames = sample_frames(ep.tau, spec.sample_spacing)
+    n = len(frames)
+    fields = spec.fields()
+    out = {k: np.zeros((n, *shape), dtype=dtype) for k, (dtype, shape) in fields.items()}
+    grid = BevGrid(spec.extent, spec.resolution, spec.z_min, spec.z_max)
+    h, w = spec.view_size
+    for j, f in enumerate(frames):
+        views = [CameraView(cam.rgb[f], cam.depth[f], cam.K[f], cam.T_ref_cam[f], name)
+                 for name, cam in ep.cameras.items() if cam.depth is not None]
+        if views:
+            bev = bev_from_views(views, grid)
+            out["bev_rgb"][j] = bev.rgb
+            out["bev_height"][j] = bev.height
+        else:
+            out["bev_height"][j] = np.nan
+        if spec.views:
+            for name, cam in ep.cameras.items():
+                H, W = cam.size
+                K_small = scale_intrinsics(cam.K[f], (H, W), (h, w))
+                out[f"{name}.rgb"][j] = cv2.resize(cam.rgb[f], (w, h), interpolation=cv2.INTER_AREA)
+                out[f"{name}.K"][j] = K_small
+                out[f"{name}.T_bev_cam"][j] = cam.T_ref_cam[f]
+                if cam.depth is not None:
+                    depth_small = cv2.resize(cam.depth[f], (w, h), interpolation=cv2.INTER_NEAREST)
+                    out[f"{name}.vertex"][j] = aligned_vertex_map(depth_small, K_small, cam.T_ref_cam[f])
+    p, q, g = ep.tcp_pose[..., :3], ep.tcp_pose[..., 3:], ep.gripper
+    out["proprio"][:], mask = pack_state(p[frames], q[frames], g[frames])
+    out["arm_mask"][:] = mask
+    query = (ep.tau[frames, None] + spec.chunk_spacing * np.arange(1, spec.chunk_steps + 1)[None]).reshape(-1)
+    ap, aq, ag = resample(ep.tau, p, q, g, query)
+    actions, _ = pack_state(ap, aq, ag)
+    out["actions"][:] = actions.reshape(n, spec.chunk_steps, STATE_DIM)
+    out["task_id"][:] = [spec.tasks.index(ep.tasks[f]) for f in frames]
+    out["episode_index"][:] = ep.index
+    out["frame_index"][:] = frames
+    out["tau"][:] = ep.tau[frames]
+    if not np.all(np.isfinite(out["actions"])):
+        raise ValueError(f"{spec.aligned_root} episode {ep.index}: the action chunks contain NaN or inf")
+    final = Path(shards_dir) / f"episode_{ep.index:06d}"
+    tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for k, arr in out.items():
+        np.save(tmp / f"{k}.npy", arr)
+    meta = {"episode_index": int(ep.index), "dir": f"shards/{final.name}", "samples": int(n)}
+    (tmp / "shard.json").write_text(json.dumps(meta) + "\n")
+    shutil.rmtree(final, ignore_errors=True)
+    os.replace(tmp, final)
+    return meta
+
+
+def load_cache_index(root: str | Path) -> dict:
+    path = Path(root) / "cache.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{root}: not a BEV cache (no cache.json); build it with the bev_cache stage")
+    index = json.loads(path.read_text())
+    if index.get("format") != CACHE_FORMAT:
+        raise ValueError(f"{path}: format {index.get('format')!r}, expected {CACHE_FORMAT!r}")
+    return index
+

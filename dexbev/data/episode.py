@@ -1,0 +1,332 @@
+"""The canonical episode: one in-memory layout for raw and aligned episodes, and its Arrow schema.
+
+Every source (LeRobot, MCAP, sim) produces ``Episode`` objects, every alignment stage maps
+episodes to episodes, and the store writes each one as a Parquet file with the schema below
+(``docs/data.md`` documents the columns). Frame names follow DESIGN.md §3: the raw stage keeps
+poses in the dataset's *world* frame, the aligned stage in the *BEV* frame, and the column names
+say which (``agentview.T_world_cam`` vs ``agentview.T_bev_cam``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pyarrow as pa
+
+from dexbev.geometry.se3 import check_quaternion, check_transform
+from dexbev.geometry.camera import check_intrinsics
+
+Stage = Literal["raw", "aligned"]
+#: The frame poses are expressed in, per stage.
+REFERENCE_FRAME: dict[str, str] = {"raw": "world", "aligned": "bev"}
+#: A TCP pose: position (m) then quaternion ``[x, y, z, w]``.
+POSE_FIELDS = ("x", "y", "z", "qx", "qy", "qz", "qw")
+
+
+@dataclass(eq=False)
+class CameraFrames:
+    """One camera over an episode: images, optional metric depth, and per-frame calibration."""
+
+    rgb: np.ndarray  # (T, H, W, 3) uint8
+    depth: np.ndarray | None  # (T, H, W) float32 metres, or None when the view has no depth
+    K: np.ndarray  # (T, 3, 3) OpenCV pinhole, pixels
+    T_ref_cam: np.ndarray  # (T, 4, 4) camera pose in the stage's reference frame (world or BEV)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return int(self.rgb.shape[1]), int(self.rgb.shape[2])
+
+    def is_static(self, tol: float = 1e-6) -> bool:
+        """True when the camera does not move during the episode (a fixed, not a wrist, camera)."""
+        return bool(np.abs(self.T_ref_cam - self.T_ref_cam[:1]).max() <= tol)
+
+
+@dataclass(eq=False)
+class Episode:
+    """One episode in the canonical layout. ``A`` arms, ``J`` joints, ``T`` frames."""
+
+    index: int
+    timestamps: np.ndarray  # (T,) seconds, strictly increasing
+    tasks: list[str]  # (T,) the instruction per frame
+    gripper: np.ndarray  # (T, A) in [0 open, 1 closed]
+    cameras: dict[str, CameraFrames]
+    joint_positions: np.ndarray | None = None  # (T, J) radians / metres, in the robot's joint order
+    tcp_pose: np.ndarray | None = None  # (T, A, 7): raw = the dataset's own EE field (base frame); aligned = FK (BEV frame)
+    T_ref_base: np.ndarray | None = None  # (T, 4, 4) robot base pose in the reference frame
+    action: np.ndarray | None = None  # (T, D) the source's own action vector, kept for reference
+    tau: np.ndarray | None = None  # (T,) speed-normalised time (aligned stage only)
+    meta: dict = field(default_factory=dict)  # per-episode facts: seed, perturbation, T_world_bev, statistics
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.timestamps)
+
+    @property
+    def n_arms(self) -> int:
+        return int(self.gripper.shape[1])
+
+    def where(self, frame: int | None = None, source: str = "") -> str:
+        """``"<source> episode 3 frame 17"``: the location quoted by error messages."""
+        text = f"{source} episode {self.index}".strip()
+        return text if frame is None else f"{text} frame {frame}"
+
+    def validate(self, source: str = "", depth_range_m: tuple[float, float] = (0.01, 20.0)) -> "Episode":
+        """Check the conventions; a ``ValueError`` names the source, episode, frame and rule broken."""
+        n = self.n_frames
+        t = np.asarray(self.timestamps, dtype=np.float64)
+        if t.ndim != 1 or n < 2:
+            raise ValueError(f"{self.where(None, source)}: an episode needs at least 2 frames, got {n}")
+        bad = np.flatnonzero(~np.isfinite(t) | np.r_[False, np.diff(t) <= 0])
+        if len(bad):
+            f = int(bad[0])
+            if not np.isfinite(t[f]):
+                raise ValueError(f"{self.where(f, source)}: timestamp {t[f]!r} is not finite")
+            raise ValueError(
+                f"{self.where(f, source)}: timestamps are not monotonic ({t[f]!r} s follows {t[f - 1]!r} s at frame {f - 1})"
+            )
+        _check_rows(self, "tasks", len(self.tasks), n, source)
+        _check_shape(self, "gripper", self.gripper, (n, None), source)
+        if self.joint_positions is not None:
+            _check_shape(self, "joint_positions", self.joint_positions, (n, None), source)
+        if self.tcp_pose is not None:
+            _check_shape(self, "tcp_pose", self.tcp_pose, (n, self.n_arms, 7), source)
+            norms = np.linalg.norm(self.tcp_pose[..., 3:], axis=-1)
+            bad = np.argwhere(np.abs(norms - 1.0) > 1e-3)
+            if len(bad):
+                f, a = (int(x) for x in bad[0])
+                check_quaternion(self.tcp_pose[f, a, 3:], f"{self.where(f, source)} arm {a} tcp_pose quaternion")
+        if self.T_ref_base is not None:
+            _check_shape(self, "T_ref_base", self.T_ref_base, (n, 4, 4), source)
+            for f in _distinct_frames(self.T_ref_base):
+                check_transform(self.T_ref_base[f], f"{self.where(f, source)} base pose")
+        if self.tau is not None:
+            _check_shape(self, "tau", self.tau, (n,), source)
+        if not self.cameras:
+            raise ValueError(f"{self.where(None, source)}: no cameras")
+        for name, cam in self.cameras.items():
+            _check_camera(self, name, cam, n, source, depth_range_m)
+        return self
+
+
+def _distinct_frames(T: np.ndarray) -> list[int]:
+    """Frames whose matrix differs from the previous one: validating them covers every frame."""
+    changed = np.r_[True, np.abs(np.diff(T.reshape(len(T), -1), axis=0)).max(axis=1) > 0]
+    return np.flatnonzero(changed).tolist()
+
+
+def _check_rows(ep, what, got, n, source):
+    if got != n:
+        raise ValueError(f"{ep.where(None, source)}: {what} has {got} rows for {n} timestamps")
+
+
+def _check_shape(ep, what, array, shape, source):
+    array = np.asarray(array)
+    ok = array.ndim == len(shape) and all(s is None or a == s for a, s in zip(array.shape, shape))
+    if not ok:
+        raise ValueError(f"{ep.where(None, source)}: {what} has shape {array.shape}, expected {shape}")
+    if np.issubdtype(array.dtype, np.floating) and not np.all(np.isfinite(array)):
+        f = int(np.argwhere(~np.isfinite(array.reshape(len(array), -1)))[0, 0])
+        raise ValueError(f"{ep.where(f, source)}: {what} contains NaN or inf")
+
+
+def _check_camera(ep: Episode, name: str, cam: CameraFrames, n: int, source: str, depth_range_m):
+    where = f"{ep.where(None, source)} camera '{name}'"
+    if cam.rgb.dtype != np.uint8 or cam.rgb.ndim != 4 or cam.rgb.shape[0] != n or cam.rgb.shape[3] != 3:
+        raise ValueError(f"{where}: rgb must be uint8 (T={n}, H, W, 3), got {cam.rgb.dtype} {cam.rgb.shape}")
+    h, w = cam.size
+    if cam.depth is not None:
+        if cam.depth.shape != (n, h, w):
+            raise ValueError(
+                f"{where}: depth has shape {cam.depth.shape[1:]} per frame but the image is {(h, w)}; "
+                "depth must be pixel-aligned with its image"
+            )
+        if not np.issubdtype(cam.depth.dtype, np.floating):
+            raise ValueError(f"{where}: depth must be float metres, got {cam.depth.dtype} (set the camera's depth_scale)")
+        check_depth_unit(cam.depth, where, depth_range_m)
+    if cam.K.shape != (n, 3, 3) or cam.T_ref_cam.shape != (n, 4, 4):
+        raise ValueError(f"{where}: K and T_ref_cam must be (T, 3, 3) and (T, 4, 4), got {cam.K.shape}, {cam.T_ref_cam.shape}")
+    for f in _distinct_frames(cam.K):
+        check_intrinsics(cam.K[f], f"{ep.where(f, source)} camera '{name}' K")
+    for f in _distinct_frames(cam.T_ref_cam):
+        check_transform(cam.T_ref_cam[f], f"{ep.where(f, source)} camera '{name}' extrinsics")
+
+
+def check_depth_unit(depth: np.ndarray, where: str, depth_range_m=(0.01, 20.0)) -> None:
+    """Refuse depth whose median valid value is implausible for metres (e.g. millimetres as metres).
+
+    Up to 8 frames spread over the episode are checked; the error names the first bad one.
+    """
+    lo, hi = depth_range_m
+    for f in range(0, len(depth), max(1, len(depth) // 8)):
+        d = depth[f]
+        valid = d[np.isfinite(d) & (d > 0)]
+        if len(valid) == 0:
+            continue
+        median = float(np.median(valid))
+        if not lo <= median <= hi:
+            hint = " It looks like millimetres labelled as metres; set the camera's depth_scale (e.g. 0.001)." if median > hi else ""
+            raise ValueError(
+                f"{where} frame {f}: median depth {median:.4g} m is outside the plausible range [{lo:g}, {hi:g}] m.{hint}"
+            )
+
+
+# ----------------------------------------------------------------------------------------------
+# Arrow schema
+
+
+def _fsl(type_, n: int) -> pa.DataType:
+    return pa.list_(type_, n)
+
+
+def episode_schema(
+    stage: Stage,
+    cameras: dict[str, dict],
+    n_arms: int,
+    n_joints: int | None,
+    action_dim: int | None,
+    has_tcp_pose: bool,
+    has_base: bool,
+) -> pa.Schema:
+    """The Arrow schema of one episode file. ``cameras`` maps name -> ``{"height", "width", "depth"}``.
+
+    Images are raw bytes (row-major, ``uint8`` RGB / ``float32`` depth, shape from the dataset
+    info); Parquet's zstd compresses them. Matrices are row-major fixed-size lists.
+    """
+    ref = REFERENCE_FRAME[stage]
+    fields = [
+        pa.field("episode_index", pa.int32(), nullable=False),
+        pa.field("frame_index", pa.int32(), nullable=False),
+        pa.field("timestamp", pa.float64(), nullable=False),
+        pa.field("task", pa.string(), nullable=False),
+        pa.field("gripper", _fsl(pa.float64(), n_arms), nullable=False),
+    ]
+    if n_joints:
+        fields.append(pa.field("joint_positions", _fsl(pa.float64(), n_joints), nullable=False))
+    if has_tcp_pose:
+        name = "tcp_pose_base" if stage == "raw" else "tcp_pose_bev"
+        fields.append(pa.field(name, _fsl(_fsl(pa.float64(), 7), n_arms), nullable=False))
+    if has_base:
+        fields.append(pa.field(f"T_{ref}_base", _fsl(pa.float64(), 16), nullable=False))
+    if action_dim:
+        fields.append(pa.field("action", _fsl(pa.float32(), action_dim), nullable=False))
+    if stage == "aligned":
+        fields.append(pa.field("tau", pa.float64(), nullable=False))
+    for cam, spec in cameras.items():
+        fields.append(pa.field(f"{cam}.rgb", pa.binary(), nullable=False))
+        if spec.get("depth"):
+            fields.append(pa.field(f"{cam}.depth", pa.binary(), nullable=False))
+        fields.append(pa.field(f"{cam}.K", _fsl(pa.float64(), 9), nullable=False))
+        fields.append(pa.field(f"{cam}.T_{ref}_cam", _fsl(pa.float64(), 16), nullable=False))
+    return pa.schema(fields)
+
+
+def _fixed(values: np.ndarray, type_: pa.DataType) -> pa.Array:
+    """A (T, ...) array as a (nested) fixed-size list column."""
+    n = len(values)
+    flat = pa.array(np.ascontiguousarray(values).reshape(-1), type=_leaf_type(type_))
+    arr = flat
+    for size in reversed(_list_sizes(type_)):
+        arr = pa.FixedSizeListArray.from_arrays(arr, size)
+    assert len(arr) == n
+    return arr
+
+
+def _leaf_type(t: pa.DataType) -> pa.DataType:
+    while pa.types.is_fixed_size_list(t):
+        t = t.value_type
+    return t
+
+
+def _list_sizes(t: pa.DataType) -> list[int]:
+    sizes = []
+    while pa.types.is_fixed_size_list(t):
+        sizes.append(t.list_size)
+        t = t.value_type
+    return sizes
+
+
+def _unfixed(column: pa.ChunkedArray | pa.Array, shape: tuple[int, ...], dtype) -> np.ndarray:
+    arr = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+    while pa.types.is_fixed_size_list(arr.type):
+        arr = arr.flatten()
+    return arr.to_numpy(zero_copy_only=False).astype(dtype, copy=False).reshape((-1, *shape))
+
+
+def episode_to_table(ep: Episode, stage: Stage, schema: pa.Schema) -> pa.Table:
+    """Encode an episode as a table of the given schema (one row per frame)."""
+    ref = REFERENCE_FRAME[stage]
+    n = ep.n_frames
+    columns = {
+        "episode_index": pa.array(np.full(n, ep.index, np.int32)),
+        "frame_index": pa.array(np.arange(n, dtype=np.int32)),
+        "timestamp": pa.array(np.asarray(ep.timestamps, np.float64)),
+        "task": pa.array(list(ep.tasks), pa.string()),
+    }
+
+    def put(name, values):
+        columns[name] = _fixed(np.asarray(values), schema.field(name).type)
+
+    put("gripper", ep.gripper)
+    if "joint_positions" in schema.names:
+        put("joint_positions", ep.joint_positions)
+    tcp_name = "tcp_pose_base" if stage == "raw" else "tcp_pose_bev"
+    if tcp_name in schema.names:
+        put(tcp_name, ep.tcp_pose)
+    if f"T_{ref}_base" in schema.names:
+        put(f"T_{ref}_base", ep.T_ref_base.reshape(n, 16))
+    if "action" in schema.names:
+        put("action", ep.action)
+    if "tau" in schema.names:
+        columns["tau"] = pa.array(np.asarray(ep.tau, np.float64))
+    for cam, frames in ep.cameras.items():
+        columns[f"{cam}.rgb"] = pa.array([np.ascontiguousarray(im).tobytes() for im in frames.rgb], pa.binary())
+        if f"{cam}.depth" in schema.names:
+            columns[f"{cam}.depth"] = pa.array(
+                [np.ascontiguousarray(d, np.float32).tobytes() for d in frames.depth], pa.binary()
+            )
+        put(f"{cam}.K", frames.K.reshape(n, 9))
+        put(f"{cam}.T_{ref}_cam", frames.T_ref_cam.reshape(n, 16))
+    missing = set(schema.names) - set(columns)
+    if missing:
+        raise ValueError(f"episode {ep.index}: no data for columns {sorted(missing)}")
+    return pa.table([columns[name] for name in schema.names], schema=schema)
+
+
+def table_to_episode(table: pa.Table, stage: Stage, cameras: dict[str, dict], n_arms: int, meta: dict) -> Episode:
+    """Decode a table written by ``episode_to_table``."""
+    ref = REFERENCE_FRAME[stage]
+    n = table.num_rows
+    names = set(table.column_names)
+
+    def col(name, shape, dtype=np.float64):
+        return _unfixed(table.column(name), shape, dtype) if name in names else None
+
+    cams = {}
+    for cam, spec in cameras.items():
+        h, w = int(spec["height"]), int(spec["width"])
+        rgb = np.frombuffer(b"".join(table.column(f"{cam}.rgb").to_pylist()), np.uint8).reshape(n, h, w, 3)
+        depth = None
+        if f"{cam}.depth" in names:
+            depth = np.frombuffer(b"".join(table.column(f"{cam}.depth").to_pylist()), np.float32).reshape(n, h, w)
+        cams[cam] = CameraFrames(rgb, depth, col(f"{cam}.K", (3, 3)), col(f"{cam}.T_{ref}_cam", (4, 4)))
+    tcp = col("tcp_pose_base" if stage == "raw" else "tcp_pose_bev", (n_arms, 7))
+    base = col(f"T_{ref}_base", (4, 4))
+    action = col("action", (table.schema.field("action").type.list_size,), np.float32) if "action" in names else None
+    joints = None
+    if "joint_positions" in names:
+        joints = col("joint_positions", (table.schema.field("joint_positions").type.list_size,))
+    return Episode(
+        index=int(table.column("episode_index")[0].as_py()),
+        timestamps=table.column("timestamp").to_numpy(),
+        tasks=table.column("task").to_pylist(),
+        gripper=col("gripper", (n_arms,)),
+        cameras=cams,
+        joint_positions=joints,
+        tcp_pose=tcp,
+        T_ref_base=base,
+        action=action,
+        tau=table.column("tau").to_numpy() if "tau" in names else None,
+        meta=dict(meta),
+    )

@@ -1,0 +1,149 @@
+"""The raw stage: a dataset config's source read into a canonical episode store.
+
+``ingest(cfg, out_root, work_dir)`` picks the source (``source.type``: lerobot, mcap or sim),
+converts integer depth with the camera's ``depth_scale``, applies calibration files (converted to
+OpenCV, lenses undistorted), validates every episode and writes the store atomically. A rerun with
+the same config resumes after the last episode written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from dexbev.config import config_hash
+from dexbev.data.calibration import Calibration, load_calibration, undistort_frames
+from dexbev.data.episode import Episode
+from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
+from dexbev.names import check_name
+from dexbev.robots import Robot, robot_from_config
+
+#: The parts of a dataset config the raw stage depends on.
+RAW_KEYS = ("name", "source", "robot", "cameras")
+
+
+def stage_hash(cfg: DictConfig, keys, *upstream: str) -> str:
+    return config_hash({k: OmegaConf.to_container(cfg[k], resolve=True) if isinstance(cfg.get(k), DictConfig) else cfg.get(k)
+                        for k in keys}, *upstream)
+
+
+def raw_hash(cfg: DictConfig) -> str:
+    return stage_hash(cfg, RAW_KEYS)
+
+
+def make_source(cfg: DictConfig, robot: Robot, work_dir: Path):
+    kind = cfg.source.get("type")
+    if kind == "lerobot":
+        from dexbev.data.sources.lerobot import LeRobotSource
+
+        return LeRobotSource(cfg.source, robot)
+    if kind == "sim":
+        from dexbev.data.sources.sim import sim_source
+
+        return sim_source(cfg.source, robot, Path(work_dir) / "sources", cfg.name)
+    if kind == "mcap":
+        from dexbev.data.sources.mcap import McapSource
+
+        return McapSource(cfg.source, robot)
+    raise ValueError(f"dataset '{cfg.name}': source.type must be lerobot, mcap or sim, got {kind!r}")
+
+
+def camera_settings(cfg: DictConfig, camera: str) -> DictConfig:
+    return (cfg.get("cameras") or {}).get(camera) or OmegaConf.create({})
+
+
+def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress: bool = True) -> EpisodeStore:
+    """Read the dataset's source into a raw store at ``out_root``; returns the committed store."""
+    check_name(cfg.name, "dataset")
+    done = committed_store(out_root, raw_hash(cfg))
+    if done is not None:
+        return done
+    robot = robot_from_config(cfg.robot, f"dataset '{cfg.name}' robot")
+    source = make_source(cfg, robot, Path(work_dir))
+    specs = source.camera_specs()
+    calibrations = {**(source.calibrations() if hasattr(source, "calibrations") else {}), **_calibrations(cfg, specs)}
+    depth_scale = {cam: float(camera_settings(cfg, cam).get("depth_scale", 1.0)) for cam in specs}
+    cameras = {}
+    for cam, spec in specs.items():
+        calib = calibrations.get(cam)
+        cameras[cam] = {
+            **spec,
+            "depth_source": "sensor" if spec["depth"] else "none",
+            "depth_scale": depth_scale[cam],
+            "calibration": calib.provenance if calib else {"format": "per-frame dataset fields", "source": source.location},
+            "undistorted": bool(calib and calib.distorted),
+        }
+    facts = source.describe()
+    info = DatasetInfo(
+        name=cfg.name, stage="raw", robot=robot.name, arms=robot.arm_names, fps=source.fps, cameras=cameras,
+        source={"type": cfg.source.type, "location": source.location}, config_hash=raw_hash(cfg),
+        joint_names=facts["joint_names"], action_dim=facts["action_dim"], has_tcp_pose=facts["has_tcp_pose"],
+        has_base=facts["has_base"], depth_scale=depth_scale,
+    )
+    writer = StoreWriter(out_root, info)
+    plausible = tuple(cfg.alignment.depth.plausible_m) if cfg.get("alignment") else (0.01, 20.0)
+    for index in tqdm(source.episode_indices(), desc=f"ingest {cfg.name}", unit="episode", disable=not progress):
+        if writer.done(index):
+            continue
+        ep = source.read(index)
+        _to_metres(ep, depth_scale, source.location)
+        _apply_calibration(ep, calibrations, source.location)
+        ep.validate(source.location, plausible)
+        writer.write(ep)
+    return writer.commit()
+
+
+def _calibrations(cfg: DictConfig, specs: dict) -> dict[str, Calibration]:
+    out = {}
+    for cam in specs:
+        settings = camera_settings(cfg, cam)
+        if settings.get("calibration"):
+            calib = load_calibration(settings.calibration, settings.get("convention"))
+            calib.check_size(specs[cam]["height"], specs[cam]["width"], f"dataset '{cfg.name}' camera '{cam}'")
+            out[cam] = calib
+    unknown = set(cfg.get("cameras") or {}) - set(specs)
+    if unknown:
+        raise ValueError(f"dataset '{cfg.name}': `cameras` configures {sorted(unknown)}, which the source does not have "
+                         f"(it has {sorted(specs)})")
+    return out
+
+
+def _to_metres(ep: Episode, depth_scale: dict, location: str) -> None:
+    for cam, frames in ep.cameras.items():
+        if frames.depth is None:
+            continue
+        if np.issubdtype(frames.depth.dtype, np.integer):
+            if depth_scale[cam] == 1.0:
+                raise ValueError(
+                    f"{location} episode {ep.index} camera '{cam}': depth is {frames.depth.dtype}; set "
+                    f"cameras.{cam}.depth_scale (e.g. 0.001 for millimetres) so the unit is explicit"
+                )
+            frames.depth = frames.depth.astype(np.float32) * np.float32(depth_scale[cam])
+        elif depth_scale[cam] != 1.0:
+            frames.depth = frames.depth.astype(np.float32) * np.float32(depth_scale[cam])
+        else:
+            frames.depth = frames.depth.astype(np.float32, copy=False)
+
+
+def _apply_calibration(ep: Episode, calibrations: dict[str, Calibration], location: str) -> None:
+    for cam, frames in ep.cameras.items():
+        calib = calibrations.get(cam)
+        if calib is None:
+            for what, arr in (("K", frames.K), ("T_world_cam", frames.T_ref_cam)):
+                if not np.all(np.isfinite(arr)):
+                    raise ValueError(
+                        f"{location} episode {ep.index} camera '{cam}': no {what} in the data and no calibration file "
+                        f"(set cameras.{cam}.calibration in the dataset config)"
+                    )
+            continue
+        frames.K = np.broadcast_to(calib.K, frames.K.shape).copy()
+        if calib.T_world_cam is not None:
+            frames.T_ref_cam = np.broadcast_to(calib.T_world_cam, frames.T_ref_cam.shape).copy()
+        elif not np.all(np.isfinite(frames.T_ref_cam)):
+            raise ValueError(f"{location} episode {ep.index} camera '{cam}': calibration {calib.provenance['file']} has no "
+                             "extrinsics and the data has none")
+        if calib.distorted:
+            frames.rgb, frames.depth = undistort_frames(frames.rgb, frames.depth, calib)

@@ -1,0 +1,95 @@
+"""``BevCacheDataset``: a torch ``Dataset`` over one or more BEV caches, memory-mapped.
+
+    from dexbev.data.loader import BevCacheDataset, make_dataloader
+    ds = BevCacheDataset(["outputs/store/cache/sim_lift_panda"], views=False)
+    loader = make_dataloader(ds, batch_size=64, shuffle=True, num_workers=2)
+
+Each shard's ``.npy`` files are opened once with ``mmap_mode="r"``; ``__getitem__`` copies exactly
+one sample's bytes out of the page cache into fresh arrays (torch cannot share read-only
+memory maps). Task ids are re-indexed over the union of the caches' task lists (``tasks``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from dexbev.data.cache import load_cache_index
+from dexbev.geometry.bev import BevGrid
+
+#: The fields of a BEV-only sample.
+BEV_FIELDS = ("bev_rgb", "bev_height", "proprio", "arm_mask", "actions", "task_id")
+
+
+class BevCacheDataset(torch.utils.data.Dataset):
+    """Samples of BEV caches. ``views=True`` adds every camera's fields; ``bev_vertex=True`` adds
+    the (R, R, 3) BEV vertex map built from the height map and the grid."""
+
+    def __init__(self, roots: Sequence[str | Path] | str | Path, views: bool = False, bev_vertex: bool = False,
+                 fields: Sequence[str] | None = None):
+        roots = [roots] if isinstance(roots, (str, Path)) else list(roots)
+        if not roots:
+            raise ValueError("BevCacheDataset: no cache roots given")
+        self.indexes = [load_cache_index(r) for r in roots]
+        self.tasks = sorted({t for idx in self.indexes for t in idx["tasks"]})
+        self._shards: list[dict[str, np.ndarray]] = []
+        self._task_map: list[np.ndarray] = []
+        counts = []
+        for root, idx in zip(roots, self.indexes):
+            wanted = list(fields or BEV_FIELDS)
+            if views and fields is None:
+                wanted += [k for k in idx["fields"] if "." in k]
+            missing = [k for k in wanted if k not in idx["fields"]]
+            if missing:
+                raise ValueError(f"{root}: the cache has no fields {missing} (it has {sorted(idx['fields'])})")
+            remap = np.array([self.tasks.index(t) for t in idx["tasks"]], np.int32)
+            for shard in idx["shards"]:
+                folder = Path(root) / shard["dir"]
+                self._shards.append({k: np.load(folder / f"{k}.npy", mmap_mode="r") for k in wanted})
+                self._task_map.append(remap)
+                counts.append(shard["samples"])
+        self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self._bev_xy = None
+        if bev_vertex:
+            g = self.indexes[0]["grid"]
+            xc, yc = BevGrid(g["extent"], g["resolution"], g["z_min"], g["z_max"]).cell_centers()
+            self._bev_xy = np.stack([xc, yc], axis=-1).astype(np.float16)
+
+    def __len__(self) -> int:
+        return int(self._offsets[-1])
+
+    def locate(self, i: int) -> tuple[int, int]:
+        """(shard, row) of sample ``i``."""
+        if not 0 <= i < len(self):
+            raise IndexError(f"sample {i} out of range (0..{len(self) - 1})")
+        s = int(np.searchsorted(self._offsets, i, side="right") - 1)
+        return s, i - int(self._offsets[s])
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        s, row = self.locate(int(i))
+        shard = self._shards[s]
+        out = {k: torch.from_numpy(np.array(v[row])) for k, v in shard.items()}
+        if "task_id" in out:
+            out["task_id"] = torch.tensor(int(self._task_map[s][int(out["task_id"])]), dtype=torch.int32)
+        if self._bev_xy is not None:
+            h = shard["bev_height"][row]
+            vertex = np.empty(h.shape + (3,), np.float16)
+            vertex[..., :2] = self._bev_xy
+            vertex[..., 2] = h
+            vertex[np.isnan(h)] = np.nan
+            out["bev_vertex"] = torch.from_numpy(vertex)
+        return out
+
+
+def make_dataloader(dataset: BevCacheDataset, batch_size: int = 64, shuffle: bool = True, num_workers: int = 2,
+                    seed: int = 0, drop_last: bool = True) -> torch.utils.data.DataLoader:
+    """The recipe: worker processes each open their own memory maps (they are inherited copy-on-write),
+    ``persistent_workers`` keeps them across epochs, and a seeded generator makes the order reproducible."""
+    generator = torch.Generator().manual_seed(seed)
+    return torch.utils.data.DataLoader(
+        dataset, batch_size=batch_size, shuffle=shuffle, num_workers=num_workers, drop_last=drop_last,
+        persistent_workers=num_workers > 0, prefetch_factor=4 if num_workers > 0 else None, generator=generator,
+    )

@@ -1,0 +1,105 @@
+"""One dataset through every data stage: raw -> aligned -> BEV cache (+ the inspector), from the CLI.
+
+    python -m dexbev.data.pipeline sim_lift_panda [--storage outputs/store] [--stages raw,aligned,cache,inspect] [overrides...]
+
+Every path derives from a validated dataset name under one storage root (``DatasetPaths``); the
+Dagster assets (``assets/``) call the same stage functions with the same paths.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from dexbev.names import check_name
+
+STAGES = ("raw", "aligned", "cache", "inspect")
+
+
+@dataclass(frozen=True)
+class DatasetPaths:
+    storage: Path
+    name: str
+
+    def __post_init__(self):
+        check_name(self.name, "dataset")
+
+    @property
+    def raw(self) -> Path:
+        return self.storage / "raw" / self.name
+
+    @property
+    def aligned(self) -> Path:
+        return self.storage / "aligned" / self.name
+
+    @property
+    def cache(self) -> Path:
+        return self.storage / "cache" / self.name
+
+    @property
+    def inspect(self) -> Path:
+        return self.storage / "inspect" / self.name
+
+    @property
+    def work(self) -> Path:
+        return self.storage / "work"
+
+    @property
+    def export(self) -> Path:
+        return self.storage / "export" / self.name
+
+
+def default_storage() -> Path:
+    return Path(os.environ.get("DEXBEV_STORAGE", "outputs/store"))
+
+
+def run(name: str, storage: Path | None = None, overrides=(), stages=STAGES, progress: bool = True) -> dict:
+    """Run the requested stages for one dataset; returns what each produced."""
+    from dexbev.align.inspector import write_inspection
+    from dexbev.align.stage import align
+    from dexbev.config import load_dataset_config
+    from dexbev.data.cache import build_cache
+    from dexbev.data.ingest import ingest
+    from dexbev.data.store import EpisodeStore
+
+    cfg = load_dataset_config(name, overrides)
+    paths = DatasetPaths(Path(storage or default_storage()), name)
+    out: dict = {}
+    if "raw" in stages:
+        out["raw"] = ingest(cfg, paths.raw, paths.work, progress)
+    if "aligned" in stages:
+        out["aligned"] = align(cfg, out.get("raw") or EpisodeStore(paths.raw), paths.aligned, progress)
+    if "cache" in stages:
+        out["cache"] = build_cache(cfg, out.get("aligned") or EpisodeStore(paths.aligned), paths.cache, progress=progress)
+    if "inspect" in stages:
+        out["inspect"] = write_inspection(cfg, out.get("aligned") or EpisodeStore(paths.aligned), paths.inspect)
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("dataset")
+    parser.add_argument("--storage", type=Path, default=None)
+    parser.add_argument("--stages", default=",".join(STAGES))
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides of the dataset config, e.g. source.n_episodes=2")
+    args = parser.parse_intermixed_args(argv)
+    stages = tuple(s.strip() for s in args.stages.split(","))
+    unknown = set(stages) - set(STAGES)
+    if unknown:
+        parser.error(f"unknown stages {sorted(unknown)}; choose from {STAGES}")
+    out = run(args.dataset, args.storage, args.overrides, stages)
+    paths = DatasetPaths(Path(args.storage or default_storage()), args.dataset)
+    for stage in ("raw", "aligned"):
+        if stage in out:
+            print(f"{stage}: {out[stage].root} ({len(out[stage])} episodes, {out[stage].info.n_frames} frames)")
+    if "cache" in out:
+        print(f"cache: {paths.cache} ({out['cache']['samples']} samples)")
+    if "inspect" in out:
+        print(f"inspect: {out['inspect']['recording']} (open with `rerun <file>`), preview {out['inspect']['preview']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,218 @@
+"""LeRobot v3.0 dataset folders, read with lerobot's own ``LeRobotDataset`` (offline).
+
+The dataset config maps features to meanings (``source.fields`` and ``source.cameras``):
+
+    source:
+      type: lerobot
+      root: /data/libero_10            # the folder holding meta/info.json
+      repo_id: null                     # default: "local/<folder name>"
+      episodes: null                    # a list of episode indices, or all
+      fields:
+        joint_positions: observation.state   # joint vector; entries are matched to the robot's joints by name
+        gripper: null                        # per-arm gripper feature; null: from the gripper joints in the state
+        gripper_range: [0.0, 1.0]            # the feature's values fully open and fully closed
+        tcp_pose: null                       # the dataset's own EE pose (x y z qx qy qz qw per arm, base frame)
+        T_world_base: null                   # per-frame 4x4 base pose; null: `base_pose` (identity by default)
+        action: action
+      base_pose: null
+      cameras:
+        front: {rgb: observation.images.front, depth: null, K: null, T_world_cam: null}
+
+A camera whose ``K`` / ``T_world_cam`` feature is null takes them from its calibration file
+(``cameras.<name>.calibration`` in the dataset config).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig
+
+from dexbev.data.episode import CameraFrames, Episode
+from dexbev.data.store import read_parquet
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+
+class LeRobotSource:
+    """One LeRobot v3.0 dataset folder as canonical episodes (calibration is applied by ``ingest``)."""
+
+    def __init__(self, source: DictConfig, robot, episode_meta: dict[int, dict] | None = None):
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        self.cfg = source
+        self.robot = robot
+        self.root = Path(str(source.root)).expanduser()
+        info = self.root / "meta" / "info.json"
+        if not info.exists():
+            raise FileNotFoundError(f"{self.root}: not a LeRobot dataset folder (no meta/info.json)")
+        for path in sorted((self.root / "data").rglob("*.parquet")) + sorted((self.root / "meta").rglob("*.parquet")):
+            read_parquet(path, columns=[])  # a corrupt or empty file is named here, before lerobot tries the Hub
+        repo_id = source.get("repo_id") or f"local/{self.root.name}"
+        try:
+            self.dataset = LeRobotDataset(repo_id, root=self.root, video_backend="pyav")
+        except Exception as err:
+            raise ValueError(f"{self.root}: lerobot could not open the dataset: {err}") from err
+        self.features = self.dataset.meta.features
+        self.episode_meta = episode_meta or {}
+        fields = source.get("fields") or {}
+        self.fields = {k: fields.get(k) for k in ("joint_positions", "gripper", "tcp_pose", "T_world_base", "action")}
+        self.gripper_range = tuple(float(x) for x in fields.get("gripper_range", (0.0, 1.0)))
+        self.camera_fields = {name: dict(spec) for name, spec in (source.get("cameras") or {}).items()}
+        self._check_features()
+        self._joint_index = self._resolve_joints()
+        eps = self.dataset.meta.episodes
+        self._ranges = {
+            int(e): (int(a), int(b))
+            for e, a, b in zip(eps["episode_index"], eps["dataset_from_index"], eps["dataset_to_index"])
+        }
+        wanted = source.get("episodes")
+        self._indices = sorted(self._ranges) if wanted is None else [int(i) for i in wanted]
+        unknown = [i for i in self._indices if i not in self._ranges]
+        if unknown:
+            raise ValueError(f"{self.root}: episodes {unknown} are not in the dataset (it has {len(self._ranges)})")
+
+    @property
+    def fps(self) -> float:
+        return float(self.dataset.meta.fps)
+
+    @property
+    def location(self) -> str:
+        return str(self.root)
+
+    def episode_indices(self) -> list[int]:
+        return list(self._indices)
+
+    def camera_specs(self) -> dict[str, dict]:
+        specs = {}
+        for name, spec in self.camera_fields.items():
+            h, w = _image_hw(self.features[spec["rgb"]])
+            specs[name] = {"height": int(h), "width": int(w), "depth": bool(spec.get("depth"))}
+        return specs
+
+    def describe(self) -> dict:
+        return {
+            "joint_names": self.robot.joint_names if self._joint_index is not None else None,
+            "action_dim": int(np.prod(self.features[self.fields["action"]]["shape"])) if self.fields["action"] else None,
+            "has_tcp_pose": bool(self.fields["tcp_pose"]),
+            "has_base": True,
+        }
+
+    def _check_features(self):
+        wanted = [v for v in self.fields.values() if v]
+        for name, spec in self.camera_fields.items():
+            if not spec.get("rgb"):
+                raise ValueError(f"{self.root}: camera '{name}' has no rgb feature in the config")
+            wanted += [v for k, v in spec.items() if k in ("rgb", "depth", "K", "T_world_cam") and v]
+        missing = [f for f in wanted if f not in self.features]
+        if missing:
+            raise ValueError(
+                f"{self.root}: features {missing} named in the dataset config are not in meta/info.json "
+                f"(it has {sorted(self.features)})"
+            )
+        if not self.camera_fields:
+            raise ValueError(f"{self.root}: the dataset config maps no cameras (source.cameras)")
+
+    def _resolve_joints(self) -> np.ndarray | None:
+        key = self.fields["joint_positions"]
+        if not key:
+            return None
+        names = self.features[key].get("names")
+        if isinstance(names, dict):
+            names = next(iter(names.values()))
+        wanted = self.robot.joint_names
+        if names and all(j in names for j in wanted):
+            return np.array([names.index(j) for j in wanted])
+        size = int(np.prod(self.features[key]["shape"]))
+        if size >= len(wanted) and self.cfg.get("fields", {}).get("joint_order") == "positional":
+            return np.arange(len(wanted))
+        raise ValueError(
+            f"{self.root}: feature {key!r} names {names} do not contain the robot '{self.robot.name}' joints {wanted}; "
+            "set source.fields.joint_order: positional if its first entries are those joints in order"
+        )
+
+    def read(self, index: int) -> Episode:
+        start, stop = self._ranges[index]
+        items = [self.dataset[i] for i in range(start, stop)]
+        where = f"{self.root} episode {index}"
+
+        def stack(key, dtype=np.float64):
+            return np.stack([np.asarray(it[key], dtype=dtype) for it in items])
+
+        n_arms = len(self.robot.arms)
+        joints = stack(self.fields["joint_positions"])[:, self._joint_index] if self._joint_index is not None else None
+        if self.fields["gripper"]:
+            lo, hi = self.gripper_range
+            gripper = np.clip((stack(self.fields["gripper"]).reshape(len(items), -1) - lo) / (hi - lo), 0.0, 1.0)
+        elif joints is not None:
+            gripper = self._gripper_from_state(stack(self.fields["joint_positions"]), where)
+        else:
+            raise ValueError(f"{where}: no gripper feature and no joint state to read the gripper from")
+        if gripper.shape[1] != n_arms:
+            raise ValueError(f"{where}: gripper has {gripper.shape[1]} values per frame, robot has {n_arms} arms")
+        tcp = stack(self.fields["tcp_pose"]).reshape(len(items), n_arms, 7) if self.fields["tcp_pose"] else None
+        if self.fields["T_world_base"]:
+            base = stack(self.fields["T_world_base"]).reshape(len(items), 4, 4)
+        else:
+            base = np.broadcast_to(np.asarray(self.cfg.get("base_pose") or np.eye(4), np.float64), (len(items), 4, 4)).copy()
+        cameras = {name: self._camera(items, name, spec) for name, spec in self.camera_fields.items()}
+        return Episode(
+            index=index,
+            timestamps=stack("timestamp"),
+            tasks=[it["task"] for it in items],
+            gripper=gripper,
+            cameras=cameras,
+            joint_positions=joints,
+            tcp_pose=tcp,
+            T_ref_base=base,
+            action=stack(self.fields["action"], np.float32).reshape(len(items), -1) if self.fields["action"] else None,
+            meta=dict(self.episode_meta.get(index, {})),
+        )
+
+    def _gripper_from_state(self, state: np.ndarray, where: str) -> np.ndarray:
+        key = self.fields["joint_positions"]
+        names = self.features[key].get("names") or []
+        cols = []
+        for arm in self.robot.arms.values():
+            if arm.gripper.joint not in names:
+                raise ValueError(f"{where}: no gripper feature, and {key!r} has no joint {arm.gripper.joint!r}")
+            cols.append(arm.gripper.normalise(state[:, names.index(arm.gripper.joint)]))
+        return np.stack(cols, axis=1)
+
+    def _camera(self, items, name, spec) -> CameraFrames:
+        rgb = np.stack([_to_uint8_hwc(it[spec["rgb"]]) for it in items])
+        depth = None
+        if spec.get("depth"):
+            depth = np.stack([np.asarray(it[spec["depth"]]) for it in items])
+            depth = depth.reshape(depth.shape[0], *depth.shape[-2:]) if depth.ndim == 4 else depth
+        n = len(items)
+        K = np.stack([np.asarray(it[spec["K"]], np.float64) for it in items]) if spec.get("K") else np.full((n, 3, 3), np.nan)
+        T = (
+            np.stack([np.asarray(it[spec["T_world_cam"]], np.float64) for it in items])
+            if spec.get("T_world_cam")
+            else np.full((n, 4, 4), np.nan)
+        )
+        return CameraFrames(rgb, depth, K.reshape(n, 3, 3), T.reshape(n, 4, 4))
+
+
+def _to_uint8_hwc(image) -> np.ndarray:
+    """lerobot yields float CHW in [0, 1] (decoded from uint8), so this inverts it exactly."""
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[0] in (1, 3) and a.shape[-1] not in (1, 3):
+        a = np.moveaxis(a, 0, -1)
+    if a.dtype != np.uint8:
+        a = np.clip(np.rint(a.astype(np.float32) * 255.0), 0, 255).astype(np.uint8)
+    if a.shape[-1] == 1:
+        a = np.repeat(a, 3, axis=-1)
+    return np.ascontiguousarray(a)
+
+
+def _image_hw(feature: dict) -> tuple[int, int]:
+    """(height, width) of an image or video feature, whichever axis order its names declare."""
+    names = list(feature.get("names") or ["height", "width", "channels"])
+    shape = feature["shape"]
+    if names[:1] == ["channels"]:
+        return shape[1], shape[2]
+    return shape[0], shape[1]

@@ -1,0 +1,90 @@
+"""Sim-born datasets: generated on demand by ``dexbev.sim.generate``, then read as LeRobot datasets.
+
+    source:
+      type: sim
+      task: lift               # conf/benchmark/<task>.yaml
+      condition: camera+layout
+      n_episodes: 4
+      seed: 0
+      image_size: [128, 128]
+
+The generated folder lives under the work directory and is reused while the generator config is
+unchanged (``meta/dexbev_generate.json``); any change regenerates it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from dexbev.config import load_config
+from dexbev.data.sources.lerobot import LeRobotSource
+
+
+def generator_config(source: DictConfig, robot: str, out_dir: Path, name: str) -> DictConfig:
+    overrides = [
+        f"robot={robot}",
+        f"task={source.task}",
+        f"condition={source.get('condition', 'official')}",
+        f"n_episodes={int(source.n_episodes)}",
+        f"seed={int(source.get('seed', 0))}",
+        f"out_dir={out_dir}",
+        f"repo_id=dexbev/{name}",
+    ]
+    if source.get("image_size"):
+        h, w = source.image_size
+        overrides.append(f"image_size=[{int(h)},{int(w)}]")
+    return load_config("generate", overrides)
+
+
+def sim_dataset(source: DictConfig, robot: str, work_dir: Path, name: str) -> Path:
+    """The generated LeRobot folder for this source config, generating it when missing or stale."""
+    from dexbev.sim.generate import generate
+
+    cfg = generator_config(source, robot, Path(work_dir), name)
+    root = Path(work_dir) / "dexbev" / name
+    stamp = root / "meta" / "dexbev_generate.json"
+    wanted = OmegaConf.to_container(cfg, resolve=True)
+    if stamp.exists() and {**json.loads(stamp.read_text()), "overwrite": wanted["overwrite"]} == wanted:
+        return root
+    return generate(OmegaConf.merge(cfg, {"overwrite": True}))
+
+
+def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotSource:
+    root = sim_dataset(source, robot.name, work_dir, name)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    cameras = {}
+    for key in info["features"]:
+        if key.startswith("observation.images."):
+            cam = key.removeprefix("observation.images.")
+            cameras[cam] = {
+                "rgb": key,
+                "depth": f"observation.depth.{cam}",
+                "K": f"observation.camera.{cam}.K",
+                "T_world_cam": f"observation.camera.{cam}.T_world_cam",
+            }
+    mapping = OmegaConf.create({
+        "type": "lerobot",
+        "root": str(root),
+        "repo_id": f"dexbev/{name}",
+        "fields": {
+            "joint_positions": "observation.state",
+            "gripper": "observation.gripper",
+            "tcp_pose": "observation.tcp_pose",
+            "T_world_base": "observation.T_world_base",
+            "action": "action",
+        },
+        "cameras": cameras,
+    })
+    episode_meta = {}
+    for line in (root / "meta" / "dexbev_episodes.jsonl").read_text().splitlines():
+        e = json.loads(line)
+        if e["kept"]:
+            episode_meta[int(e["episode_index"])] = {k: e[k] for k in ("seed", "speed_factor", "perturbation", "steps")}
+    generated = OmegaConf.to_container(generator_config(source, robot.name, Path(work_dir), name), resolve=True)
+    for meta in episode_meta.values():
+        meta["sim"] = {"task": generated["task"], "condition": generated["condition"], "robot": robot.name,
+                       "image_size": generated["image_size"]}
+    return LeRobotSource(mapping, robot, episode_meta)
