@@ -53,3 +53,12 @@ def config_hash(cfg: DictConfig | dict, *upstream: str) -> str:
     data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else cfg
     text = json.dumps([data, list(upstream)], sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def replace_sections(cfg: DictConfig, **sections) -> DictConfig:
+    """A read-only copy of ``cfg`` with whole top-level sections replaced (e.g. another ``source``)."""
+    data = OmegaConf.to_container(cfg, resolve=True)
+    data.update(sections)
+    out = OmegaConf.create(data)
+    OmegaConf.set_readonly(out, True)
+    return out

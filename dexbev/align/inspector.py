@@ -4,8 +4,8 @@ The recording (``<out>/<dataset>.rrd``, open it with ``rerun <file>``) holds, in
 on a ``frame`` timeline: every camera's coloured point cloud, its frustum (pinhole) with its image,
 the TCP frames and trajectories, the RoI box and the BEV image. A misaligned camera shows as a
 cloud that does not overlap the others; correct it with ``cameras.<name>.extrinsic_override``
-in the dataset config (``{translation: [x, y, z], rotation_deg: [rx, ry, rz]}`` in the world frame,
-or an absolute ``T_world_cam``), rerun the aligned stage and the inspector, and look again. The
+in the dataset config (a nudge ``{translation: [x, y, z], rotation_deg: [rx, ry, rz]}``: turn the camera
+about its own centre, then move it, both along the world axes; or an absolute ``T_world_cam``), rerun the aligned stage and the inspector, and look again. The
 override is recorded in the aligned store's provenance and named in the recording.
 """
 

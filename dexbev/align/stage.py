@@ -29,7 +29,7 @@ from dexbev.align.timeline import align_timeline, coefficient_of_variation
 from dexbev.data.episode import CameraFrames, Episode
 from dexbev.data.ingest import camera_settings, stage_hash
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
-from dexbev.geometry.se3 import invert_transform, make_transform, poses_to_transforms, transforms_to_poses
+from dexbev.geometry.se3 import invert_transform, poses_to_transforms, transforms_to_poses
 from dexbev.robots import Robot, robot_from_config
 
 #: The parts of a dataset config the aligned stage depends on (plus the raw store's hash).
@@ -70,7 +70,9 @@ def dataset_roi(cfg: DictConfig, first: Episode) -> tuple[dict | None, str]:
 
 
 def apply_overrides(cfg: DictConfig, ep: Episode) -> dict:
-    """Manual extrinsic overrides in the world frame: ``{T_world_cam: 4x4}`` or ``{translation, rotation_deg}``."""
+    """Manual extrinsic overrides: an absolute ``{T_world_cam: 4x4}``, or a nudge ``{translation, rotation_deg}``
+    that turns the camera about its own centre (xyz Euler angles about the world axes) and then moves it
+    along the world axes."""
     applied = {}
     for cam, frames in ep.cameras.items():
         override = camera_settings(cfg, cam).get("extrinsic_override")
@@ -81,12 +83,15 @@ def apply_overrides(cfg: DictConfig, ep: Episode) -> dict:
             frames.T_ref_cam = np.broadcast_to(T, frames.T_ref_cam.shape).copy()
             applied[cam] = {"T_world_cam": T.tolist()}
         else:
-            delta = make_transform(
-                Rotation.from_euler("xyz", list(override.get("rotation_deg", [0, 0, 0])), degrees=True).as_matrix(),
-                list(override.get("translation", [0, 0, 0])),
-            )
-            frames.T_ref_cam = delta @ frames.T_ref_cam  # applied in the world frame, about the world origin
-            applied[cam] = {"T_world_delta": delta.tolist()}
+            # A nudge as one makes it in a 3D viewer: turn the camera about its own centre (world axes),
+            # then move it along the world axes.
+            R = Rotation.from_euler("xyz", list(override.get("rotation_deg", [0, 0, 0])), degrees=True).as_matrix()
+            t = np.asarray(override.get("translation", [0, 0, 0]), np.float64)
+            T = frames.T_ref_cam.copy()
+            T[:, :3, :3] = R @ T[:, :3, :3]
+            T[:, :3, 3] += t
+            frames.T_ref_cam = T
+            applied[cam] = {"rotation_deg": list(override.get("rotation_deg", [0, 0, 0])), "translation": t.tolist()}
     return applied
 
 

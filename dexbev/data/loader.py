@@ -48,7 +48,8 @@ class BevCacheDataset(torch.utils.data.Dataset):
             remap = np.array([self.tasks.index(t) for t in idx["tasks"]], np.int32)
             for shard in idx["shards"]:
                 folder = Path(root) / shard["dir"]
-                self._shards.append({k: np.load(folder / f"{k}.npy", mmap_mode="r") for k in wanted})
+                # Plain ndarray views of the maps: indexing a np.memmap subclass costs more than the copy.
+                self._shards.append({k: np.load(folder / f"{k}.npy", mmap_mode="r").view(np.ndarray) for k in wanted})
                 self._task_map.append(remap)
                 counts.append(shard["samples"])
         self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)

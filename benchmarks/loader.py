@@ -1,0 +1,109 @@
+"""BEV-cache loader throughput on one core, printed as a table (median of repeats; ratio vs references).
+
+    .venv/bin/python benchmarks/loader.py [--repeats 5] [--storage outputs/bench]
+
+It builds (once, then reuses) a sim dataset through the real stages at 224x224 camera images and
+``cache.view_size=[224, 224]``, then times ``BevCacheDataset.__getitem__`` in a shuffled order:
+
+* BEV-only samples (BEV RGB + height, proprio, arm mask, action chunk, task id);
+* full samples (plus every camera's RGB, float16 vertex map, K and T_bev_cam);
+* the memory-copy bound of each: bytes per sample / ``np.copyto`` bandwidth (256 MiB buffers);
+* lerobot's ``LeRobotDataset.__getitem__`` on the same frames of the source dataset.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[var] = "1"
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+torch.set_num_threads(1)
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+from dexbev.data.loader import BevCacheDataset  # noqa: E402
+from dexbev.data.pipeline import DatasetPaths, run  # noqa: E402
+
+OVERRIDES = ["source.n_episodes=2", "source.image_size=[224,224]", "cache.view_size=[224,224]"]
+
+
+def copy_bandwidth(repeats: int, size: int = 256 << 20) -> float:
+    """Bytes per second of ``np.copyto`` between two preallocated buffers (median)."""
+    src = np.ones(size, np.uint8)
+    dst = np.empty_like(src)
+    np.copyto(dst, src)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        np.copyto(dst, src)
+        times.append(time.perf_counter() - t)
+    return size / float(np.median(times))
+
+
+def samples_per_second(ds, order: np.ndarray, repeats: int) -> float:
+    for i in order:  # warm the page cache and the maps
+        ds[int(i)]
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for i in order:
+            ds[int(i)]
+        times.append(time.perf_counter() - t)
+    return len(order) / float(np.median(times))
+
+
+def sample_bytes(ds) -> int:
+    return int(sum(v.numel() * v.element_size() for v in ds[0].values()))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--storage", default="outputs/bench")
+    args = parser.parse_args(argv)
+    from pathlib import Path
+
+    storage = Path(args.storage)
+    run("sim_lift_panda", storage, OVERRIDES, stages=("raw", "aligned", "cache"), progress=True)
+    paths = DatasetPaths(storage, "sim_lift_panda")
+    bev = BevCacheDataset(paths.cache)
+    full = BevCacheDataset(paths.cache, views=True)
+    rng = np.random.default_rng(0)
+    order = rng.permutation(len(bev))
+    bandwidth = copy_bandwidth(args.repeats * 4)
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    source = paths.work / "sources" / "dexbev" / "sim_lift_panda"
+    lerobot = LeRobotDataset("dexbev/sim_lift_panda", root=source, video_backend="pyav")
+    lerobot_order = order[: min(len(order), 200)]
+
+    rows = []
+    for name, ds in (("BEV-only sample", bev), ("full sample (BEV + 2 views + vertex maps)", full)):
+        rate = samples_per_second(ds, order, args.repeats)
+        nbytes = sample_bytes(ds)
+        bound = bandwidth / nbytes
+        rows.append((name, rate, nbytes, bound))
+    lerobot_rate = samples_per_second(lerobot, lerobot_order, max(1, args.repeats // 2))
+
+    print(f"\nLoader throughput, one core, {len(bev)} samples, median of {args.repeats} shuffled passes")
+    print(f"np.copyto bandwidth: {bandwidth / 1e9:.2f} GB/s\n")
+    print("| samples | per s | bytes/sample | copy bound per s | time / copy bound | vs lerobot __getitem__ |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name, rate, nbytes, bound in rows:
+        print(f"| {name} | {rate:,.0f} | {nbytes:,} | {bound:,.0f} | {bound / rate:.2f} | {rate / lerobot_rate:.0f}x |")
+    print(f"| lerobot LeRobotDataset.__getitem__, same frames (decoded images) | {lerobot_rate:,.0f} | | | | 1x |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
