@@ -5,7 +5,7 @@ export MUJOCO_GL ?= egl
 export WANDB_MODE ?= offline
 export HF_HUB_OFFLINE ?= 1
 
-.PHONY: setup demo test test-slow bench lock clean
+.PHONY: setup demo test test-slow bench data lock clean
 
 setup:
 	@scripts/bootstrap.sh
@@ -21,6 +21,12 @@ test-slow: setup
 
 bench: setup
 	$(PY) benchmarks/geometry.py $(ARGS)
+	$(PY) benchmarks/loader.py
+
+# One dataset through raw -> aligned -> BEV cache -> inspector: `make data DATASET=sim_lift_ur5e`.
+DATASET ?= sim_lift_panda
+data: setup
+	$(PY) -m dexbev.data.pipeline $(DATASET) $(ARGS)
 
 lock:
 	@scripts/lock.sh

@@ -66,6 +66,7 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
     specs = source.camera_specs()
     calibrations = {**(source.calibrations() if hasattr(source, "calibrations") else {}), **_calibrations(cfg, specs)}
     depth_scale = {cam: float(camera_settings(cfg, cam).get("depth_scale", 1.0)) for cam in specs}
+    mounts = {cam: _mount(cfg, cam, robot) for cam in specs}
     cameras = {}
     for cam, spec in specs.items():
         calib = calibrations.get(cam)
@@ -75,6 +76,7 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
             "depth_scale": depth_scale[cam],
             "calibration": calib.provenance if calib else {"format": "per-frame dataset fields", "source": source.location},
             "undistorted": bool(calib and calib.distorted),
+            "mount": mounts[cam],
         }
     facts = source.describe()
     info = DatasetInfo(
@@ -90,7 +92,7 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
             continue
         ep = source.read(index)
         _to_metres(ep, depth_scale, source.location)
-        _apply_calibration(ep, calibrations, source.location)
+        _apply_calibration(ep, calibrations, mounts, robot, source.location)
         ep.validate(source.location, plausible)
         writer.write(ep)
     return writer.commit()
@@ -128,7 +130,37 @@ def _to_metres(ep: Episode, depth_scale: dict, location: str) -> None:
             frames.depth = frames.depth.astype(np.float32, copy=False)
 
 
-def _apply_calibration(ep: Episode, calibrations: dict[str, Calibration], location: str) -> None:
+def _mount(cfg: DictConfig, camera: str, robot: Robot) -> str:
+    """Where a calibration file's extrinsics are expressed: world, base, or tcp[:<arm>] (a wrist camera)."""
+    mount = str(camera_settings(cfg, camera).get("mount", "world"))
+    kind, _, arm = mount.partition(":")
+    if kind not in ("world", "base", "tcp") or (arm and arm not in robot.arms):
+        raise ValueError(f"dataset '{cfg.name}' camera '{camera}': mount must be world, base or tcp[:<arm>] "
+                         f"(arms {robot.arm_names}), got {mount!r}")
+    return f"tcp:{arm or robot.arm_names[0]}" if kind == "tcp" else kind
+
+
+def _T_world_mount(ep: Episode, mount: str, robot: Robot) -> np.ndarray:
+    """(T, 4, 4) pose of a camera mount in the world frame: the base, or an arm's TCP (FK, else the EE field)."""
+    from dexbev.geometry.se3 import poses_to_transforms
+
+    if mount == "world":
+        return np.broadcast_to(np.eye(4), (ep.n_frames, 4, 4))
+    base = ep.T_ref_base if ep.T_ref_base is not None else np.broadcast_to(np.eye(4), (ep.n_frames, 4, 4))
+    if mount == "base":
+        return base
+    arm = mount.split(":", 1)[1]
+    if ep.joint_positions is not None:
+        T_base_tcp = robot.fk(ep.joint_positions)[arm]
+    elif ep.tcp_pose is not None:
+        T_base_tcp = poses_to_transforms(ep.tcp_pose[:, robot.arm_names.index(arm)])
+    else:
+        raise ValueError(f"episode {ep.index}: a camera mounted on the TCP needs joint positions or an EE pose")
+    return base @ T_base_tcp
+
+
+def _apply_calibration(ep: Episode, calibrations: dict[str, Calibration], mounts: dict[str, str], robot: Robot,
+                       location: str) -> None:
     for cam, frames in ep.cameras.items():
         calib = calibrations.get(cam)
         if calib is None:
@@ -140,8 +172,8 @@ def _apply_calibration(ep: Episode, calibrations: dict[str, Calibration], locati
                     )
             continue
         frames.K = np.broadcast_to(calib.K, frames.K.shape).copy()
-        if calib.T_world_cam is not None:
-            frames.T_ref_cam = np.broadcast_to(calib.T_world_cam, frames.T_ref_cam.shape).copy()
+        if calib.T_world_cam is not None:  # for a mounted camera, the file's extrinsics are T_mount_cam
+            frames.T_ref_cam = _T_world_mount(ep, mounts[cam], robot) @ calib.T_world_cam
         elif not np.all(np.isfinite(frames.T_ref_cam)):
             raise ValueError(f"{location} episode {ep.index} camera '{cam}': calibration {calib.provenance['file']} has no "
                              "extrinsics and the data has none")

@@ -10,8 +10,11 @@ The dataset config maps features to meanings (``source.fields`` and ``source.cam
       fields:
         joint_positions: observation.state   # joint vector; entries are matched to the robot's joints by name
         gripper: null                        # per-arm gripper feature; null: from the gripper joints in the state
+        gripper_slice: null                  # [start, stop]: the gripper entries of that feature (default: all)
         gripper_range: [0.0, 1.0]            # the feature's values fully open and fully closed
-        tcp_pose: null                       # the dataset's own EE pose (x y z qx qy qz qw per arm, base frame)
+        tcp_pose: null                       # the dataset's own EE pose per arm, in the base frame
+        tcp_pose_slice: null                 # [start, stop] of the pose entries in that feature (default: all)
+        tcp_pose_format: xyz_quat_xyzw       # xyz_quat_xyzw | xyz_quat_wxyz | xyz_axis_angle | xyz_euler_xyz
         T_world_base: null                   # per-frame 4x4 base pose; null: `base_pose` (identity by default)
         action: action
       base_pose: null
@@ -60,6 +63,11 @@ class LeRobotSource:
         fields = source.get("fields") or {}
         self.fields = {k: fields.get(k) for k in ("joint_positions", "gripper", "tcp_pose", "T_world_base", "action")}
         self.gripper_range = tuple(float(x) for x in fields.get("gripper_range", (0.0, 1.0)))
+        self.gripper_slice = fields.get("gripper_slice")
+        self.tcp_slice = fields.get("tcp_pose_slice")
+        self.tcp_format = str(fields.get("tcp_pose_format", "xyz_quat_xyzw"))
+        if self.tcp_format not in POSE_FORMATS:
+            raise ValueError(f"{self.root}: tcp_pose_format must be one of {sorted(POSE_FORMATS)}, got {self.tcp_format!r}")
         self.camera_fields = {name: dict(spec) for name, spec in (source.get("cameras") or {}).items()}
         self._check_features()
         self._joint_index = self._resolve_joints()
@@ -145,14 +153,18 @@ class LeRobotSource:
         joints = stack(self.fields["joint_positions"])[:, self._joint_index] if self._joint_index is not None else None
         if self.fields["gripper"]:
             lo, hi = self.gripper_range
-            gripper = np.clip((stack(self.fields["gripper"]).reshape(len(items), -1) - lo) / (hi - lo), 0.0, 1.0)
+            raw = _sliced(stack(self.fields["gripper"]).reshape(len(items), -1), self.gripper_slice)
+            gripper = np.clip((raw - lo) / (hi - lo), 0.0, 1.0)
         elif joints is not None:
             gripper = self._gripper_from_state(stack(self.fields["joint_positions"]), where)
         else:
             raise ValueError(f"{where}: no gripper feature and no joint state to read the gripper from")
         if gripper.shape[1] != n_arms:
             raise ValueError(f"{where}: gripper has {gripper.shape[1]} values per frame, robot has {n_arms} arms")
-        tcp = stack(self.fields["tcp_pose"]).reshape(len(items), n_arms, 7) if self.fields["tcp_pose"] else None
+        tcp = None
+        if self.fields["tcp_pose"]:
+            raw = _sliced(stack(self.fields["tcp_pose"]).reshape(len(items), -1), self.tcp_slice)
+            tcp = pose7(raw.reshape(len(items), n_arms, -1), self.tcp_format, where)
         if self.fields["T_world_base"]:
             base = stack(self.fields["T_world_base"]).reshape(len(items), 4, 4)
         else:
@@ -195,6 +207,32 @@ class LeRobotSource:
             else np.full((n, 4, 4), np.nan)
         )
         return CameraFrames(rgb, depth, K.reshape(n, 3, 3), T.reshape(n, 4, 4))
+
+
+#: EE pose layouts found in public datasets -> entries per arm.
+POSE_FORMATS = {"xyz_quat_xyzw": 7, "xyz_quat_wxyz": 7, "xyz_axis_angle": 6, "xyz_euler_xyz": 6}
+
+
+def pose7(raw: np.ndarray, fmt: str, where: str) -> np.ndarray:
+    """(T, A, k) poses in ``fmt`` -> (T, A, 7) ``[x, y, z, qx, qy, qz, qw]``."""
+    from scipy.spatial.transform import Rotation
+
+    if raw.shape[-1] != POSE_FORMATS[fmt]:
+        raise ValueError(f"{where}: tcp_pose has {raw.shape[-1]} entries per arm; format {fmt} needs {POSE_FORMATS[fmt]}")
+    rot = raw[..., 3:].reshape(-1, raw.shape[-1] - 3)
+    if fmt == "xyz_quat_xyzw":
+        q = rot
+    elif fmt == "xyz_quat_wxyz":
+        q = rot[:, [1, 2, 3, 0]]
+    elif fmt == "xyz_axis_angle":
+        q = Rotation.from_rotvec(rot).as_quat()
+    else:
+        q = Rotation.from_euler("xyz", rot).as_quat()
+    return np.concatenate([raw[..., :3], q.reshape(raw.shape[:-1] + (4,))], axis=-1)
+
+
+def _sliced(values: np.ndarray, bounds) -> np.ndarray:
+    return values if bounds is None else values[:, int(bounds[0]):int(bounds[1])]
 
 
 def _to_uint8_hwc(image) -> np.ndarray:
