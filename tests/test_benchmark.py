@@ -122,3 +122,14 @@ def test_bad_benchmark_arguments_are_refused(lift):
         BenchmarkEnv("lift", "panda_pair")
     with pytest.raises(ValueError, match="unknown task"):
         BenchmarkEnv("juggle", "panda")
+
+
+def test_a_two_arm_robot_moves_as_one_body_under_layout_mutation():
+    """Both bases take one rigid motion, so FK from the robot model still matches the live sim."""
+    with BenchmarkEnv("two_arm_lift", "panda_pair") as env:
+        for seed in (3, 4):
+            obs = env.reset(seed, "layout", render=False)
+            assert np.abs(env.perturbation.base.rotation_deg).max() > 0.5
+            fk = env.robot.fk(obs["joint_positions"])
+            for arm, T in obs["T_base_tcp"].items():
+                np.testing.assert_allclose(fk[arm], T, atol=1e-6)

@@ -35,7 +35,8 @@ def _roi_box(store: EpisodeStore, T_world_bev: np.ndarray):
     if not roi:
         return None
     c = transform_points(invert_transform(T_world_bev), np.asarray(roi["center"], np.float64))
-    return c, np.asarray(roi["size"], np.float64) / 2.0, float(roi.get("yaw_deg", 0.0) or 0.0)
+    heading = np.rad2deg(np.arctan2(T_world_bev[1, 0], T_world_bev[0, 0]))  # both frames are z-up: yaws subtract
+    return c, np.asarray(roi["size"], np.float64) / 2.0, float(roi.get("yaw_deg", 0.0) or 0.0) - heading
 
 
 def write_inspection(cfg: DictConfig, store: EpisodeStore, out_dir: str | Path, episode: int = 0,
@@ -46,9 +47,24 @@ def write_inspection(cfg: DictConfig, store: EpisodeStore, out_dir: str | Path, 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     ep = store.read(episode)
+    recording = out_dir / f"{store.info.name}.rrd"
+    with atomic_path(recording) as tmp:
+        rec = rr.RecordingStream("dexbev-alignment", recording_id=f"{store.info.name}-{store.info.config_hash}")
+        rec.save(str(tmp))  # the file sink first, so nothing is buffered in memory
+        _log_episode(rec, cfg, store, ep, frame_stride, max_points)
+        rec.flush()
+        rec.disconnect()
+    roi = _roi_box(store, np.asarray(ep.meta["T_world_bev"]))
+    preview = write_preview(cfg, store, ep, out_dir / f"{store.info.name}_preview.png", roi)
+    return {"recording": str(recording), "preview": str(preview), "episode": int(ep.index),
+            "overrides": ep.meta.get("extrinsic_overrides", {})}
+
+
+def _log_episode(rec, cfg: DictConfig, store: EpisodeStore, ep, frame_stride: int, max_points: int) -> None:
+    import rerun as rr
+
     T_world_bev = np.asarray(ep.meta["T_world_bev"])
     overrides = ep.meta.get("extrinsic_overrides", {})
-    rec = rr.RecordingStream("dexbev-alignment", recording_id=f"{store.info.name}-{store.info.config_hash}")
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     roi = _roi_box(store, T_world_bev)
     if roi is not None:
@@ -92,13 +108,6 @@ def write_inspection(cfg: DictConfig, store: EpisodeStore, out_dir: str | Path, 
         views = _views(ep, f)
         if views:
             rec.log("bev", rr.Image(bev_from_views(views, grid).rgb))
-    recording = out_dir / f"{store.info.name}.rrd"
-    with atomic_path(recording) as tmp:
-        rec.save(str(tmp))
-        rec.flush()
-        rec.disconnect()
-    preview = write_preview(cfg, store, ep, out_dir / f"{store.info.name}_preview.png", roi)
-    return {"recording": str(recording), "preview": str(preview), "episode": int(ep.index), "overrides": overrides}
 
 
 def write_preview(cfg: DictConfig, store: EpisodeStore, ep, path: Path, roi) -> Path:

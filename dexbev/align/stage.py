@@ -33,12 +33,13 @@ from dexbev.geometry.se3 import invert_transform, poses_to_transforms, transform
 from dexbev.robots import Robot, robot_from_config
 
 #: The parts of a dataset config the aligned stage depends on (plus the raw store's hash).
-ALIGNED_KEYS = ("robot", "bev", "alignment", "temporal", "cameras", "cache")
+ALIGNED_KEYS = ("robot", "bev", "alignment", "temporal", "cameras")
 
 
 def aligned_hash(cfg: DictConfig, raw_hash: str) -> str:
-    # The cache's chunk settings enter through the chunk statistics recorded here.
-    return stage_hash(cfg, ALIGNED_KEYS, raw_hash)
+    # The chunk settings enter through the chunk statistics recorded here; the rest of `cache` does not.
+    chunk = f"chunk={int(cfg.cache.chunk_steps)}x{float(cfg.cache.chunk_spacing_s)}"
+    return stage_hash(cfg, ALIGNED_KEYS, raw_hash, chunk)
 
 
 def episode_bev_frame(cfg: DictConfig, ep: Episode, roi: dict | None) -> np.ndarray:
@@ -60,39 +61,43 @@ def dataset_roi(cfg: DictConfig, first: Episode) -> tuple[dict | None, str]:
         return OmegaConf.to_container(roi, resolve=True), "configured"
     if roi is None and cfg.bev.frame != "roi_bottom_center":
         return None, "none"
-    clouds = [
-        cloud_in_bev([cam.depth[0]], cam.K[0], cam.T_ref_cam[0]) for cam in first.cameras.values()
-        if cam.depth is not None and cam.is_static()
-    ]
-    if not clouds:
-        raise ValueError(f"dataset '{cfg.name}': an RoI can only be suggested from static cameras with depth; set bev.roi")
-    return suggest_roi(np.concatenate(clouds)), "suggested from episode %d (RANSAC table plane)" % first.index
+    # One camera, the ICP reference: the others may still be misaligned at this point.
+    static = [name for name, cam in first.cameras.items() if cam.depth is not None and cam.is_static()]
+    reference = cfg.alignment.icp.get("reference") or (static[0] if static else None)
+    if reference is None or first.cameras[reference].depth is None:
+        raise ValueError(f"dataset '{cfg.name}': an RoI can only be suggested from a static camera with depth; set bev.roi")
+    poses, _ = overridden_extrinsics(cfg, first)
+    cam = first.cameras[reference]
+    roi = suggest_roi(cloud_in_bev([cam.depth[0]], cam.K[0], poses[reference][0]))
+    return roi, f"suggested from camera '{reference}' in episode {first.index} (RANSAC table plane)"
 
 
-def apply_overrides(cfg: DictConfig, ep: Episode) -> dict:
-    """Manual extrinsic overrides: an absolute ``{T_world_cam: 4x4}``, or a nudge ``{translation, rotation_deg}``
-    that turns the camera about its own centre (xyz Euler angles about the world axes) and then moves it
-    along the world axes."""
-    applied = {}
+def overridden_extrinsics(cfg: DictConfig, ep: Episode) -> tuple[dict[str, np.ndarray], dict]:
+    """Camera poses ``T_world_cam`` (T, 4, 4) after the manual overrides, and a record of what was applied.
+
+    An override is an absolute ``{T_world_cam: 4x4}``, or a nudge ``{translation, rotation_deg}`` that
+    turns the camera about its own centre (xyz Euler angles about the world axes) and then moves it
+    along the world axes, the way one drags a camera in a 3D viewer.
+    """
+    poses, applied = {}, {}
     for cam, frames in ep.cameras.items():
         override = camera_settings(cfg, cam).get("extrinsic_override")
         if not override:
+            poses[cam] = frames.T_ref_cam
             continue
         if override.get("T_world_cam") is not None:
-            T = np.asarray(override.T_world_cam, np.float64)
-            frames.T_ref_cam = np.broadcast_to(T, frames.T_ref_cam.shape).copy()
-            applied[cam] = {"T_world_cam": T.tolist()}
+            T_new = np.asarray(override.T_world_cam, np.float64)
+            poses[cam] = np.broadcast_to(T_new, frames.T_ref_cam.shape).copy()
+            applied[cam] = {"T_world_cam": T_new.tolist()}
         else:
-            # A nudge as one makes it in a 3D viewer: turn the camera about its own centre (world axes),
-            # then move it along the world axes.
             R = Rotation.from_euler("xyz", list(override.get("rotation_deg", [0, 0, 0])), degrees=True).as_matrix()
             t = np.asarray(override.get("translation", [0, 0, 0]), np.float64)
             T = frames.T_ref_cam.copy()
             T[:, :3, :3] = R @ T[:, :3, :3]
             T[:, :3, 3] += t
-            frames.T_ref_cam = T
+            poses[cam] = T
             applied[cam] = {"rotation_deg": list(override.get("rotation_deg", [0, 0, 0])), "translation": t.tolist()}
-    return applied
+    return poses, applied
 
 
 def tcp_in_bev(robot: Robot, ep: Episode, T_bev_world: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -159,11 +164,12 @@ def align(cfg: DictConfig, raw: EpisodeStore, out_root: str | Path, progress: bo
 def align_episode(cfg, robot, ep: Episode, roi, estimator, missing_depth: list[str]) -> Episode:
     T_world_bev = episode_bev_frame(cfg, ep, roi)
     T_bev_world = invert_transform(T_world_bev)
-    overrides = apply_overrides(cfg, ep)
-    depth_meta = _fill_depth(cfg, ep, estimator, missing_depth)
+    T_world_cam, overrides = overridden_extrinsics(cfg, ep)
+    depth, depth_record = _fill_depth(cfg, ep, estimator, missing_depth)
     tcp, tcp_report = tcp_in_bev(robot, ep, T_bev_world)
     cameras = {
-        name: CameraFrames(c.rgb, c.depth, c.K, T_bev_world @ c.T_ref_cam) for name, c in ep.cameras.items()
+        name: CameraFrames(c.rgb, depth.get(name, c.depth), c.K, T_bev_world @ T_world_cam[name])
+        for name, c in ep.cameras.items()
     }
     icp = _icp(cfg, cameras, roi, T_world_bev)
     for cam, result in icp.items():
@@ -176,27 +182,24 @@ def align_episode(cfg, robot, ep: Episode, roi, estimator, missing_depth: list[s
     aligned, stats = align_timeline(spatial, cfg.temporal, int(cfg.cache.chunk_steps), float(cfg.cache.chunk_spacing_s))
     aligned.meta.update({
         "T_world_bev": T_world_bev.tolist(), "tcp_offset": tcp_report, "icp": icp, "extrinsic_overrides": overrides,
-        "depth": depth_meta, "temporal": {k: v for k, v in stats.items() if not k.startswith("chunk_lengths")},
+        "depth": depth_record, "temporal": {k: v for k, v in stats.items() if not k.startswith("chunk_lengths")},
         "chunk_lengths": {"before": stats["chunk_lengths_before"].tolist(), "after": stats["chunk_lengths_after"].tolist()},
     })
     return aligned.validate(f"aligned {cfg.name}")
 
 
-def _fill_depth(cfg, ep: Episode, estimator, missing: list[str]) -> dict:
+def _fill_depth(cfg, ep: Episode, estimator, missing: list[str]) -> tuple[dict[str, np.ndarray], dict]:
+    """Depth for the views without it (camera -> (T, H, W) metres), and a record of how it was made."""
     mode = cfg.alignment.depth.missing
     if not missing or mode == "none":
-        return {}
+        return {}, {}
     if mode == "sim_replay":
         from dexbev.align.depth import replay_depth
 
         depth, drift = replay_depth(ep, missing)
-        for cam in missing:
-            ep.cameras[cam].depth = depth[cam]
-        return {"mode": "sim_replay", "cameras": missing, "joint_drift_rad": drift}
-    for cam in missing:
-        frames = ep.cameras[cam]
-        frames.depth = estimator.predict_batch(frames.rgb, frames.K).astype(np.float32)
-    return {"mode": "estimator", "cameras": missing, "class": str(cfg.alignment.depth.estimator["class"])}
+        return depth, {"mode": "sim_replay", "cameras": missing, "joint_drift_rad": drift}
+    depth = {cam: estimator.predict_batch(ep.cameras[cam].rgb, ep.cameras[cam].K).astype(np.float32) for cam in missing}
+    return depth, {"mode": "estimator", "cameras": missing, "class": str(cfg.alignment.depth.estimator["class"])}
 
 
 def _icp(cfg, cameras: dict[str, CameraFrames], roi, T_world_bev) -> dict:

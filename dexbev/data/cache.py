@@ -29,20 +29,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from dexbev.data.ingest import stage_hash
+from dexbev.config import config_hash
 from dexbev.data.store import EpisodeStore
 from dexbev.io import PartialDir, write_json
 from dexbev.layout import STATE_DIM, pack_state
 
 CACHE_FORMAT = "dexbev-bev-cache/1"
 CACHE_KEYS = ("cache", "bev")
+#: Keys that change how a cache is built, not what it holds.
+EXECUTION_KEYS = ("workers",)
 
 
 def cache_hash(cfg: DictConfig, aligned_hash: str) -> str:
-    return stage_hash(cfg, CACHE_KEYS, aligned_hash)
+    content = {k: v for k, v in OmegaConf.to_container(cfg.cache, resolve=True).items() if k not in EXECUTION_KEYS}
+    return config_hash({"cache": content, "bev": OmegaConf.to_container(cfg.bev, resolve=True)}, aligned_hash)
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,9 @@ RAW_KEYS = ("name", "source", "robot", "cameras")
 
 
 def stage_hash(cfg: DictConfig, keys, *upstream: str) -> str:
-    return config_hash({k: OmegaConf.to_container(cfg[k], resolve=True) if isinstance(cfg.get(k), DictConfig) else cfg.get(k)
-                        for k in keys}, *upstream)
+    """The hash of the config sections a stage reads (and of its upstream stage's hash)."""
+    data = OmegaConf.to_container(cfg, resolve=True)
+    return config_hash({k: data.get(k) for k in keys}, *upstream)
 
 
 def raw_hash(cfg: DictConfig) -> str:

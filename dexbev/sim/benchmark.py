@@ -156,9 +156,10 @@ class BenchmarkEnv:
             T_scene = T_pivot @ scene.T @ invert_transform(T_pivot)  # about the table-top centre
             self._move_bodies([self._canonical["table"]], T_scene)
             self._move_free_objects(T_scene)
-            for body, pos, quat in self._canonical["roots"]:  # world children: pos is the base origin
-                pivot_base = make_transform(t=pos)
-                self._move_bodies([(body, pos, quat)], pivot_base @ base.T @ invert_transform(pivot_base))
+            # One rigid motion about the first base origin: a multi-arm robot moves as one body,
+            # so its arms keep their relative placement (and its forward kinematics stays exact).
+            pivot_base = make_transform(t=self._canonical["roots"][0][1])
+            self._move_bodies(self._canonical["roots"], pivot_base @ base.T @ invert_transform(pivot_base))
             mujoco.mj_forward(m, d)
             if self._solve_ik(T_world_tcp0):
                 self._set_table_offset((T_scene @ np.r_[pivot, 1.0])[:3])

@@ -100,3 +100,13 @@ def test_missing_camera_topic_is_named(logs):
 def test_dataset_config_for_mcap_composes():
     cfg = load_dataset_config("sim_lift_panda", ["source.type=mcap"])
     assert cfg.source.type == "mcap"
+
+
+def test_nearest_pairs_each_query_with_the_closest_message():
+    from dexbev.data.sources.mcap import nearest
+
+    idx, dt = nearest(np.array([2.0, 0.0, 1.0]), np.array([0.4, 0.6, 5.0, -1.0, 1.0]))
+    assert idx.tolist() == [1, 2, 0, 1, 2]
+    np.testing.assert_allclose(dt, [0.4, 0.4, 3.0, 1.0, 0.0])
+    idx, dt = nearest(np.array([]), np.array([1.0]))
+    assert np.isinf(dt).all()

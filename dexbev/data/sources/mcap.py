@@ -180,16 +180,15 @@ def decode_image(msg, where: str) -> np.ndarray:
 
 
 def nearest(times: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Index of the nearest time for each query, and the absolute time difference."""
+    """Index of the nearest time for each query, and the absolute time difference (inf without times)."""
     if len(times) == 0:
         return np.zeros(len(query), int), np.full(len(query), np.inf)
     order = np.argsort(times, kind="stable")
     st = times[order]
-    i = np.clip(np.searchsorted(st, query), 1, max(1, len(st) - 1)) if len(st) > 1 else np.zeros(len(query), int)
-    if len(st) > 1:
-        left = np.abs(query - st[i - 1]) <= np.abs(st[i] - query)
-        i = np.where(left, i - 1, i)
-    return order[i], np.abs(st[i] - query)
+    right = np.clip(np.searchsorted(st, query), 0, len(st) - 1)
+    left = np.clip(right - 1, 0, len(st) - 1)
+    pick = np.where(np.abs(query - st[left]) <= np.abs(st[right] - query), left, right)
+    return order[pick], np.abs(st[pick] - query)
 
 
 class McapSource:
@@ -243,7 +242,7 @@ class McapSource:
             streams |= {spec[k] for k in ("image", "depth", "camera_info") if spec.get(k)}
         log = read_log(path, streams, self.time_mode)
         where = f"{path} episode {index}"
-        for topic in streams - {self.topics.get("task"), self.topics.get("gripper")}:
+        for topic in streams - {self.topics.get("task")}:  # a task channel is optional (source.task)
             if not log.topics.get(topic):
                 raise ValueError(f"{where}: no messages on topic {topic} (the log has "
                                  f"{sorted(t for t, m in log.topics.items() if m)})")
