@@ -5,12 +5,17 @@ export MUJOCO_GL ?= egl
 export WANDB_MODE ?= offline
 export HF_HUB_OFFLINE ?= 1
 
-.PHONY: setup demo test test-slow bench data lock clean
+.PHONY: setup demo tabletop test test-slow bench data lock clean
 
 setup:
 	@scripts/bootstrap.sh
 
+# The main job: the whole Dagster graph for conf/experiment/demo.yaml, then the results from DuckDB.
 demo: setup
+	$(PY) -m workflows.demo $(ARGS)
+
+# The geometry demo: one MuJoCo table-top scene, 3 cameras, one BEV image (outputs/demo/).
+tabletop: setup
 	$(PY) -m dexbev.demo $(ARGS)
 
 test: setup
@@ -32,4 +37,4 @@ lock:
 	@scripts/lock.sh
 
 clean:
-	rm -rf outputs .pytest_cache
+	rm -rf outputs .pytest_cache .dagster_home

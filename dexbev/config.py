@@ -18,31 +18,43 @@ def conf_dir() -> Path:
     return path
 
 
-def load_config(name: str, overrides: Sequence[str] = ()) -> DictConfig:
-    """Compose ``conf/<name>.yaml`` with Hydra overrides such as ``["width=320", "bev.extent=2.0"]``."""
-    with initialize_config_dir(config_dir=str(conf_dir()), job_name="dexbev"):
+def load_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
+    """Compose ``conf/<name>.yaml`` with Hydra overrides such as ``["width=320", "bev.extent=2.0"]``.
+
+    ``conf`` is the config directory (default: ``conf_dir()``).
+    """
+    with initialize_config_dir(config_dir=str(Path(conf or conf_dir()).resolve()), job_name="dexbev"):
         cfg = compose(config_name=name, overrides=list(overrides))
     OmegaConf.set_readonly(cfg, True)
     return cfg
 
 
-def dataset_names() -> list[str]:
-    """The datasets declared in ``conf/dataset/``."""
-    return sorted(p.stem for p in (conf_dir() / "dataset").glob("*.yaml"))
+def config_names(group: str, conf: Path | None = None) -> list[str]:
+    """The configs of a group (``conf/<group>/*.yaml``), by file name."""
+    return sorted(p.stem for p in (Path(conf or conf_dir()) / group).glob("*.yaml"))
 
 
-def load_dataset_config(name: str, overrides: Sequence[str] = ()) -> DictConfig:
-    """Compose ``conf/dataset/<name>.yaml`` (with its robot, BEV, temporal, alignment and cache groups)."""
+def load_named_config(group: str, name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
+    """Compose ``conf/<group>/<name>.yaml`` (a ``# @package _global_`` file with its own defaults)."""
     from dexbev.names import check_name
 
-    check_name(name, "dataset")
-    path = conf_dir() / "dataset" / f"{name}.yaml"
+    check_name(name, group)
+    path = Path(conf or conf_dir()) / group / f"{name}.yaml"
     if not path.exists():
-        raise ValueError(f"unknown dataset {name!r}: {path} does not exist; known datasets: {dataset_names()}")
-    cfg = load_config(f"dataset/{name}", overrides)
+        raise ValueError(f"unknown {group} {name!r}: {path} does not exist; known: {config_names(group, conf)}")
+    cfg = load_config(f"{group}/{name}", overrides, conf)
     if cfg.get("name") != name:
         raise ValueError(f"{path}: its `name` is {cfg.get('name')!r}; it must equal the file name {name!r}")
     return cfg
+
+
+def dataset_names(conf: Path | None = None) -> list[str]:
+    return config_names("dataset", conf)
+
+
+def load_dataset_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
+    """Compose ``conf/dataset/<name>.yaml`` (with its robot, BEV, temporal, alignment and cache groups)."""
+    return load_named_config("dataset", name, overrides, conf)
 
 
 def config_hash(cfg: DictConfig | dict, *upstream: str) -> str:
@@ -62,3 +74,17 @@ def replace_sections(cfg: DictConfig, **sections) -> DictConfig:
     out = OmegaConf.create(data)
     OmegaConf.set_readonly(out, True)
     return out
+
+
+def experiment_names(conf: Path | None = None) -> list[str]:
+    return config_names("experiment", conf)
+
+
+def load_experiment_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
+    """Compose ``conf/experiment/<name>.yaml`` (with its model and train groups)."""
+    from dexbev.names import check_name
+
+    cfg = load_named_config("experiment", name, overrides, conf)
+    for dataset in cfg.datasets:
+        check_name(dataset, "dataset")
+    return cfg

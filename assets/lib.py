@@ -1,0 +1,31 @@
+"""Pieces every asset module shares: automation conditions and metadata helpers."""
+
+from __future__ import annotations
+
+import base64
+from pathlib import Path
+
+import dagster as dg
+
+#: Data stages: materialise when upstream changes, and recompute everything present when the code changes
+#: (`eager()` alone ignores code versions).
+DATA_STAGE = (
+    dg.AutomationCondition.eager() | (dg.AutomationCondition.code_version_changed() & ~dg.AutomationCondition.missing())
+).with_label("eager | (code_version_changed & ~missing)")
+#: Results views: refresh whenever anything upstream updates, even while other partitions are missing.
+REFRESH = dg.AutomationCondition.eager().without(~dg.AutomationCondition.any_deps_missing()).with_label("eager_allow_missing")
+
+
+def png_markdown(path: str | Path, alt: str) -> dg.MetadataValue:
+    """An inline PNG for the Dagster UI's metadata panel."""
+    data = base64.b64encode(Path(path).read_bytes()).decode()
+    return dg.MetadataValue.md(f"![{alt}](data:image/png;base64,{data})")
+
+
+def markdown_table(rows: list[dict], columns: list[str]) -> dg.MetadataValue:
+    def cell(v):
+        return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(cell(r.get(c, "")) for c in columns) + " |" for r in rows]
+    return dg.MetadataValue.md("\n".join(lines))

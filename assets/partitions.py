@@ -1,0 +1,11 @@
+"""Partitions of the graph: one per dataset (dynamic: `conf/dataset/` is watched by a sensor) and
+one per benchmark condition."""
+
+import dagster as dg
+
+from dexbev.sim.perturbation import CONDITIONS
+
+#: Keys are the file names in conf/dataset/ (validated slugs: no `/`, `..`, `,` or `|`).
+dataset_partitions = dg.DynamicPartitionsDefinition(name="dataset")
+#: The benchmark's four conditions (official, camera, layout, camera+layout).
+condition_partitions = dg.StaticPartitionsDefinition(list(CONDITIONS))

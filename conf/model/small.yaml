@@ -1,0 +1,6 @@
+# A small BevFlowPolicy (dexbev/policy/configuration.py documents every knob): about 0.3 M parameters,
+# fast enough to train for a few hundred steps on a CPU.
+channels: [16, 32, 64]
+width: 128
+flow_steps: 10
+height_range: [-0.3, 1.0]

@@ -1,0 +1,7 @@
+# A short CPU training run: enough for the loss to fall, not for a good policy.
+steps: 300
+batch_size: 32
+lr: 3.0e-4
+weight_decay: 1.0e-4
+workers: 0          # DataLoader worker processes (0: in the training process)
+seed: 0

@@ -1,0 +1,88 @@
+"""The results database: per-partition Parquet files under one folder, and DuckDB views over them.
+
+    <results>/<table>/<partition>.parquet     written by the stage that owns the partition
+    <results>/results.duckdb                   views: one per table, over <results>/<table>/*.parquet
+
+Parallel partitions each write their own file (atomically), so they never contend for DuckDB's
+single writer; only ``refresh_views`` opens the database for writing. Query it from anywhere:
+
+    duckdb outputs/store/results/results.duckdb "SELECT * FROM sim_evaluation"
+    python -c "import duckdb; print(duckdb.connect('outputs/store/results/results.duckdb', read_only=True).sql('FROM datasets'))"
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from dexbev.io import atomic_path
+from dexbev.names import check_name
+
+#: The file that keeps an empty fixed-schema table's view valid.
+EMPTY_PARTITION = "schema-only"
+#: Tables with a fixed schema, so their views exist (empty) before any row is written.
+SCHEMAS: dict[str, pa.Schema] = {
+    "real_robot": pa.schema([
+        ("experiment", pa.string()), ("robot", pa.string()), ("task", pa.string()), ("trial", pa.int32()),
+        ("success", pa.bool_()), ("duration_s", pa.float64()), ("operator", pa.string()), ("notes", pa.string()),
+        ("log_file", pa.string()),
+    ]),
+}
+
+
+def write_rows(results: str | Path, table: str, partition: str, rows: list[dict] | pa.Table) -> Path:
+    """Replace ``<results>/<table>/<partition>.parquet`` with ``rows`` (a list of dicts or a table)."""
+    check_name(table, "results table")
+    check_name(partition, "results partition")
+    data = rows if isinstance(rows, pa.Table) else pa.Table.from_pylist(rows, schema=SCHEMAS.get(table))
+    path = Path(results) / table / f"{partition}.parquet"
+    with atomic_path(path) as tmp:
+        pq.write_table(data, tmp)
+    return path
+
+
+def remove_rows(results: str | Path, table: str, partition: str) -> None:
+    (Path(results) / table / f"{partition}.parquet").unlink(missing_ok=True)
+
+
+def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dict[str, int]:
+    """(Re)create one view per table folder in the DuckDB file; returns the row count of each view."""
+    import duckdb
+
+    results = Path(results).resolve()
+    db_file = Path(db_file) if db_file else results / "results.duckdb"
+    tables = sorted({p.name for p in results.iterdir() if p.is_dir()} | set(SCHEMAS)) if results.exists() else sorted(SCHEMAS)
+    counts = {}
+    with duckdb.connect(str(db_file)) as con:
+        for table in tables:
+            check_name(table, "results table")
+            files = sorted((results / table).glob("*.parquet")) if (results / table).exists() else []
+            if not files:
+                if table not in SCHEMAS:
+                    continue
+                write_rows(results, table, EMPTY_PARTITION, [])
+            glob = str(results / table / "*.parquet").replace("'", "''")
+            con.execute(f"CREATE OR REPLACE VIEW {table} AS SELECT * FROM read_parquet('{glob}', union_by_name = true)")
+            counts[table] = con.execute(f"SELECT count(*) FROM {table}").fetchall()[0][0]
+    return counts
+
+
+def query(db_file: str | Path, sql: str):
+    """Run ``sql`` read-only against the results file; returns a DuckDB relation's rows and column names."""
+    import duckdb
+
+    with duckdb.connect(str(db_file), read_only=True) as con:
+        rel = con.sql(sql)
+        return rel.columns, rel.fetchall()
+
+
+def format_table(columns: list[str], rows: list[tuple]) -> str:
+    """A markdown table of query results."""
+    def cell(v):
+        return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
