@@ -22,6 +22,7 @@ test: setup
 	$(PY) -m pytest $(ARGS)
 
 test-slow: setup
+	@scripts/bootstrap.sh slow
 	$(PY) -m pytest -m slow $(ARGS)
 
 bench: setup

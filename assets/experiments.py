@@ -33,14 +33,19 @@ def experiment_assets(exp: DictConfig) -> list[dg.AssetsDefinition]:
         description=f"Train the policy of experiment '{name}' on the BEV caches of {list(exp.datasets)}.",
     )
     def training_run(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage, wandb: Wandb) -> dg.MaterializeResult:
-        from dexbev.train import train
+        from dexbev.train import train, train_distributed
 
         cfg = hydra.experiment(name)
-        run = wandb.init(name, OmegaConf.to_container(cfg, resolve=True))
-        try:
-            result = train(cfg, [storage.dataset(d).cache for d in cfg.datasets], storage.training(name), wandb_run=run)
-        finally:
-            run.finish()
+        caches = [storage.dataset(d).cache for d in cfg.datasets]
+        if int(cfg.train.get("nproc_per_node", 1)) > 1:  # data-parallel: torchrun, rank 0 writes the outputs
+            result = train_distributed(name, hydra.experiment_overrides, caches, storage.training(name),
+                                       int(cfg.train.nproc_per_node), hydra.conf)
+        else:
+            run = wandb.init(name, OmegaConf.to_container(cfg, resolve=True))
+            try:
+                result = train(cfg, caches, storage.training(name), wandb_run=run)
+            finally:
+                run.finish()
         write_rows(storage.results, "training", name, [{
             "experiment": name, "steps": len(result["losses"]), "final_loss": result["final_loss"], "first_loss": result["losses"][0],
             "samples": result["samples"], "seconds": result["seconds"], "checkpoint": result["checkpoint"],

@@ -1,6 +1,11 @@
 """Train a ``BevFlowPolicy`` on BEV caches: the library behind the ``training_run`` assets.
 
     python -m dexbev.train demo                     # conf/experiment/demo.yaml, caches under outputs/store
+    torchrun --standalone --nproc-per-node 2 -m dexbev.train demo    # data-parallel (DDP), one process per GPU/core
+
+Under ``torchrun`` (``WORLD_SIZE`` > 1) each process trains on its shard of every epoch
+(``DistributedSampler``), gradients are averaged by DDP (gloo on CPU, NCCL on GPUs), and rank 0
+writes the outputs. The ``training_run`` asset launches exactly this when ``train.nproc_per_node`` > 1.
 
 Writes ``<out>/checkpoint.pt`` (a plain dict of tensors and config, loadable with
 ``torch.load(..., weights_only=True)``), ``losses.json`` and ``loss_curve.png``, and logs to wandb
@@ -36,6 +41,9 @@ def action_statistics(ds: BevCacheDataset, model: BevFlowPolicy, limit: int = 20
 def train(exp: DictConfig, cache_roots: list[str | Path], out_dir: str | Path, progress: bool = True, wandb_run=None) -> dict:
     """Train for ``exp.train.steps`` steps; returns ``{checkpoint, losses, final_loss, seconds, samples}``."""
     torch.manual_seed(int(exp.train.seed))
+    rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
+    if world > 1 and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ds = BevCacheDataset(cache_roots)
@@ -46,14 +54,20 @@ def train(exp: DictConfig, cache_roots: list[str | Path], out_dir: str | Path, p
     model = BevFlowPolicy(policy_cfg)
     policy_cfg.action_mean, policy_cfg.action_std = action_statistics(ds, model)
     model = BevFlowPolicy(policy_cfg)
+    trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     optimiser = torch.optim.AdamW(model.parameters(), lr=float(exp.train.lr), weight_decay=float(exp.train.weight_decay))
-    loader = make_dataloader(ds, batch_size=int(exp.train.batch_size), num_workers=int(exp.train.workers), seed=int(exp.train.seed))
-    steps, losses, start = int(exp.train.steps), [], time.perf_counter()
-    bar = tqdm(total=steps, desc=f"train {exp.name}", unit="step", disable=not progress)
+    sampler = torch.utils.data.DistributedSampler(ds, world, rank, seed=int(exp.train.seed)) if world > 1 else None
+    loader = make_dataloader(ds, batch_size=int(exp.train.batch_size), num_workers=int(exp.train.workers), seed=int(exp.train.seed),
+                             sampler=sampler)
+    steps, losses, start, epoch = int(exp.train.steps), [], time.perf_counter(), 0
+    bar = tqdm(total=steps, desc=f"train {exp.name}", unit="step", disable=not progress or rank != 0)
     model.train()
     while len(losses) < steps:
+        if sampler is not None:
+            sampler.set_epoch(epoch)
+        epoch += 1
         for batch in loader:
-            loss = model.loss(batch)
+            loss = trained(batch) if world > 1 else model.loss(batch)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -66,14 +80,38 @@ def train(exp: DictConfig, cache_roots: list[str | Path], out_dir: str | Path, p
             if len(losses) >= steps:
                 break
     bar.close()
+    if world > 1:
+        mean = torch.tensor(losses)
+        torch.distributed.all_reduce(mean)
+        losses = (mean / world).tolist()
+        torch.distributed.barrier()
     checkpoint = out / "checkpoint.pt"
+    if rank != 0:
+        return {"checkpoint": str(checkpoint), "losses": losses, "rank": rank}
     with atomic_path(checkpoint) as tmp:
         torch.save({"state_dict": model.state_dict(), "policy": policy_cfg.to_dict(), "tasks": ds.tasks,
                     "experiment": str(exp.name), "steps": steps}, tmp)
     write_json(out / "losses.json", losses)
     plot_losses(losses, out / "loss_curve.png", str(exp.name))
-    return {"checkpoint": str(checkpoint), "losses": losses, "final_loss": float(np.mean(losses[-max(1, steps // 10):])),
-            "seconds": time.perf_counter() - start, "samples": len(ds), "tasks": ds.tasks}
+    result = {"checkpoint": str(checkpoint), "losses": losses, "final_loss": float(np.mean(losses[-max(1, steps // 10):])),
+              "seconds": time.perf_counter() - start, "samples": len(ds), "tasks": ds.tasks, "world_size": world}
+    write_json(out / "result.json", {k: v for k, v in result.items() if k != "losses"})
+    return result
+
+
+def train_distributed(exp_name: str, overrides: list[str], cache_roots: list[str | Path], out_dir: str | Path,
+                      nproc: int, conf: Path | None = None) -> dict:
+    """Run ``train`` under ``torchrun`` with ``nproc`` processes (what the asset does for ``train.nproc_per_node`` > 1)."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={int(nproc)}", "-m", "dexbev.train",
+           exp_name, "--out", str(out_dir), "--caches", ",".join(map(str, cache_roots)), *overrides]
+    env = {**os.environ, **({"DEXBEV_CONF_DIR": str(conf)} if conf else {})}
+    subprocess.run(cmd, check=True, env=env)
+    result = json.loads((Path(out_dir) / "result.json").read_text())
+    result["losses"] = json.loads((Path(out_dir) / "losses.json").read_text())
+    return result
 
 
 def load_policy(checkpoint: str | Path) -> tuple[BevFlowPolicy, dict]:
@@ -106,17 +144,26 @@ def plot_losses(losses: list[float], path: Path, title: str) -> Path:
 
 
 def main(argv=None) -> int:
+    import argparse
     import sys
 
     from dexbev.config import load_experiment_config
     from dexbev.data.pipeline import DatasetPaths, default_storage
 
-    args = sys.argv[1:] if argv is None else argv
-    exp = load_experiment_config(args[0], args[1:])
+    parser = argparse.ArgumentParser(description="Train a policy for an experiment (conf/experiment/<name>.yaml).")
+    parser.add_argument("experiment")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default <storage>/training/<experiment>)")
+    parser.add_argument("--caches", default=None, help="comma-separated BEV cache folders (default: the experiment's datasets)")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train.steps=100")
+    args = parser.parse_intermixed_args(sys.argv[1:] if argv is None else argv)
+    exp = load_experiment_config(args.experiment, args.overrides)
     storage = default_storage()
-    roots = [DatasetPaths(storage, d).cache for d in exp.datasets]
-    result = train(exp, roots, storage / "training" / exp.name)
-    print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=2))
+    roots = args.caches.split(",") if args.caches else [DatasetPaths(storage, d).cache for d in exp.datasets]
+    result = train(exp, roots, args.out or storage / "training" / exp.name)
+    if int(os.environ.get("RANK", 0)) == 0:
+        print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=2))
+    if torch.distributed.is_initialized():
+        torch.distributed.destroy_process_group()
     return 0
 
 

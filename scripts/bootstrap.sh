@@ -10,6 +10,8 @@ cd "$root"
 
 # --- 1. Debian packages -----------------------------------------------------------------------
 debs=(libusb-1.0-0 libegl1 libgl1-mesa-dri libosmesa6 ffmpeg)
+# `bootstrap.sh slow` adds what the slow tests use: Chromium for the UI test, PostgreSQL for the instance test.
+if [ "${1:-}" = slow ]; then debs+=(chromium postgresql); fi
 missing=()
 if command -v dpkg-query >/dev/null 2>&1; then
   for p in "${debs[@]}"; do

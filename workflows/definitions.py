@@ -5,6 +5,8 @@ The executor and the automation sensor are declared here, once. Experiments are 
 datasets are dynamic partitions kept in sync with `conf/dataset/` by the `dataset_configs` sensor.
 """
 
+import os
+
 import dagster as dg
 
 from assets import datasets, demo, results
@@ -26,20 +28,40 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
     upstream = [datasets.aligned_episodes.key, datasets.bev_cache.key, results.real_robot_results.key]
     upstream += [k for exp in experiments for k in (training_key(exp.name), evaluation_key(exp.name))]
     schedules = [nightly_evaluation([e.name for e in experiments])] if experiments else []
+    # DEXBEV_SENSORS=stopped starts `dagster dev` with automation paused (turn it on in the UI).
+    status = dg.DefaultSensorStatus.STOPPED if os.environ.get("DEXBEV_SENSORS") == "stopped" else dg.DefaultSensorStatus.RUNNING
     return dg.Definitions(
         assets=[*dg.load_assets_from_modules([demo]), *datasets.ASSETS, *per_experiment, results.real_robot_results,
                 results.results_db_asset(upstream)],
         asset_checks=datasets.CHECKS,
         resources=resources,
         sensors=[
-            dg.AutomationConditionSensorDefinition("automation", target=dg.AssetSelection.all(),
-                                                   default_status=dg.DefaultSensorStatus.RUNNING, minimum_interval_seconds=30),
-            dataset_config_sensor(hydra),
-            trial_log_sensor(resources["storage"]),
+            dg.AutomationConditionSensorDefinition("automation", target=dg.AssetSelection.all(), default_status=status,
+                                                   minimum_interval_seconds=30),
+            dataset_config_sensor(hydra, status),
+            trial_log_sensor(resources["storage"], status),
         ],
         schedules=schedules,
-        executor=dg.multiprocess_executor.configured({"max_concurrent": 2, "start_method": {"forkserver": {}}}),
+        executor=executor_for(os.environ.get("DEXBEV_EXECUTOR", "multiprocess")),
     )
+
+
+def executor_for(name: str) -> dg.ExecutorDefinition:
+    """`multiprocess` (default: 2 steps at a time, forkserver), `in_process`, or a scale-out executor
+    (`celery`, `k8s`; their run config templates are in deploy/)."""
+    if name == "multiprocess":
+        return dg.multiprocess_executor.configured({"max_concurrent": 2, "start_method": {"forkserver": {}}})
+    if name == "in_process":
+        return dg.in_process_executor
+    packages = {"celery": ("dagster_celery", "celery_executor"), "k8s": ("dagster_k8s", "k8s_job_executor")}
+    if name not in packages:
+        raise ValueError(f"DEXBEV_EXECUTOR must be multiprocess, in_process, celery or k8s, got {name!r}")
+    module, attr = packages[name]
+    try:
+        return getattr(__import__(module), attr)
+    except ImportError as err:
+        raise ImportError(f"DEXBEV_EXECUTOR={name} needs `pip install {module.replace('_', '-')}` "
+                          f"(run config template: deploy/executor-{name}.yaml)") from err
 
 
 @dg.definitions

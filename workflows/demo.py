@@ -25,10 +25,12 @@ QUIET = {"loggers": {"console": {"config": {"log_level": "WARNING"}}}}
 
 def _environment(storage: Path) -> None:
     os.environ.setdefault("DAGSTER_HOME", str(ROOT / ".dagster_home"))
-    Path(os.environ["DAGSTER_HOME"]).mkdir(parents=True, exist_ok=True)
+    home = Path(os.environ["DAGSTER_HOME"])
+    home.mkdir(parents=True, exist_ok=True)
+    if not (home / "dagster.yaml").exists():  # SQLite storage (the default); no telemetry from an offline machine
+        (home / "dagster.yaml").write_text("telemetry:\n  enabled: false\n")
     os.environ.setdefault("WANDB_MODE", "offline")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    os.environ.setdefault("DEXBEV_ENV", "demo")
     os.environ["DEXBEV_STORAGE"] = str(storage)
 
 

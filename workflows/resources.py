@@ -88,14 +88,16 @@ class Wandb(dg.ConfigurableResource):
 
 
 def resources_for(environment: str | None = None) -> dict:
-    """The resources of an environment: `local` (default), or `demo` (what `make demo` runs with).
+    """The resources of an environment: `local` (default; what `make demo` runs with) or `smoke` (the smallest run).
     `results` (the DuckDB file) is derived from `storage` by `build_definitions`."""
     environment = environment or os.environ.get("DEXBEV_ENV", "local")
     storage = os.environ.get("DEXBEV_STORAGE", "outputs/store")
     common = {"storage": Storage(root=storage), "wandb": Wandb(dir=str(Path(storage) / "wandb"))}
     environments = {
         "local": {**common, "hydra": Hydra()},
-        "demo": {**common, "hydra": Hydra(dataset_overrides=["source.n_episodes=3"])},
+        # The smallest end-to-end run (the slow e2e test): 2 demos per dataset, 20 steps, 1 episode per cell.
+        "smoke": {**common, "hydra": Hydra(dataset_overrides=["source.n_episodes=2"],
+                                           experiment_overrides=["train.steps=20", "eval.episodes=1"])},
     }
     if environment not in environments:
         raise ValueError(f"DEXBEV_ENV must be one of {sorted(environments)}, got {environment!r}")

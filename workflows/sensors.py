@@ -26,8 +26,8 @@ def dataset_hashes(hydra) -> dict[str, str]:
     return out
 
 
-def dataset_config_sensor(hydra) -> dg.SensorDefinition:
-    @dg.sensor(name="dataset_configs", minimum_interval_seconds=30, default_status=dg.DefaultSensorStatus.RUNNING,
+def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.SensorDefinition:
+    @dg.sensor(name="dataset_configs", minimum_interval_seconds=30, default_status=status,
                asset_selection=[dataset_config],
                description="Adds and removes `dataset` partitions as files appear in conf/dataset/, and re-materialises "
                            "`dataset_config` for datasets whose resolved config (robot, calibration, BEV...) changed.")
@@ -57,8 +57,8 @@ def dataset_config_sensor(hydra) -> dg.SensorDefinition:
     return dataset_configs
 
 
-def trial_log_sensor(storage) -> dg.SensorDefinition:
-    @dg.sensor(name="real_robot_trials", minimum_interval_seconds=60, default_status=dg.DefaultSensorStatus.RUNNING,
+def trial_log_sensor(storage, status=dg.DefaultSensorStatus.RUNNING) -> dg.SensorDefinition:
+    @dg.sensor(name="real_robot_trials", minimum_interval_seconds=60, default_status=status,
                asset_selection=[real_robot_results],
                description="Re-reads the real-robot trial folder when a log file is added, changed or removed.")
     def real_robot_trials(context: dg.SensorEvaluationContext):

@@ -13,7 +13,7 @@ source:
   type: sim
   task: lift
   condition: camera+layout
-  n_episodes: 4
+  n_episodes: 3
   seed: 100
   image_size: [128, 128]
 bev:

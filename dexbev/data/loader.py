@@ -86,11 +86,13 @@ class BevCacheDataset(torch.utils.data.Dataset):
 
 
 def make_dataloader(dataset: BevCacheDataset, batch_size: int = 64, shuffle: bool = True, num_workers: int = 2,
-                    seed: int = 0, drop_last: bool = True) -> torch.utils.data.DataLoader:
+                    seed: int = 0, drop_last: bool = True, sampler=None) -> torch.utils.data.DataLoader:
     """The recipe: worker processes each open their own memory maps (they are inherited copy-on-write),
-    ``persistent_workers`` keeps them across epochs, and a seeded generator makes the order reproducible."""
+    ``persistent_workers`` keeps them across epochs, and a seeded generator makes the order reproducible.
+    A ``sampler`` (e.g. ``DistributedSampler`` under torchrun) replaces the shuffling."""
     generator = torch.Generator().manual_seed(seed)
     return torch.utils.data.DataLoader(
-        dataset, batch_size=batch_size, shuffle=shuffle, num_workers=num_workers, drop_last=drop_last,
+        dataset, batch_size=batch_size, shuffle=shuffle and sampler is None, sampler=sampler, num_workers=num_workers,
+        drop_last=drop_last,
         persistent_workers=num_workers > 0, prefetch_factor=4 if num_workers > 0 else None, generator=generator,
     )

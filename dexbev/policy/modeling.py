@@ -82,6 +82,10 @@ class BevFlowPolicy(nn.Module):
             out[..., s:s + 3] = rel[..., s:s + 3] + proprio[:, None, s:s + 3]
         return out
 
+    def forward(self, batch: dict) -> torch.Tensor:
+        """The training loss (so DistributedDataParallel, which wraps ``forward``, averages its gradients)."""
+        return self.loss(batch)
+
     def loss(self, batch: dict) -> torch.Tensor:
         c = self.encode(batch["bev_rgb"], batch["bev_height"], batch["proprio"], batch["task_id"])
         a1 = self.relative(batch["actions"].float(), batch["proprio"].float())

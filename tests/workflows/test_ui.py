@@ -1,0 +1,75 @@
+"""`dagster dev` serves the whole graph on 127.0.0.1, and the asset graph renders in headless Chromium."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from tests.workflows.browser import chromium, page_text
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.slow
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+
+
+def _stop(proc: subprocess.Popen, grace: float = 20.0) -> None:
+    """End `dagster dev` and all its children: SIGTERM to the process group, SIGKILL what is left after ``grace``."""
+    if _group_alive(proc.pid):
+        os.killpg(proc.pid, signal.SIGTERM)
+    deadline = time.time() + grace
+    while _group_alive(proc.pid) and time.time() < deadline:
+        time.sleep(0.2)
+    if _group_alive(proc.pid):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=grace)
+
+
+@pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed (make test-slow installs it)")
+def test_dagster_dev_serves_the_asset_graph(tmp_path):
+    port = _free_port()
+    env = {**os.environ, "DAGSTER_HOME": str(tmp_path / "home"), "DEXBEV_STORAGE": str(tmp_path / "store"),
+           "DEXBEV_SENSORS": "stopped"}
+    (tmp_path / "home").mkdir()
+    (tmp_path / "home" / "dagster.yaml").write_text("telemetry:\n  enabled: false\n")
+    dagster = Path(sys.executable).parent / "dagster"
+    proc = subprocess.Popen([str(dagster), "dev", "-h", "127.0.0.1", "-p", str(port)], cwd=ROOT, env=env,
+                            stdout=open(tmp_path / "dagster_dev.log", "wb"), stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        deadline = time.time() + 180
+        while True:
+            try:
+                urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2)
+                break
+            except OSError:
+                if time.time() > deadline or proc.poll() is not None:
+                    raise AssertionError("dagster dev did not come up:\n" + (tmp_path / "dagster_dev.log").read_text()[-3000:])
+                time.sleep(1)
+        data = ["dataset_config", "raw_episodes", "aligned_episodes", "bev_cache"]
+        text = page_text(f"http://127.0.0.1:{port}/locations/dexbev/asset-groups/data", data, screenshot=tmp_path / "data.png")
+        assert all(name in text for name in data), text[:2000]
+        # The catalog lists the per-experiment keys by their prefixes.
+        catalog = ["training_run", "sim_evaluation", "real_robot_results", "results_db"]
+        text = page_text(f"http://127.0.0.1:{port}/assets", catalog)
+        assert all(name in text for name in catalog), text[:2000]
+    finally:
+        _stop(proc)
+    assert proc.poll() is not None and not _group_alive(proc.pid)
