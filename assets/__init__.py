@@ -1,1 +1,6 @@
-"""Dagster software-defined assets of the DexBEV platform: thin wrappers over the `dexbev` library."""
+"""Dagster software-defined assets of the DexBEV platform, one module per stage; each asset is a thin
+wrapper that reads its config, calls the `dexbev` library, writes through the store and returns metadata.
+
+dataset_config -> raw_episodes -> aligned_episodes -> bev_cache -> training_run -> sim_evaluation;
+real_robot_results; results_db. `partitions` and `lib` hold what they share; `demo` is the table-top demo.
+"""

@@ -9,8 +9,9 @@ import os
 
 import dagster as dg
 
-from assets import datasets, demo, results
-from assets.experiments import evaluation_key, experiment_assets, training_key
+from assets import aligned_episodes, bev_cache, dataset_config, demo, raw_episodes, real_robot_results, results_db
+from assets.sim_evaluation import evaluation_key, sim_evaluation_asset
+from assets.training_run import training_key, training_run_asset
 from workflows.resources import ResultsDB, resources_for
 from workflows.schedules import nightly_evaluation
 from workflows.sensors import dataset_config_sensor, trial_log_sensor
@@ -24,16 +25,16 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
     from dexbev.config import experiment_names
 
     experiments = [hydra.experiment(name) for name in experiment_names(hydra.conf)]
-    per_experiment = [a for exp in experiments for a in experiment_assets(exp)]
-    upstream = [datasets.aligned_episodes.key, datasets.bev_cache.key, results.real_robot_results.key]
+    per_experiment = [a for exp in experiments for a in (training_run_asset(exp), sim_evaluation_asset(exp))]
+    upstream = [aligned_episodes.aligned_episodes.key, bev_cache.bev_cache.key, real_robot_results.real_robot_results.key]
     upstream += [k for exp in experiments for k in (training_key(exp.name), evaluation_key(exp.name))]
     schedules = [nightly_evaluation([e.name for e in experiments])] if experiments else []
     # DEXBEV_SENSORS=stopped starts `dagster dev` with automation paused (turn it on in the UI).
     status = dg.DefaultSensorStatus.STOPPED if os.environ.get("DEXBEV_SENSORS") == "stopped" else dg.DefaultSensorStatus.RUNNING
     return dg.Definitions(
-        assets=[*dg.load_assets_from_modules([demo]), *datasets.ASSETS, *per_experiment, results.real_robot_results,
-                results.results_db_asset(upstream)],
-        asset_checks=datasets.CHECKS,
+        assets=[*dg.load_assets_from_modules([demo, dataset_config, raw_episodes, aligned_episodes, bev_cache, real_robot_results]),
+                *per_experiment, results_db.results_db_asset(upstream)],
+        asset_checks=dg.load_asset_checks_from_modules([raw_episodes, aligned_episodes, bev_cache]),
         resources=resources,
         sensors=[
             dg.AutomationConditionSensorDefinition("automation", target=dg.AssetSelection.all(), default_status=status,

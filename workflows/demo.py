@@ -43,7 +43,8 @@ def main(argv=None) -> int:
 
     import dagster as dg
 
-    from assets.experiments import evaluation_key, training_key
+    from assets.sim_evaluation import evaluation_key
+    from assets.training_run import training_key
     from assets.partitions import condition_partitions, dataset_partitions
     from dexbev.results import format_table, query
     from workflows.definitions import build_definitions

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dagster as dg
 
-from assets.experiments import evaluation_key
+from assets.sim_evaluation import evaluation_key
 from assets.partitions import condition_partitions
 
 

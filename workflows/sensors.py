@@ -8,9 +8,9 @@ from pathlib import Path
 
 import dagster as dg
 
-from assets.datasets import dataset_config
+from assets.dataset_config import dataset_config
 from assets.partitions import dataset_partitions
-from assets.results import real_robot_results
+from assets.real_robot_results import real_robot_results
 
 
 def dataset_hashes(hydra) -> dict[str, str]:

@@ -1,13 +1,12 @@
-"""Results: the real-robot trial table and `results_db`, the DuckDB file with a view per results table."""
+"""`real_robot_results`: the real-robot trial table, from the trial-log folder."""
 
 
 import json
 
 import dagster as dg
 
-from assets.lib import REFRESH, markdown_table
-from dexbev.results import EMPTY_PARTITION, SCHEMAS, query, refresh_views, remove_rows, write_rows
-from workflows.resources import ResultsDB, Storage
+from dexbev.results import EMPTY_PARTITION, SCHEMAS, remove_rows, write_rows
+from workflows.resources import Storage
 
 GROUP = "results"
 
@@ -40,27 +39,3 @@ def real_robot_results(context: dg.AssetExecutionContext, storage: Storage) -> d
         if stale.stem not in known and stale.stem != EMPTY_PARTITION:
             remove_rows(storage.results, "real_robot", stale.stem)
     return dg.MaterializeResult(metadata={"trials": total, "logs": len(files), "folder": dg.MetadataValue.path(str(storage.trials))})
-
-
-def results_db_asset(upstream: list[dg.AssetKey]) -> dg.AssetsDefinition:
-    @dg.asset(name="results_db", group_name=GROUP, code_version="1", kinds={"duckdb"}, deps=upstream, automation_condition=REFRESH)
-    def results_db(context: dg.AssetExecutionContext, storage: Storage, results: ResultsDB) -> dg.MaterializeResult:
-        """The DuckDB file: one view per results table over its per-partition Parquet files."""
-        counts = refresh_views(storage.results, results.path)
-
-        summary = []
-        if counts.get("sim_evaluation"):
-            cols, rows = query(results.path, SIM_SUMMARY)
-            summary = [dict(zip(cols, r)) for r in rows]
-        return dg.MaterializeResult(metadata={
-            "tables": dg.MetadataValue.json(counts), "path": dg.MetadataValue.path(results.path),
-            "sim_success": markdown_table(summary, ["experiment", "robot", "condition", "episodes", "success_rate"]),
-        })
-
-    return results_db
-
-
-SIM_SUMMARY = """
-SELECT experiment, robot, condition, count(*) AS episodes, avg(success::INT) AS success_rate
-FROM sim_evaluation GROUP BY ALL ORDER BY experiment, robot, condition
-"""

@@ -1,0 +1,56 @@
+"""`training_run/<experiment>`: one asset per `conf/experiment/` file, on exactly the `bev_cache` partitions it lists."""
+
+import dagster as dg
+from omegaconf import DictConfig, OmegaConf
+
+from assets.bev_cache import bev_cache
+from assets.lib import DATA_STAGE, png_markdown
+from dexbev.results import write_rows
+from workflows.resources import Hydra, Storage, Wandb
+
+GROUP = "experiments"
+
+
+def training_key(experiment: str) -> dg.AssetKey:
+    return dg.AssetKey(["training_run", experiment])
+
+
+def automation_for(exp: DictConfig):
+    """`automation: eager` (retrain when a listed cache changes) or `on_demand` (only when asked)."""
+    return DATA_STAGE if exp.get("automation", "eager") == "eager" else None
+
+
+def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
+    name = str(exp.name)
+
+    @dg.asset(
+        key=training_key(name), group_name=GROUP, code_version="1", kinds={"pytorch", "wandb"}, automation_condition=automation_for(exp),
+        deps=[dg.AssetDep(bev_cache, partition_mapping=dg.SpecificPartitionsPartitionMapping(list(exp.datasets)))],
+        description=f"Train the policy of experiment '{name}' on the BEV caches of {list(exp.datasets)}.",
+    )
+    def training_run(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage, wandb: Wandb) -> dg.MaterializeResult:
+        from dexbev.train import train, train_distributed
+
+        cfg = hydra.experiment(name)
+        caches = [storage.dataset(d).cache for d in cfg.datasets]
+        if int(cfg.train.get("nproc_per_node", 1)) > 1:  # data-parallel: torchrun, rank 0 writes the outputs
+            result = train_distributed(name, hydra.experiment_overrides, caches, storage.training(name),
+                                       int(cfg.train.nproc_per_node), hydra.conf)
+        else:
+            run = wandb.init(name, OmegaConf.to_container(cfg, resolve=True))
+            try:
+                result = train(cfg, caches, storage.training(name), wandb_run=run)
+            finally:
+                run.finish()
+        write_rows(storage.results, "training", name, [{
+            "experiment": name, "steps": len(result["losses"]), "final_loss": result["final_loss"], "first_loss": result["losses"][0],
+            "samples": result["samples"], "seconds": result["seconds"], "checkpoint": result["checkpoint"],
+            "datasets": ",".join(cfg.datasets),
+        }])
+        return dg.MaterializeResult(metadata={
+            "final_loss": result["final_loss"], "first_loss": result["losses"][0], "steps": len(result["losses"]),
+            "samples": result["samples"], "seconds": result["seconds"], "checkpoint": dg.MetadataValue.path(result["checkpoint"]),
+            "loss_curve": png_markdown(storage.training(name) / "loss_curve.png", "loss curve"),
+        })
+
+    return training_run
