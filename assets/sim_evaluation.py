@@ -25,11 +25,13 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
         description=f"Closed-loop success of experiment '{name}' in the simulated benchmark, per condition.",
     )
     def sim_evaluation(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
+        from dexbev.data.store import EpisodeStore
         from dexbev.evaluate import evaluate
 
         cfg = hydra.experiment(name)
         condition = context.partition_key
-        rows = evaluate(cfg, str(storage.training(name) / "checkpoint.pt"), condition)
+        rows = evaluate(cfg, str(storage.training(name) / "checkpoint.pt"), condition, dataset_config=hydra.dataset,
+                        bev_for=lambda d: EpisodeStore(storage.dataset(d).aligned).info.bev)
         write_rows(storage.results, "sim_evaluation", f"{name}__{condition.replace('+', '_')}", rows)
         table = success_table(rows)
         return dg.MaterializeResult(metadata={

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from scipy.spatial.transform import Rotation
 
 from dexbev.align.frames import heading_frame, roi_frame
@@ -28,9 +28,10 @@ class BevPolicyController:
 
     needs_images = True
 
-    def __init__(self, model, tasks: list[str], dataset_cfg: DictConfig, robot, arm_order: list[str], replan_steps: int = 4):
+    def __init__(self, model, tasks: list[str], bev, robot, arm_order: list[str], replan_steps: int = 4):
+        """``bev``: the dataset's BEV settings (frame, roi, extent, resolution, z range), as its aligned store records them."""
         self.model, self.tasks, self.robot, self.arm_order = model, tasks, robot, arm_order
-        self.bev = dataset_cfg.bev
+        self.bev = OmegaConf.create(dict(bev))
         self.grid = BevGrid(float(self.bev.extent), int(self.bev.resolution), float(self.bev.z_min), float(self.bev.z_max))
         self.replan_steps = int(replan_steps)
         self.generator = torch.Generator().manual_seed(0)
@@ -41,6 +42,8 @@ class BevPolicyController:
     def T_world_bev(self, obs: dict) -> np.ndarray:
         if self.bev.frame == "robot_base":
             return heading_frame(obs["T_world_base"])
+        if not isinstance(self.bev.get("roi"), DictConfig):
+            raise ValueError(f"BEV frame roi_bottom_center needs an RoI {{center, size}}, got {self.bev.get('roi')!r}")
         return roi_frame(self.bev.roi)
 
     def act(self, obs: dict) -> np.ndarray:
@@ -75,21 +78,29 @@ class BevPolicyController:
         return actions
 
 
-def evaluate(exp: DictConfig, checkpoint: str, condition: str, progress: bool = True) -> list[dict]:
-    """Run ``exp.eval.episodes`` seeded episodes per robot under ``condition``; one result row each."""
+def evaluate(exp: DictConfig, checkpoint: str, condition: str, progress: bool = True, dataset_config=None,
+             bev_for=None) -> list[dict]:
+    """Run ``exp.eval.episodes`` seeded episodes per robot under ``condition``; one result row each.
+
+    ``dataset_config(name)`` composes a dataset's config (default: ``load_dataset_config`` on ``conf/``);
+    ``bev_for(name)`` gives its BEV settings (default: the config's ``bev``; the asset passes the aligned
+    store's record, which holds a suggested RoI).
+    """
     from tqdm import tqdm
 
     from dexbev.config import load_dataset_config
     from dexbev.train import load_policy
 
+    dataset_config = dataset_config or load_dataset_config
     model, state = load_policy(checkpoint)
     torch.set_num_threads(1)
     rows = []
     for robot_name, dataset in exp.eval.robots.items():
-        ds_cfg = load_dataset_config(dataset)
+        ds_cfg = dataset_config(dataset)
+        bev = bev_for(dataset) if bev_for else OmegaConf.to_container(ds_cfg.bev, resolve=True)
         size = tuple(ds_cfg.source.image_size) if ds_cfg.source.get("image_size") else None
         with BenchmarkEnv(exp.eval.task, robot_name, image_size=size) as env:
-            controller = BevPolicyController(model, state["tasks"], ds_cfg, env.robot, env.arm_order, exp.eval.replan_steps)
+            controller = BevPolicyController(model, state["tasks"], bev, env.robot, env.arm_order, exp.eval.replan_steps)
             seeds = range(int(exp.eval.seed), int(exp.eval.seed) + int(exp.eval.episodes))
             for seed in tqdm(seeds, desc=f"eval {exp.name} {robot_name} {condition}", disable=not progress):
                 start = time.perf_counter()

@@ -89,7 +89,7 @@ def main(argv=None) -> int:
 Open the UI (the whole graph, with these materialisations):
   DAGSTER_HOME={home} DEXBEV_STORAGE={args.storage.resolve()} {ROOT / '.venv/bin/dagster'} dev -h 127.0.0.1 -p 3000
 Materialise one dataset's cache from the command line:
-  DAGSTER_HOME={home} {ROOT / '.venv/bin/dagster'} asset materialize -m workflows.definitions --select bev_cache --partition {exp.datasets[0]}
+  DAGSTER_HOME={home} DEXBEV_STORAGE={args.storage.resolve()} {ROOT / '.venv/bin/dagster'} asset materialize -m workflows.definitions --select bev_cache --partition {exp.datasets[0]}
 Query the results:
   {ROOT / '.venv/bin/python'} -c "import duckdb; print(duckdb.connect('{db}', read_only=True).sql('FROM sim_evaluation'))"
 """)
