@@ -55,6 +55,7 @@ def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dic
     db_file = Path(db_file) if db_file else results / "results.duckdb"
     tables = sorted({p.name for p in results.iterdir() if p.is_dir()} | set(SCHEMAS)) if results.exists() else sorted(SCHEMAS)
     counts = {}
+    db_file.parent.mkdir(parents=True, exist_ok=True)
     with duckdb.connect(str(db_file)) as con:
         for table in tables:
             check_name(table, "results table")
