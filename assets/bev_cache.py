@@ -20,10 +20,11 @@ def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage)
 
     name = context.partition_key
     paths = storage.dataset(name)
-    index = build_cache(hydra.dataset(name), EpisodeStore(paths.aligned), paths.cache)
+    cfg = hydra.dataset(name)
+    index = build_cache(cfg, EpisodeStore(paths.aligned), paths.cache)
     shard = paths.cache / index["shards"][0]["dir"]
     rgb = np.load(shard / "bev_rgb.npy", mmap_mode="r")[0]
-    preview = save_png(paths.inspect / "bev_sample.png", np.concatenate([rgb, _height_picture(shard, hydra.dataset(name))], axis=1))
+    preview = save_png(paths.inspect / "bev_sample.png", np.concatenate([rgb, _height_picture(shard, cfg)], axis=1))
     write_rows(storage.results, "datasets", name, [{
         "dataset": name, "robot": index["robot"], "episodes": len(index["shards"]), "samples": index["samples"],
         "tasks": len(index["tasks"]), "cache": str(paths.cache),

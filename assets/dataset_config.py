@@ -16,9 +16,10 @@ def dataset_config(context: dg.AssetExecutionContext, hydra: Hydra, storage: Sto
     name = context.partition_key
     cfg = hydra.dataset(name)
     digest = config_hash(cfg)
-    path = write_text(storage.path / "configs" / f"{name}.yaml", OmegaConf.to_yaml(cfg))
+    text = OmegaConf.to_yaml(cfg)
+    path = write_text(storage.path / "configs" / f"{name}.yaml", text)
     return dg.MaterializeResult(
         data_version=dg.DataVersion(digest),
         metadata={"robot": cfg.robot.name, "source": cfg.source.type, "bev_frame": cfg.bev.frame, "config_hash": digest,
-                  "path": dg.MetadataValue.path(str(path)), "config": dg.MetadataValue.md(f"```yaml\n{OmegaConf.to_yaml(cfg)}```")},
+                  "path": dg.MetadataValue.path(str(path)), "config": dg.MetadataValue.md(f"```yaml\n{text}```")},
     )

@@ -31,9 +31,6 @@ def png_markdown(path: str | Path, alt: str) -> dg.MetadataValue:
 
 
 def markdown_table(rows: list[dict], columns: list[str]) -> dg.MetadataValue:
-    def cell(v):
-        return f"{v:.3g}" if isinstance(v, float) else str(v)
+    from dexbev.results import format_table
 
-    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    lines += ["| " + " | ".join(cell(r.get(c, "")) for c in columns) + " |" for r in rows]
-    return dg.MetadataValue.md("\n".join(lines))
+    return dg.MetadataValue.md(format_table(columns, [tuple(r.get(c, "") for c in columns) for r in rows]))

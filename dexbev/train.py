@@ -34,7 +34,7 @@ def action_statistics(ds: BevCacheDataset, model: BevFlowPolicy, limit: int = 20
     idx = np.linspace(0, len(ds) - 1, min(limit, len(ds))).astype(int)
     acts = torch.stack([ds[int(i)]["actions"] for i in idx]).float()
     prop = torch.stack([ds[int(i)]["proprio"] for i in idx]).float()
-    rel = model.relative(acts, prop) * model.action_std + model.action_mean  # un-normalised (identity stats)
+    rel = model.relative(acts, prop)  # un-normalised: ``model`` still has identity statistics
     return rel.mean(0).tolist(), rel.std(0).clamp_min(1e-3).tolist()
 
 

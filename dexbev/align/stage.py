@@ -239,17 +239,7 @@ def summarise(entries: list[dict]) -> dict:
             "duration_after_s": float(sum(m["temporal"]["duration_after_s"] for m in eps)),
             "frames_dropped": int(sum(m["temporal"]["frames_dropped"] for m in eps)),
         },
-        "icp": {
-            cam: {
-                "episodes": len(rs), "applied": int(sum(r["applied"] for r in rs)),
-                "fitness_before_mean": float(np.mean([r["fitness_before"] for r in rs])),
-                "fitness_after_mean": float(np.mean([r["fitness_after"] for r in rs])),
-                "rmse_after_mean_m": float(np.mean([r["rmse_after"] for r in rs])),
-                "correction_max_m": float(max(r["translation_m"] for r in rs if r["applied"]) if any(r["applied"] for r in rs) else 0.0),
-                "correction_max_deg": float(max(r["rotation_deg"] for r in rs if r["applied"]) if any(r["applied"] for r in rs) else 0.0),
-            }
-            for cam, rs in icp.items()
-        },
+        "icp": {cam: _icp_summary(rs) for cam, rs in icp.items()},
         "tcp_offset": {
             "position_max_m": float(max(t["position_max_m"] for t in tcp)),
             "rotation_max_deg": float(max(t["rotation_max_deg"] for t in tcp)),
@@ -257,3 +247,14 @@ def summarise(entries: list[dict]) -> dict:
         "extrinsic_overrides": sorted({cam for m in eps for cam in m["extrinsic_overrides"]}),
     }
 
+
+def _icp_summary(results: list[dict]) -> dict:
+    applied = [r for r in results if r["applied"]]
+    return {
+        "episodes": len(results), "applied": len(applied),
+        "fitness_before_mean": float(np.mean([r["fitness_before"] for r in results])),
+        "fitness_after_mean": float(np.mean([r["fitness_after"] for r in results])),
+        "rmse_after_mean_m": float(np.mean([r["rmse_after"] for r in results])),
+        "correction_max_m": float(max((r["translation_m"] for r in applied), default=0.0)),
+        "correction_max_deg": float(max((r["rotation_deg"] for r in applied), default=0.0)),
+    }

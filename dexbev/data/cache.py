@@ -84,18 +84,25 @@ class CacheSpec:
         return out
 
 
-def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, workers: int | None = None,
-                progress: bool = True) -> dict:
-    """Build (or resume) the BEV cache of an aligned store; returns the cache index (``cache.json``)."""
+def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
+    """What every shard of this dataset's cache holds."""
     c = cfg.cache
-    tasks = tuple(sorted({e["task"] for e in aligned.info.episodes}))
-    spec = CacheSpec(
+    return CacheSpec(
         aligned_root=str(aligned.root), extent=float(cfg.bev.extent), resolution=int(cfg.bev.resolution),
         z_min=float(cfg.bev.z_min), z_max=float(cfg.bev.z_max), chunk_steps=int(c.chunk_steps),
         chunk_spacing=float(c.chunk_spacing_s), sample_spacing=None if c.sample_spacing_s is None else float(c.sample_spacing_s),
         view_size=tuple(int(x) for x in c.view_size), views=bool(c.views), cameras=tuple(aligned.info.cameras),
-        depth_cameras=tuple(k for k, v in aligned.info.cameras.items() if v["depth"]), tasks=tasks,
+        depth_cameras=tuple(k for k, v in aligned.info.cameras.items() if v["depth"]),
+        tasks=tuple(sorted({e["task"] for e in aligned.info.episodes})),
     )
+
+
+def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, workers: int | None = None,
+                progress: bool = True) -> dict:
+    """Build (or resume) the BEV cache of an aligned store; returns the cache index (``cache.json``)."""
+    c = cfg.cache
+    spec = cache_spec(cfg, aligned)
+    tasks = spec.tasks
     key = cache_hash(cfg, aligned.info.config_hash)
     try:
         existing = load_cache_index(out_root)

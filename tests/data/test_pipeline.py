@@ -163,15 +163,12 @@ def test_cache_build_resumes_after_a_crash(sim_storage, sim_cfg, tmp_path):
     aligned = out["aligned"]
     target = tmp_path / "cache"
     # A crashed build: one shard finished in the partial folder, no index.
-    from dexbev.data.cache import CacheSpec, cache_hash
+    from dexbev.data.cache import cache_hash, cache_spec
 
     key = cache_hash(sim_cfg, aligned.info.config_hash)
     partial = tmp_path / f".cache.partial-{key}" / "shards"
     partial.mkdir(parents=True)
-    spec_cfg = sim_cfg.cache
-    spec = CacheSpec(str(aligned.root), 1.5, 224, float(sim_cfg.bev.z_min), float(sim_cfg.bev.z_max), spec_cfg.chunk_steps,
-                     spec_cfg.chunk_spacing_s, None, tuple(spec_cfg.view_size), True, tuple(aligned.info.cameras),
-                     tuple(aligned.info.cameras), tuple(sorted({e["task"] for e in aligned.info.episodes})))
+    spec = cache_spec(sim_cfg, aligned)
     meta = build_shard(spec, 0, str(partial))
     done = partial / "episode_000000" / "bev_rgb.npy"
     stamp = done.stat().st_mtime_ns
