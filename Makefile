@@ -32,7 +32,7 @@ bench: setup
 # One dataset through raw -> aligned -> BEV cache -> inspector: `make data DATASET=sim_lift_ur5e`.
 DATASET ?= sim_lift_panda
 data: setup
-	$(PY) -m dexbev.data.pipeline $(DATASET) $(ARGS)
+	$(PY) -m dexbev.pipeline $(DATASET) $(ARGS)
 
 lock:
 	@scripts/lock.sh

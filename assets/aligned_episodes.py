@@ -6,7 +6,7 @@ from assets.lib import data_stage, markdown_table, png_markdown
 from assets.partitions import dataset_partitions
 from assets.raw_episodes import raw_episodes
 from dexbev.results import write_rows
-from workflows.resources import Hydra, Storage
+from assets.resources import Hydra, Storage
 
 
 
@@ -37,6 +37,7 @@ def aligned_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: S
             "duration_after_s": float(prov["temporal"]["duration_after_s"]),
             "tcp_offset": dg.MetadataValue.json(prov["tcp_offset"]),
             "icp": dg.MetadataValue.json(prov["icp"]),
+            "warnings": dg.MetadataValue.json(prov.get("warnings", [])),
             "per_episode": markdown_table(rows, ["episode", "frames", "duration_before_s", "duration_after_s",
                                                  "chunk_cv_before", "chunk_cv_after", "tcp_offset_max_m"]),
         },

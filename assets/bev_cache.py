@@ -7,7 +7,7 @@ from assets.aligned_episodes import aligned_episodes
 from assets.lib import data_stage, png_markdown
 from assets.partitions import dataset_partitions
 from dexbev.results import write_rows
-from workflows.resources import Hydra, Storage
+from assets.resources import Hydra, Storage
 
 
 

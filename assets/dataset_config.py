@@ -4,22 +4,24 @@ import dagster as dg
 from omegaconf import OmegaConf
 
 from assets.lib import data_stage
-from dexbev.config import config_hash
+from dexbev.data.fingerprint import dataset_version, source_fingerprint
 from dexbev.io import write_text
-from workflows.resources import Hydra, Storage
+from assets.resources import Hydra, Storage
 
 
 @data_stage(None, kinds={"hydra"})
 def dataset_config(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
     """The dataset's resolved Hydra config (with its robot, calibration and BEV settings). Its data
-    version is the config's hash, so editing a robot's config changes exactly the datasets that use it."""
+    version hashes the config and the fingerprint of its source files, so editing a robot's config, or
+    appending episodes to a dataset, changes exactly the datasets concerned."""
     name = context.partition_key
     cfg = hydra.dataset(name)
-    digest = config_hash(cfg)
+    digest, files = dataset_version(cfg), source_fingerprint(cfg)
     text = OmegaConf.to_yaml(cfg)
     path = write_text(storage.path / "configs" / f"{name}.yaml", text)
     return dg.MaterializeResult(
         data_version=dg.DataVersion(digest),
         metadata={"robot": cfg.robot.name, "source": cfg.source.type, "bev_frame": cfg.bev.frame, "config_hash": digest,
+                  "source_files": len(files.get("files") or files.get("mcap") or []),
                   "path": dg.MetadataValue.path(str(path)), "config": dg.MetadataValue.md(f"```yaml\n{text}```")},
     )

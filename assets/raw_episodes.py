@@ -5,7 +5,7 @@ import dagster as dg
 from assets.dataset_config import dataset_config
 from assets.lib import data_stage
 from assets.partitions import dataset_partitions
-from workflows.resources import Hydra, Storage
+from assets.resources import Hydra, Storage
 
 
 
@@ -20,6 +20,7 @@ def raw_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: Stora
     return dg.MaterializeResult(
         data_version=dg.DataVersion(store.info.config_hash),
         metadata={"episodes": len(store), "frames": store.info.n_frames, "robot": store.info.robot,
+                  "warnings": dg.MetadataValue.json(store.info.provenance.get("warnings", [])),
                   "cameras": dg.MetadataValue.json(store.info.cameras), "path": dg.MetadataValue.path(str(paths.raw))},
     )
 

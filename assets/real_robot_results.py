@@ -6,7 +6,7 @@ import json
 import dagster as dg
 
 from dexbev.results import EMPTY_PARTITION, SCHEMAS, remove_rows, write_rows
-from workflows.resources import Storage
+from assets.resources import Storage
 
 GROUP = "results"
 

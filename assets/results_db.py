@@ -4,7 +4,7 @@ import dagster as dg
 
 from assets.lib import REFRESH, markdown_table
 from dexbev.results import query, refresh_views
-from workflows.resources import ResultsDB, Storage
+from assets.resources import ResultsDB, Storage
 
 GROUP = "results"
 

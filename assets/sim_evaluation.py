@@ -7,7 +7,7 @@ from assets.lib import markdown_table
 from assets.partitions import condition_partitions
 from assets.training_run import automation_for, training_key
 from dexbev.results import write_rows
-from workflows.resources import Hydra, Storage
+from assets.resources import Hydra, Storage
 
 GROUP = "experiments"
 

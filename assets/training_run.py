@@ -6,7 +6,7 @@ from omegaconf import DictConfig, OmegaConf
 from assets.bev_cache import bev_cache
 from assets.lib import DATA_STAGE, png_markdown
 from dexbev.results import write_rows
-from workflows.resources import Hydra, Storage, Wandb
+from assets.resources import Hydra, Storage, Wandb
 
 GROUP = "experiments"
 

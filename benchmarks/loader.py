@@ -31,7 +31,8 @@ import torch  # noqa: E402
 torch.set_num_threads(1)
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from dexbev.data.loader import BevCacheDataset  # noqa: E402
-from dexbev.data.pipeline import DatasetPaths, run  # noqa: E402
+from dexbev.paths import DatasetPaths  # noqa: E402
+from dexbev.pipeline import run  # noqa: E402
 
 OVERRIDES = ["source.n_episodes=2", "source.image_size=[224,224]", "cache.view_size=[224,224]"]
 

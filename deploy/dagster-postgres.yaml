@@ -20,5 +20,9 @@ run_coordinator:
       - key: dexbev/kind
         value: training
         limit: 1                     # one training run at a time per deployment
+run_monitoring:                      # see deploy/dagster.yaml; set max_resume_run_attempts where the launcher can resume
+  enabled: true
+  start_timeout_seconds: 180
+  max_runtime_seconds: 43200
 telemetry:
   enabled: false

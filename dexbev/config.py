@@ -23,8 +23,18 @@ def load_config(name: str, overrides: Sequence[str] = (), conf: Path | None = No
 
     ``conf`` is the config directory (default: ``conf_dir()``).
     """
-    with initialize_config_dir(config_dir=str(Path(conf or conf_dir()).resolve()), job_name="dexbev"):
-        cfg = compose(config_name=name, overrides=list(overrides))
+    import yaml
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    where = Path(conf or conf_dir()) / f"{name}.yaml"
+    try:
+        with initialize_config_dir(config_dir=str(Path(conf or conf_dir()).resolve()), job_name="dexbev"):
+            cfg = compose(config_name=name, overrides=list(overrides))
+    except yaml.YAMLError as err:  # the mark in the message names the file that is broken (this one or one it includes)
+        raise ValueError(f"{where}: invalid YAML: {' '.join(str(err).split())}") from None
+    except (HydraException, OmegaConfBaseException) as err:
+        raise ValueError(f"{where}: the config does not compose: {' '.join(str(err).split())}") from None
     OmegaConf.set_readonly(cfg, True)
     return cfg
 
@@ -53,8 +63,12 @@ def dataset_names(conf: Path | None = None) -> list[str]:
 
 
 def load_dataset_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
-    """Compose ``conf/dataset/<name>.yaml`` (with its robot, BEV, temporal, alignment and cache groups)."""
-    return load_named_config("dataset", name, overrides, conf)
+    """Compose ``conf/dataset/<name>.yaml`` (with its robot, BEV, temporal, alignment and cache groups); its
+    values are checked (``dexbev.data.checks``)."""
+    from dexbev.data.checks import check_dataset_config
+
+    cfg = load_named_config("dataset", name, overrides, conf)
+    return check_dataset_config(cfg, f"{Path(conf or conf_dir()) / 'dataset' / f'{name}.yaml'}")
 
 
 def config_hash(cfg: DictConfig | dict, *upstream: str) -> str:
@@ -85,6 +99,10 @@ def load_experiment_config(name: str, overrides: Sequence[str] = (), conf: Path 
     from dexbev.names import check_name
 
     cfg = load_named_config("experiment", name, overrides, conf)
+    known = dataset_names(conf)
     for dataset in cfg.datasets:
         check_name(dataset, "dataset")
+        if dataset not in known:
+            raise ValueError(f"{Path(conf or conf_dir()) / 'experiment' / f'{name}.yaml'}: lists dataset {dataset!r}, which "
+                             f"has no config conf/dataset/{dataset}.yaml (known datasets: {known})")
     return cfg

@@ -5,26 +5,76 @@ A crash mid-write leaves the previous version intact, and a rerun simply writes 
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 
+#: Temporary files and folders are named ``.<name>.<random>.tmp<suffix>`` or ``.<name>.tmp-<pid>``: hidden, and
+#: never part of a committed folder (``PartialDir`` removes leftovers of a killed writer).
+TEMP_MARK = ".tmp"
+
+
+def _file_mode() -> int:
+    """The mode a plain ``open()`` would give a new file under the current umask (mkstemp's is 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def is_temporary(path: Path) -> bool:
+    return path.name.startswith(".") and TEMP_MARK in path.name
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike):
-    """Yield a temporary path beside ``path``; on success rename it onto ``path``, else delete it."""
+    """Yield a temporary path beside ``path``; on success rename it onto ``path``, else delete it.
+
+    A full disk (ENOSPC) is reported with the file it was writing and the space left there.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_MARK + path.suffix, dir=path.parent)
     os.close(fd)
     try:
         yield Path(tmp)
+        if Path(tmp).exists():
+            os.chmod(tmp, _file_mode())
         os.replace(tmp, path)
+    except OSError as err:
+        Path(tmp).unlink(missing_ok=True)
+        if is_disk_full(err):
+            raise DiskFullError(path) from err
+        raise
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def is_disk_full(err: OSError) -> bool:
+    # pyarrow's IO errors carry no errno, only the OS's message.
+    return err.errno == errno.ENOSPC or "No space left on device" in str(err)
+
+
+def _folder_mb(folder: Path) -> float:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()) / 1e6
+
+
+class DiskFullError(OSError):
+    """No space left on the device while writing ``path`` (inside the partial folder ``partial``, if any)."""
+
+    def __init__(self, path: Path, partial: Path | None = None):
+        free = shutil.disk_usage(path.parent).free if path.parent.exists() else 0
+        text = f"no space left on the device writing {path} ({free / 1e6:.1f} MB free in {path.parent})"
+        if partial is not None and partial.exists():
+            text += (f"; the partial folder {partial} ({_folder_mb(partial):.1f} MB) holds the work done so far: free "
+                     "space elsewhere and rerun to resume, or delete it")
+        super().__init__(errno.ENOSPC, text)
+        self.path = path
 
 
 def write_text(path, text: str) -> Path:
@@ -48,18 +98,26 @@ class PartialDir:
         self.final = Path(final)
         self.path = self.final.with_name(f".{self.final.name}.partial-{key}")
         self.path.mkdir(parents=True, exist_ok=True)
+        self.remove_temporaries()
+
+    def remove_temporaries(self) -> list[Path]:
+        """Delete temporary files and folders a killed writer left in the partial folder; returns them."""
+        leftovers = [p for p in self.path.rglob(".*") if is_temporary(p)]
+        for p in sorted(leftovers, key=lambda p: len(p.parts), reverse=True):
+            if p.is_dir():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
+        return leftovers
 
     def abandon_others(self) -> None:
         """Remove partial folders of other keys (runs with another config can never be resumed)."""
-        import shutil
-
         for p in self.final.parent.glob(f".{self.final.name}.partial-*"):
             if p != self.path:
                 shutil.rmtree(p, ignore_errors=True)
 
     def commit(self) -> Path:
-        import shutil
-
+        self.remove_temporaries()
         old = self.final.with_name(f".{self.final.name}.old-{os.getpid()}")
         if self.final.exists():
             os.replace(self.final, old)

@@ -12,3 +12,15 @@ def check_name(name: str, kind: str = "name") -> str:
             f"invalid {kind} name {name!r}: use letters, digits, '_', '-' and '.', starting with a letter or digit"
         )
     return name
+
+
+def check_storage_root(path) -> "Path":
+    """Refuse a storage root with ``$``, ``{``, ``}`` or ``,``: config and CLI layers could read them as
+    interpolations or list separators, and a path should mean only itself."""
+    from pathlib import Path
+
+    text = str(path)
+    bad = sorted({c for c in text if c in "${},"} | ({"control characters"} if any(ord(c) < 32 for c in text) else set()))
+    if bad:
+        raise ValueError(f"storage root {text!r} contains {bad}; choose a plain path (letters, digits, '/', '.', '_', '-')")
+    return Path(text)

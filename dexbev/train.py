@@ -148,7 +148,7 @@ def main(argv=None) -> int:
     import sys
 
     from dexbev.config import load_experiment_config
-    from dexbev.data.pipeline import DatasetPaths, default_storage
+    from dexbev.paths import DatasetPaths, default_storage
 
     parser = argparse.ArgumentParser(description="Train a policy for an experiment (conf/experiment/<name>.yaml).")
     parser.add_argument("experiment")
@@ -169,4 +169,6 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     os.environ.setdefault("WANDB_MODE", "offline")
-    raise SystemExit(main())
+    from dexbev.cli import run_cli
+
+    raise SystemExit(run_cli(main))

@@ -21,7 +21,7 @@ SIM_OVERRIDES = ["source.n_episodes=2"]
 @pytest.fixture(scope="session")
 def sim_storage(tmp_path_factory):
     """raw -> aligned -> cache for sim_lift_panda, built once per session by the real stages."""
-    from dexbev.data.pipeline import run
+    from dexbev.pipeline import run
 
     storage = tmp_path_factory.mktemp("store")
     out = run("sim_lift_panda", storage, SIM_OVERRIDES, stages=("raw", "aligned", "cache"), progress=False)

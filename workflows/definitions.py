@@ -12,9 +12,10 @@ import dagster as dg
 from assets import aligned_episodes, bev_cache, dataset_config, demo, raw_episodes, real_robot_results, results_db
 from assets.sim_evaluation import evaluation_key, sim_evaluation_asset
 from assets.training_run import training_key, training_run_asset
-from workflows.resources import ResultsDB, resources_for
+from assets.resources import ResultsDB
+from workflows.resources import resources_for
 from workflows.schedules import nightly_evaluation
-from workflows.sensors import dataset_config_sensor, trial_log_sensor
+from workflows.sensors import dataset_config_sensor, dead_run_sensor, trial_log_sensor
 
 
 def build_definitions(environment: str | None = None, resources: dict | None = None) -> dg.Definitions:
@@ -41,6 +42,7 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
                                                    minimum_interval_seconds=30),
             dataset_config_sensor(hydra, status),
             trial_log_sensor(resources["storage"], status),
+            dead_run_sensor(status),
         ],
         schedules=schedules,
         executor=executor_for(os.environ.get("DEXBEV_EXECUTOR", "multiprocess")),

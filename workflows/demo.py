@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -27,8 +28,8 @@ def _environment(storage: Path) -> None:
     os.environ.setdefault("DAGSTER_HOME", str(ROOT / ".dagster_home"))
     home = Path(os.environ["DAGSTER_HOME"])
     home.mkdir(parents=True, exist_ok=True)
-    if not (home / "dagster.yaml").exists():  # SQLite storage (the default); no telemetry from an offline machine
-        (home / "dagster.yaml").write_text("telemetry:\n  enabled: false\n")
+    if not (home / "dagster.yaml").exists():  # SQLite, no telemetry, run monitoring (deploy/dagster.yaml)
+        shutil.copyfile(ROOT / "deploy" / "dagster.yaml", home / "dagster.yaml")
     os.environ.setdefault("WANDB_MODE", "offline")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ["DEXBEV_STORAGE"] = str(storage)
@@ -97,4 +98,6 @@ Query the results:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from dexbev.cli import run_cli
+
+    sys.exit(run_cli(main))

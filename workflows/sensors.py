@@ -14,13 +14,15 @@ from assets.real_robot_results import real_robot_results
 
 
 def dataset_hashes(hydra) -> dict[str, str]:
-    """Config hash of every dataset in the config directory (a bad config is reported, not fatal)."""
-    from dexbev.config import config_hash, dataset_names
+    """Version of every dataset in the config directory: its resolved config and its source files' fingerprint
+    (a bad config is reported, not fatal)."""
+    from dexbev.config import dataset_names
+    from dexbev.data.fingerprint import dataset_version
 
     out = {}
     for name in dataset_names(hydra.conf):
         try:
-            out[name] = config_hash(hydra.dataset(name))
+            out[name] = dataset_version(hydra.dataset(name))
         except Exception as err:  # one broken file must not stop the others from syncing
             out[name] = f"error: {err}"
     return out
@@ -30,7 +32,8 @@ def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.Se
     @dg.sensor(name="dataset_configs", minimum_interval_seconds=30, default_status=status,
                asset_selection=[dataset_config],
                description="Adds and removes `dataset` partitions as files appear in conf/dataset/, and re-materialises "
-                           "`dataset_config` for datasets whose resolved config (robot, calibration, BEV...) changed.")
+                           "`dataset_config` for datasets whose resolved config (robot, calibration, BEV...) or source "
+                           "files (episodes appended, logs replaced, calibration files edited) changed.")
     def dataset_configs(context: dg.SensorEvaluationContext) -> dg.SensorResult:
         before = json.loads(context.cursor) if context.cursor else {}
         now = dataset_hashes(hydra)
@@ -72,3 +75,61 @@ def trial_log_sensor(storage, status=dg.DefaultSensorStatus.RUNNING) -> dg.Senso
                                cursor=key)
 
     return real_robot_trials
+
+
+def run_worker_pids(instance: dg.DagsterInstance, run_id: str) -> list[int]:
+    """The processes a run's engine events name: the run worker (`Started process for run`) and the
+    multiprocess executor's parent (the CLI's own process for `dagster asset materialize`)."""
+    pids = []
+    for record in instance.get_records_for_run(run_id, of_type=dg.DagsterEventType.ENGINE_EVENT).records:
+        event = record.event_log_entry.dagster_event
+        pid = (event.engine_event_data.metadata or {}).get("pid") if event else None
+        if pid is not None:
+            pids.append(int(pid.value))
+    return pids
+
+
+def _alive(pid: int) -> bool:
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
+
+
+def mark_dead_runs_failed(instance: dg.DagsterInstance, grace_s: float = 30.0) -> list[str]:
+    """Runs still STARTED whose every run-worker process has exited (a `kill -9`, an OOM kill) are reported
+    failed; returns their ids. Only meaningful on a single-host instance, where the pids are this host's."""
+    import time
+
+    failed = []
+    for record in instance.get_run_records(dg.RunsFilter(statuses=[dg.DagsterRunStatus.STARTED])):
+        run = record.dagster_run
+        started = record.start_time or record.create_timestamp.timestamp()
+        pids = run_worker_pids(instance, run.run_id)
+        if not pids or time.time() - started < grace_s or any(_alive(p) for p in pids):
+            continue
+        instance.report_run_failed(run, f"the run's worker processes {sorted(set(pids))} are gone (killed?); marked failed "
+                                        "by the dead_runs sensor")
+        failed.append(run.run_id)
+    return failed
+
+
+def dead_run_sensor(status=dg.DefaultSensorStatus.RUNNING) -> dg.SensorDefinition:
+    @dg.sensor(name="dead_runs", minimum_interval_seconds=60, default_status=status,
+               description="Marks runs failed whose worker process died without a word (SIGKILL, OOM): with the default "
+                           "run launcher, Dagster's own run monitoring cannot check a worker's health. Local (SQLite) "
+                           "instances only, where a run's pids are this host's.")
+    def dead_runs(context: dg.SensorEvaluationContext):
+        from dagster._core.storage.runs import SqliteRunStorage
+
+        if not isinstance(context.instance.run_storage, SqliteRunStorage):
+            return dg.SkipReason("not a single-host (SQLite) instance: run monitoring of the deployment's launcher applies")
+        failed = mark_dead_runs_failed(context.instance)
+        return dg.SkipReason(f"marked {len(failed)} dead run(s) failed: {failed}" if failed else "no dead runs")
+
+    return dead_runs

@@ -3,6 +3,8 @@
 tcp:
   # Report the offset between FK and the dataset's own EE field (when it has one).
   compare_dataset_ee: true
+  # Fail the episode when FK and the dataset's EE field disagree by more than this (m); null: only record it.
+  max_offset_m: null
 icp:
   enabled: true
   reference: null          # camera the others are registered to; null: the first static camera

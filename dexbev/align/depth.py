@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import importlib
+import re
 from abc import ABC, abstractmethod
 from pathlib import Path
 
@@ -58,7 +59,7 @@ class TorchDepthEstimator(DepthEstimator):
     def preprocess(self, rgb: np.ndarray, K: np.ndarray):
         import torch
 
-        x = torch.from_numpy(np.ascontiguousarray(rgb)).to(self.device).permute(2, 0, 1).float().div(255.0)
+        x = torch.from_numpy(np.array(rgb, order="C")).to(self.device).permute(2, 0, 1).float().div(255.0)
         return x.unsqueeze(0)
 
     def predict(self, rgb: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -69,13 +70,64 @@ class TorchDepthEstimator(DepthEstimator):
         return depth.reshape(rgb.shape[:2]).float().cpu().numpy()
 
 
+_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _module_source(module_name: str) -> Path:
+    """The source file of a module, found without executing it or any of its parent packages."""
+    from importlib.machinery import PathFinder
+
+    path, spec = None, None
+    parts = module_name.split(".")
+    for i in range(len(parts)):
+        spec = PathFinder.find_spec(".".join(parts[: i + 1]), path)
+        if spec is None:
+            raise ValueError(f"depth estimator module {module_name!r} is not found on the Python path")
+        path = spec.submodule_search_locations
+    if not spec.origin or not spec.origin.endswith(".py"):
+        raise ValueError(f"depth estimator module {module_name!r} has no Python source ({spec.origin}); it cannot be "
+                         "checked before import")
+    return Path(spec.origin)
+
+
+def _declares_estimator(source: Path, class_name: str) -> bool:
+    """True when ``source`` defines ``class_name`` deriving (directly or through classes of the same module)
+    from a class named ``*DepthEstimator``: the contract, checked on the parsed source, not by running it."""
+    import ast
+
+    tree = ast.parse(source.read_text(), str(source))
+    bases = {node.name: [b.attr if isinstance(b, ast.Attribute) else getattr(b, "id", "") for b in node.bases]
+             for node in tree.body if isinstance(node, ast.ClassDef)}
+
+    def derives(name: str, seen: set) -> bool:
+        if name.endswith("DepthEstimator") and name not in bases:
+            return True
+        if name in seen or name not in bases:
+            return False
+        return any(derives(b, seen | {name}) for b in bases[name])
+
+    return class_name in bases and derives(class_name, set())
+
+
 def load_depth_estimator(cfg) -> DepthEstimator:
-    """``{class: "package.module:Class", weights: /local/path, options: {...}}`` -> an estimator."""
+    """``{class: "package.module:Class", weights: /local/path, options: {...}}`` -> an estimator.
+
+    Importing a module runs its code, so the name is checked first: ``module:Class`` must be plain
+    identifiers, the module's source must be found on the Python path without running it (nor its
+    parent packages), and that source must define ``Class`` as a subclass of a ``*DepthEstimator``.
+    Only then is it imported (and ``issubclass(Class, DepthEstimator)`` checked for real). Name
+    only modules you trust: the check proves the shape of the contract, not the code's intent.
+    """
     if not cfg or not cfg.get("class"):
         raise ValueError("alignment.depth.estimator must name a class (`module:Class`) and local weights")
     module_name, _, class_name = str(cfg["class"]).partition(":")
     if not class_name:
         module_name, _, class_name = module_name.rpartition(".")
+    if not all(_IDENTIFIER.match(p) for p in [*module_name.split("."), class_name]):
+        raise ValueError(f"depth estimator class {cfg['class']!r} must be `package.module:Class` (plain identifiers)")
+    if not _declares_estimator(_module_source(module_name), class_name):
+        raise TypeError(f"depth estimator class {cfg['class']!r}: {module_name} defines no class {class_name} derived "
+                        "from DepthEstimator; it was not imported")
     try:
         cls = getattr(importlib.import_module(module_name), class_name)
     except (ImportError, AttributeError) as err:

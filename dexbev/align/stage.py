@@ -26,6 +26,7 @@ from tqdm import tqdm
 from dexbev.align.frames import bev_square_box, heading_frame, roi_box_in_bev, roi_frame, suggest_roi
 from dexbev.align.icp import cloud_in_bev, refine_extrinsics
 from dexbev.align.timeline import align_timeline, coefficient_of_variation
+from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import CameraFrames, Episode
 from dexbev.data.ingest import camera_settings, stage_hash
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
@@ -127,6 +128,7 @@ def tcp_in_bev(robot: Robot, ep: Episode, T_bev_world: np.ndarray) -> tuple[np.n
 
 def align(cfg: DictConfig, raw: EpisodeStore, out_root: str | Path, progress: bool = True) -> EpisodeStore:
     """Align every episode of ``raw``; returns the committed aligned store at ``out_root``."""
+    check_dataset_config(cfg)
     done = committed_store(out_root, aligned_hash(cfg, raw.info.config_hash))
     if done is not None:
         return done
@@ -147,8 +149,11 @@ def align(cfg: DictConfig, raw: EpisodeStore, out_root: str | Path, progress: bo
         filled = not spec["depth"] and depth_mode != "none"
         cameras[cam] = {**spec, "depth": spec["depth"] or filled,
                         "depth_source": spec["depth_source"] if not filled else depth_mode}
+    # Every aligned episode has a TCP (FK, else the dataset's EE field) and a base pose in the BEV frame,
+    # whatever the raw store had.
     info = DatasetInfo(**{**raw.info.to_dict(), "stage": "aligned", "cameras": cameras, "episodes": [],
-                          "config_hash": aligned_hash(cfg, raw.info.config_hash), "provenance": {}})
+                          "config_hash": aligned_hash(cfg, raw.info.config_hash), "provenance": {},
+                          "has_tcp_pose": True, "has_base": True})
     info.bev = {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin,
                 **{k: cfg.bev[k] for k in ("extent", "resolution", "z_min", "z_max")}}
     writer = StoreWriter(out_root, info)
@@ -162,11 +167,20 @@ def align(cfg: DictConfig, raw: EpisodeStore, out_root: str | Path, progress: bo
 
 
 def align_episode(cfg, robot, ep: Episode, roi, estimator, missing_depth: list[str]) -> Episode:
+    if ep.T_ref_base is None:  # a source without a base pose: the base is the world origin
+        ep.T_ref_base = np.broadcast_to(np.eye(4), (ep.n_frames, 4, 4)).copy()
     T_world_bev = episode_bev_frame(cfg, ep, roi)
     T_bev_world = invert_transform(T_world_bev)
     T_world_cam, overrides = overridden_extrinsics(cfg, ep)
     depth, depth_record = _fill_depth(cfg, ep, estimator, missing_depth)
     tcp, tcp_report = tcp_in_bev(robot, ep, T_bev_world)
+    limit = cfg.alignment.get("tcp", {}).get("max_offset_m")
+    if limit is not None and tcp_report.get("position_max_m", 0.0) > float(limit):
+        raise ValueError(
+            f"dataset '{cfg.name}' episode {ep.index}: FK and the dataset's EE field disagree by up to "
+            f"{tcp_report['position_max_m'] * 1000:.1f} mm ({tcp_report['rotation_max_deg']:.2f} deg), over "
+            f"alignment.tcp.max_offset_m = {float(limit) * 1000:g} mm; check the robot model, its TCP offset and the joint mapping"
+        )
     cameras = {
         name: CameraFrames(c.rgb, depth.get(name, c.depth), c.K, T_bev_world @ T_world_cam[name])
         for name, c in ep.cameras.items()
@@ -245,6 +259,7 @@ def summarise(entries: list[dict]) -> dict:
             "rotation_max_deg": float(max(t["rotation_max_deg"] for t in tcp)),
         } if tcp else {},
         "extrinsic_overrides": sorted({cam for m in eps for cam in m["extrinsic_overrides"]}),
+        "warnings": [w for m in eps for w in m.get("warnings", [])],
     }
 
 

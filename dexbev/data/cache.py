@@ -33,6 +33,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from dexbev.config import config_hash
+from dexbev.data.checks import check_dataset_config
 from dexbev.data.store import EpisodeStore
 from dexbev.io import PartialDir, write_json
 from dexbev.layout import STATE_DIM, pack_state
@@ -100,6 +101,7 @@ def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
 def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, workers: int | None = None,
                 progress: bool = True) -> dict:
     """Build (or resume) the BEV cache of an aligned store; returns the cache index (``cache.json``)."""
+    check_dataset_config(cfg)
     c = cfg.cache
     spec = cache_spec(cfg, aligned)
     tasks = spec.tasks
@@ -209,6 +211,11 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     out["tau"][:] = ep.tau[frames]
     if not np.all(np.isfinite(out["actions"])):
         raise ValueError(f"{spec.aligned_root} episode {ep.index}: the action chunks contain NaN or inf")
+    for key in [k for k in out if k.endswith(".vertex")] + ["bev_height"]:
+        if np.isinf(out[key]).any():  # float16 overflows past 65504 m
+            f = int(frames[np.flatnonzero(np.isinf(out[key]).reshape(n, -1).any(axis=1))[0]])
+            raise ValueError(f"{spec.aligned_root} episode {ep.index} frame {f}: {key} overflows float16 (a point over "
+                             "65 km from the BEV origin); check the camera extrinsics' units")
     final = Path(shards_dir) / f"episode_{ep.index:06d}"
     tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)

@@ -55,8 +55,13 @@ def load_calibration(path: str | Path, convention: str | None = None) -> Calibra
     path = Path(path).expanduser()
     if not path.exists():
         raise FileNotFoundError(f"calibration file {path} does not exist")
-    text = path.read_text()
-    provenance = {"file": str(path), "sha256": hashlib.sha256(text.encode()).hexdigest()[:16], "conversions": []}
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{path}: bad calibration: not a text file (byte {err.start} is not UTF-8); expected OpenCV "
+                         "FileStorage YAML, ROS CameraInfo YAML, or plain YAML/JSON") from None
+    provenance = {"file": str(path), "sha256": hashlib.sha256(raw).hexdigest()[:16], "conversions": []}
     try:
         if text.lstrip().startswith("%YAML") or "!!opencv-matrix" in text:
             provenance["format"] = "opencv_filestorage"
@@ -71,8 +76,14 @@ def load_calibration(path: str | Path, convention: str | None = None) -> Calibra
             else:
                 provenance["format"] = "plain"
                 calib = _from_plain(data, provenance, convention)
-    except (ValueError, KeyError, TypeError) as err:
-        raise ValueError(f"{path}: bad calibration: {err}") from err
+    except KeyError as err:
+        raise ValueError(f"{path}: bad calibration ({provenance.get('format')}): the key {err} is missing") from err
+    except yaml.YAMLError as err:
+        raise ValueError(f"{path}: bad calibration: invalid YAML: {' '.join(str(err).split())}") from err
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: bad calibration: invalid JSON: {err}") from err
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"{path}: bad calibration ({provenance.get('format')}): {err}") from err
     return _validated(calib, str(path))
 
 
@@ -113,7 +124,11 @@ def _matrix(node, rows: int, cols: int, name: str) -> np.ndarray:
 def _from_opencv_filestorage(path: Path, provenance: dict) -> Calibration:
     import cv2
 
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    except (cv2.error, SystemError) as err:  # a truncated or malformed file fails inside OpenCV's parser
+        raise ValueError(f"OpenCV FileStorage could not parse the file (truncated or malformed?): "
+                         f"{' '.join(str(err).split())[:300]}") from None
     if not fs.isOpened():
         raise ValueError("OpenCV could not parse the file")
     try:
@@ -156,6 +171,8 @@ def _from_opencv_filestorage(path: Path, provenance: dict) -> Calibration:
 
 
 def _from_ros_yaml(data: dict, provenance: dict) -> Calibration:
+    if not isinstance(data["camera_matrix"], dict) or "data" not in data["camera_matrix"]:
+        raise ValueError("camera_matrix must be a mapping with `rows`, `cols` and `data` (the 9 entries of K, row-major)")
     K = _matrix(data["camera_matrix"]["data"], 3, 3, "camera_matrix")
     _check_distortion_model(data.get("distortion_model", "plumb_bob"))
     provenance["distortion_model"] = data.get("distortion_model")

@@ -23,6 +23,10 @@ Stage = Literal["raw", "aligned"]
 REFERENCE_FRAME: dict[str, str] = {"raw": "world", "aligned": "bev"}
 #: A TCP pose: position (m) then quaternion ``[x, y, z, w]``.
 POSE_FIELDS = ("x", "y", "z", "qx", "qy", "qz", "qw")
+#: Positions (TCP, base, cameras) farther than this from their frame's origin are a unit or data error.
+MAX_POSITION_M = 100.0
+#: Joint values beyond this (radians, or metres for prismatic joints) are a unit or data error.
+MAX_JOINT_VALUE = 100.0
 
 
 @dataclass(eq=False)
@@ -90,8 +94,10 @@ class Episode:
         _check_shape(self, "gripper", self.gripper, (n, None), source)
         if self.joint_positions is not None:
             _check_shape(self, "joint_positions", self.joint_positions, (n, None), source)
+            _check_magnitude(self, "joint position", np.abs(self.joint_positions), MAX_JOINT_VALUE, "rad (or m)", source)
         if self.tcp_pose is not None:
             _check_shape(self, "tcp_pose", self.tcp_pose, (n, self.n_arms, 7), source)
+            _check_magnitude(self, "tcp_pose position", np.linalg.norm(self.tcp_pose[..., :3], axis=-1), MAX_POSITION_M, "m", source)
             norms = np.linalg.norm(self.tcp_pose[..., 3:], axis=-1)
             bad = np.argwhere(np.abs(norms - 1.0) > 1e-3)
             if len(bad):
@@ -101,6 +107,7 @@ class Episode:
             _check_shape(self, "T_ref_base", self.T_ref_base, (n, 4, 4), source)
             for f in _distinct_frames(self.T_ref_base):
                 check_transform(self.T_ref_base[f], f"{self.where(f, source)} base pose")
+            _check_magnitude(self, "base position", np.linalg.norm(self.T_ref_base[:, :3, 3], axis=-1), MAX_POSITION_M, "m", source)
         if self.tau is not None:
             _check_shape(self, "tau", self.tau, (n,), source)
         if not self.cameras:
@@ -114,6 +121,16 @@ def _distinct_frames(T: np.ndarray) -> list[int]:
     """Frames whose matrix differs from the previous one: validating them covers every frame."""
     changed = np.r_[True, np.abs(np.diff(T.reshape(len(T), -1), axis=0)).max(axis=1) > 0]
     return np.flatnonzero(changed).tolist()
+
+
+def _check_magnitude(ep, what, values, limit, unit, source):
+    """Refuse values whose magnitude no real robot data has (e.g. millimetres or degrees read as SI)."""
+    bad = np.argwhere(np.asarray(values) > limit)
+    if len(bad):
+        f = int(bad[0][0])
+        value = float(np.asarray(values)[tuple(bad[0])])
+        raise ValueError(f"{ep.where(f, source)}: {what} {value:.6g} {unit} exceeds {limit:g} {unit}; "
+                         "is the unit wrong (mm, degrees) or the field mis-mapped?")
 
 
 def _check_rows(ep, what, got, n, source):
@@ -148,28 +165,47 @@ def _check_camera(ep: Episode, name: str, cam: CameraFrames, n: int, source: str
     if cam.K.shape != (n, 3, 3) or cam.T_ref_cam.shape != (n, 4, 4):
         raise ValueError(f"{where}: K and T_ref_cam must be (T, 3, 3) and (T, 4, 4), got {cam.K.shape}, {cam.T_ref_cam.shape}")
     for f in _distinct_frames(cam.K):
-        check_intrinsics(cam.K[f], f"{ep.where(f, source)} camera '{name}' K")
+        check_intrinsics(cam.K[f], f"{ep.where(f, source)} camera '{name}' K", (h, w))
     for f in _distinct_frames(cam.T_ref_cam):
         check_transform(cam.T_ref_cam[f], f"{ep.where(f, source)} camera '{name}' extrinsics")
+    _check_magnitude(ep, f"camera '{name}' position", np.linalg.norm(cam.T_ref_cam[:, :3, 3], axis=-1), MAX_POSITION_M, "m", source)
 
 
 def check_depth_unit(depth: np.ndarray, where: str, depth_range_m=(0.01, 20.0)) -> None:
-    """Refuse depth whose median valid value is implausible for metres (e.g. millimetres as metres).
+    """Refuse depth whose median valid value, in any frame, is implausible for metres (e.g. millimetres as
+    metres), and a camera with no valid depth in any frame. The error names the first bad frame.
 
-    Up to 8 frames spread over the episode are checked; the error names the first bad one.
+    Medians are taken over every 4th pixel of each row and column: cheap, and any unit error shows.
     """
     lo, hi = depth_range_m
-    for f in range(0, len(depth), max(1, len(depth) // 8)):
-        d = depth[f]
-        valid = d[np.isfinite(d) & (d > 0)]
-        if len(valid) == 0:
-            continue
-        median = float(np.median(valid))
-        if not lo <= median <= hi:
-            hint = " It looks like millimetres labelled as metres; set the camera's depth_scale (e.g. 0.001)." if median > hi else ""
-            raise ValueError(
-                f"{where} frame {f}: median depth {median:.4g} m is outside the plausible range [{lo:g}, {hi:g}] m.{hint}"
-            )
+    d = np.asarray(depth[:, ::4, ::4], np.float32)
+    valid = np.isfinite(d) & (d > 0)
+    counts = valid.reshape(len(d), -1).sum(axis=1)
+    if not counts.any():
+        raise ValueError(f"{where}: no valid depth in any frame (every value is NaN, zero or negative); "
+                         "map no depth for this camera to use its vertex spectrum instead")
+    medians = np.nanmedian(np.where(valid, d, np.nan).reshape(len(d), -1)[counts > 0], axis=1)
+    frames = np.flatnonzero(counts > 0)
+    bad = np.flatnonzero((medians < lo) | (medians > hi))
+    if len(bad):
+        f, median = int(frames[bad[0]]), float(medians[bad[0]])
+        hint = " It looks like millimetres labelled as metres; set the camera's depth_scale (e.g. 0.001)." if median > hi else ""
+        raise ValueError(
+            f"{where} frame {f}: median depth {median:.4g} m is outside the plausible range [{lo:g}, {hi:g}] m.{hint}"
+        )
+
+
+def depth_warnings(depth: np.ndarray, where: str) -> list[str]:
+    """Usable depth with problems worth recording: frames with no valid pixel, negative values."""
+    out = []
+    valid = np.isfinite(depth) & (depth > 0)
+    empty = np.flatnonzero(~valid.reshape(len(depth), -1).any(axis=1))
+    if len(empty):
+        out.append(f"{where}: {len(empty)} of {len(depth)} frames have no valid depth (first: frame {int(empty[0])})")
+    negative = int(np.count_nonzero(depth < 0))
+    if negative:
+        out.append(f"{where}: {negative} negative depth values (invalid; treated as holes)")
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -291,7 +327,26 @@ def episode_to_table(ep: Episode, stage: Stage, schema: pa.Schema) -> pa.Table:
     missing = set(schema.names) - set(columns)
     if missing:
         raise ValueError(f"episode {ep.index}: no data for columns {sorted(missing)}")
+    dropped = _fields_without_column(ep, stage, schema)
+    if dropped:
+        raise ValueError(
+            f"episode {ep.index}: the {stage} store's schema has no column for {dropped}, which the episode carries; "
+            "the dataset info must declare every field its episodes hold (writing it would silently drop data)"
+        )
     return pa.table([columns[name] for name in schema.names], schema=schema)
+
+
+def _fields_without_column(ep: Episode, stage: Stage, schema: pa.Schema) -> list[str]:
+    """The columns an episode has data for that the schema lacks."""
+    ref = REFERENCE_FRAME[stage]
+    carried = {
+        "joint_positions": ep.joint_positions, ("tcp_pose_base" if stage == "raw" else "tcp_pose_bev"): ep.tcp_pose,
+        f"T_{ref}_base": ep.T_ref_base, "action": ep.action, "tau": ep.tau,
+    }
+    for cam, frames in ep.cameras.items():
+        carried[f"{cam}.rgb"] = frames.rgb
+        carried[f"{cam}.depth"] = frames.depth
+    return sorted(name for name, values in carried.items() if values is not None and name not in schema.names)
 
 
 def table_to_episode(table: pa.Table, stage: Stage, cameras: dict[str, dict], n_arms: int, meta: dict) -> Episode:

@@ -16,13 +16,16 @@ from tqdm import tqdm
 
 from dexbev.config import config_hash
 from dexbev.data.calibration import Calibration, load_calibration, undistort_frames
-from dexbev.data.episode import Episode
+from dexbev.data.checks import check_dataset_config
+from dexbev.data.episode import Episode, depth_warnings
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
 from dexbev.names import check_name
 from dexbev.robots import Robot, robot_from_config
 
 #: The parts of a dataset config the raw stage depends on.
 RAW_KEYS = ("name", "source", "robot", "cameras")
+#: Depth beyond this is no sensor's reading (a corrupt log, a wrong scale): it is made a hole.
+MAX_DEPTH_M = 1000.0
 
 
 def stage_hash(cfg: DictConfig, keys, *upstream: str) -> str:
@@ -32,7 +35,10 @@ def stage_hash(cfg: DictConfig, keys, *upstream: str) -> str:
 
 
 def raw_hash(cfg: DictConfig) -> str:
-    return stage_hash(cfg, RAW_KEYS)
+    """The raw stage's identity: the config sections it reads and the fingerprint of the source's files."""
+    from dexbev.data.fingerprint import fingerprint_digest
+
+    return stage_hash(cfg, RAW_KEYS, fingerprint_digest(cfg))
 
 
 def make_source(cfg: DictConfig, robot: Robot, work_dir: Path):
@@ -59,10 +65,13 @@ def camera_settings(cfg: DictConfig, camera: str) -> DictConfig:
 def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress: bool = True) -> EpisodeStore:
     """Read the dataset's source into a raw store at ``out_root``; returns the committed store."""
     check_name(cfg.name, "dataset")
-    done = committed_store(out_root, raw_hash(cfg))
+    check_dataset_config(cfg)
+    key = raw_hash(cfg)
+    done = committed_store(out_root, key)
     if done is not None:
         return done
     robot = robot_from_config(cfg.robot, f"dataset '{cfg.name}' robot")
+    robot.model  # noqa: B018  a robot config naming joints its model lacks is reported as such, not blamed on the data
     source = make_source(cfg, robot, Path(work_dir))
     specs = source.camera_specs()
     calibrations = {**(source.calibrations() if hasattr(source, "calibrations") else {}), **_calibrations(cfg, specs)}
@@ -82,7 +91,7 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
     facts = source.describe()
     info = DatasetInfo(
         name=cfg.name, stage="raw", robot=robot.name, arms=robot.arm_names, fps=source.fps, cameras=cameras,
-        source={"type": cfg.source.type, "location": source.location}, config_hash=raw_hash(cfg),
+        source={"type": cfg.source.type, "location": source.location}, config_hash=key,
         joint_names=facts["joint_names"], action_dim=facts["action_dim"], has_tcp_pose=facts["has_tcp_pose"],
         has_base=facts["has_base"], depth_scale=depth_scale,
     )
@@ -94,9 +103,44 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
         ep = source.read(index)
         _to_metres(ep, depth_scale, source.location)
         _apply_calibration(ep, calibrations, mounts, robot, source.location)
+        ep.meta["warnings"] = _mask_invalid_depth(ep, source.location) + _log_warnings(ep, source.location)
         ep.validate(source.location, plausible)
         writer.write(ep)
-    return writer.commit()
+    return writer.commit(summarise_warnings)
+
+
+def summarise_warnings(entries: list[dict]) -> dict:
+    """The raw store's provenance: every episode's recorded warnings, in episode order."""
+    return {"warnings": [w for e in entries for w in e["meta"].get("warnings", [])]}
+
+
+def _mask_invalid_depth(ep: Episode, location: str) -> list[str]:
+    """Negative and absurd (over ``MAX_DEPTH_M``, e.g. a corrupt log) depth becomes a hole (NaN); each
+    such camera, and frames left without any valid depth, are recorded as warnings."""
+    warnings = []
+    for cam, frames in ep.cameras.items():
+        if frames.depth is None:
+            continue
+        where = f"{location} episode {ep.index} camera '{cam}'"
+        warnings += depth_warnings(frames.depth, where)
+        absurd = frames.depth > MAX_DEPTH_M
+        if absurd.any():
+            f = int(np.flatnonzero(absurd.reshape(len(absurd), -1).any(axis=1))[0])
+            warnings.append(f"{where}: {int(absurd.sum())} depth values over {MAX_DEPTH_M:g} m (max {float(frames.depth[absurd].max()):.3g} m, "
+                            f"first in frame {f}) are corrupt and were made holes")
+        bad = absurd | (frames.depth < 0)
+        if bad.any():
+            frames.depth = np.where(bad, np.float32(np.nan), frames.depth)
+    return warnings
+
+
+def _log_warnings(ep: Episode, location: str) -> list[str]:
+    t = ep.meta.get("truncated")
+    if not t:
+        return []
+    state = "corrupt (CRC mismatch)" if t.get("corrupt") else "truncated"
+    return [f"{ep.meta.get('file', location)} episode {ep.index}: log {state}; kept {t['messages']} messages from "
+            f"{t['bytes_read']} of {t['file_size']} bytes"]
 
 
 def _calibrations(cfg: DictConfig, specs: dict) -> dict[str, Calibration]:

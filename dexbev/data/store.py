@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from dexbev.data.episode import Episode, Stage, episode_schema, episode_to_table, table_to_episode
-from dexbev.io import PartialDir, atomic_path, write_json
+from dexbev.io import DiskFullError, PartialDir, atomic_path, write_json
 
 FORMAT = "dexbev-episodes/1"
 _EPISODE_META = b"dexbev.episode"
@@ -166,8 +166,11 @@ class StoreWriter:
         meta = {"index": ep.index, "frames": ep.n_frames, "task": ep.tasks[0], "meta": ep.meta}
         table = table.replace_schema_metadata({_EPISODE_META: json.dumps(meta, default=_json_default).encode()})
         path = self._file(ep.index)
-        with atomic_path(path) as tmp:
-            pq.write_table(table, tmp, compression="zstd", row_group_size=max(1, ep.n_frames))
+        try:
+            with atomic_path(path) as tmp:
+                pq.write_table(table, tmp, compression="zstd", row_group_size=max(1, ep.n_frames))
+        except DiskFullError as err:
+            raise DiskFullError(path, self.partial) from err
         return path
 
     def commit(self, summarise=None) -> EpisodeStore:

@@ -17,8 +17,12 @@ from dexbev.geometry.se3 import check_transform
 R_GL_CV = np.diag([1.0, -1.0, -1.0])
 
 
-def check_intrinsics(K, name: str = "K") -> np.ndarray:
-    """Validate a 3x3 pinhole matrix (positive focal lengths, last row ``[0, 0, 1]``); float64."""
+def check_intrinsics(K, name: str = "K", size: tuple[int, int] | None = None) -> np.ndarray:
+    """Validate a 3x3 pinhole matrix (positive focal lengths, last row ``[0, 0, 1]``); float64.
+
+    With the image ``size`` (height, width), focal lengths over 1000x the image and principal points
+    more than an image away from it are refused too (a unit or parsing error, never a real lens).
+    """
     K = np.asarray(K, dtype=np.float64)
     if K.shape != (3, 3):
         raise ValueError(f"{name}: expected a 3x3 intrinsic matrix, got shape {K.shape}")
@@ -28,6 +32,14 @@ def check_intrinsics(K, name: str = "K") -> np.ndarray:
         raise ValueError(f"{name}: focal lengths must be positive, got fx={K[0, 0]:g}, fy={K[1, 1]:g}")
     if K[1, 0] != 0 or np.any(K[2] != (0.0, 0.0, 1.0)):
         raise ValueError(f"{name}: not a pinhole matrix (expected K[1,0] = 0 and last row [0, 0, 1]):\n{K}")
+    if size is not None:
+        h, w = size
+        if max(K[0, 0], K[1, 1]) > 1000.0 * max(h, w):
+            raise ValueError(f"{name}: focal length fx={K[0, 0]:g}, fy={K[1, 1]:g} px is implausible for a {w}x{h} image "
+                             "(over 1000x its size); check the calibration's units")
+        if not (-w <= K[0, 2] <= 2 * w and -h <= K[1, 2] <= 2 * h):
+            raise ValueError(f"{name}: principal point ({K[0, 2]:g}, {K[1, 2]:g}) lies more than an image away from "
+                             f"the {w}x{h} image")
     return K
 
 

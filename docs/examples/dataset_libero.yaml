@@ -15,15 +15,13 @@ source:
   root: /data/lerobot/libero_10          # the folder holding meta/info.json (nothing is downloaded)
   fields:
     joint_positions: null                # this layout has no joint angles: the TCP comes from the EE pose
-    gripper: observation.state
-    gripper_slice: [6, 7]                # the first finger joint
-    gripper_range: [0.04, 0.0]           # its value fully open, fully closed
     tcp_pose: observation.state
     tcp_pose_slice: [0, 6]
     tcp_pose_format: xyz_axis_angle
     T_world_base: null
     action: action
   base_pose: null                        # identity: the state is in the robot base frame
+  gripper: {feature: observation.state, index: 6, open: 0.04, closed: 0.0}   # the first finger joint, fully open / closed
   cameras:
     image: {rgb: observation.images.image}
     wrist_image: {rgb: observation.images.wrist_image}

@@ -79,5 +79,5 @@ def test_estimator_loads_local_weights_and_fills_depth(sim_storage, sim_cfg, tmp
 def test_estimator_never_downloads(tmp_path):
     with pytest.raises(FileNotFoundError, match="nothing is downloaded"):
         load_depth_estimator({"class": "tests.helpers:PlaneDepthEstimator", "weights": str(tmp_path / "missing.pt")})
-    with pytest.raises(ValueError, match="cannot be imported"):
+    with pytest.raises(ValueError, match="'no.such.module' is not found on the Python path"):
         load_depth_estimator({"class": "no.such.module:Net", "weights": "x"})

@@ -8,7 +8,7 @@ import pytest
 from dexbev.config import load_dataset_config, replace_sections
 from dexbev.data.episode import CameraFrames, Episode
 from dexbev.data.ingest import ingest
-from dexbev.data.pipeline import DatasetPaths
+from dexbev.paths import DatasetPaths
 from dexbev.data.sources.lerobot import LeRobotSource
 from dexbev.data.store import EpisodeStore, read_parquet
 from dexbev.robots import load_robot
@@ -82,8 +82,9 @@ def _lerobot_mapping(root, cameras=("agentview",)):
 
     return OmegaConf.create({
         "type": "lerobot", "root": str(root),
-        "fields": {"joint_positions": "observation.state", "gripper": "observation.gripper", "tcp_pose": None,
-                   "T_world_base": "observation.T_world_base", "action": None},
+        "fields": {"joint_positions": "observation.state", "tcp_pose": None, "T_world_base": "observation.T_world_base",
+                   "action": None},
+        "gripper": {"feature": "observation.gripper"},
         "cameras": {c: {"rgb": f"observation.images.{c}", "depth": f"observation.depth.{c}",
                         "K": f"observation.camera.{c}.K", "T_world_cam": f"observation.camera.{c}.T_world_cam"} for c in cameras},
     })
@@ -121,3 +122,113 @@ def test_a_failed_rerun_leaves_the_committed_store_intact(sim_storage, sim_cfg, 
     again = EpisodeStore(target)
     assert again.info.config_hash == good.info.config_hash and len(again) == len(good)
     np.testing.assert_array_equal(again.read(1).cameras["agentview"].depth, good.read(1).cameras["agentview"].depth)
+
+
+@pytest.mark.parametrize("value", [np.nan, 0.0, -1.0])
+def test_a_camera_without_any_valid_depth_is_an_error(value):
+    ep = _episode(depth=value)
+    with pytest.raises(ValueError, match=r"camera 'front': no valid depth in any frame \(every value is NaN, zero or negative\)"):
+        ep.validate("data.parquet")
+
+
+def test_frames_without_depth_and_negative_depth_are_recorded_and_masked():
+    from dexbev.data.ingest import _mask_invalid_depth
+
+    ep = _episode(n=6)
+    ep.cameras["front"].depth[2] = np.nan
+    ep.cameras["front"].depth[4, :2] = -0.5
+    ep.cameras["front"].depth[5, 0, 0] = 8.1e19  # a flipped exponent bit
+    warnings = _mask_invalid_depth(ep, "log.mcap")
+    assert any("1 of 6 frames have no valid depth (first: frame 2)" in w for w in warnings)
+    assert any("16 negative depth values" in w for w in warnings)
+    assert any("1 depth values over 1000 m (max 8.1e+19 m, first in frame 5)" in w for w in warnings)
+    d = ep.cameras["front"].depth
+    assert np.isnan(d[4, :2]).all() and np.isnan(d[5, 0, 0]) and np.nanmax(d) == 1.0
+    ep.validate("log.mcap")  # usable: the rest of the depth is fine
+
+
+def test_millimetre_depth_in_a_late_frame_is_found():
+    ep = _episode(n=20)
+    ep.cameras["front"].depth[13] = 850.0  # one frame the old 8-frame sample skipped
+    with pytest.raises(ValueError, match=r"camera 'front' frame 13: median depth 850 m .*millimetres"):
+        ep.validate("data.parquet")
+
+
+@pytest.mark.parametrize("what, change, match", [
+    ("camera", lambda ep: ep.cameras["front"].T_ref_cam[:, 0, 3].__setitem__(slice(None), 1e6),
+     r"frame 0: camera 'front' position 1e\+06 m exceeds 100 m"),
+    ("joints", lambda ep: setattr(ep, "joint_positions", np.full((4, 7), 0.1)) or ep.joint_positions.__setitem__((2, 3), 1e4),
+     r"frame 2: joint position 10000 rad \(or m\) exceeds 100"),
+    ("tcp", lambda ep: ep.tcp_pose[:, 0, 2].__setitem__(slice(None), 250.0), r"frame 0: tcp_pose position 250 m exceeds 100 m"),
+    ("base", lambda ep: ep.T_ref_base[:, 1, 3].__setitem__(slice(None), -3e3), r"frame 0: base position 3000 m exceeds 100 m"),
+])
+def test_absurd_magnitudes_are_errors(what, change, match):
+    ep = _episode()
+    change(ep)
+    with pytest.raises(ValueError, match=match):
+        ep.validate("data.parquet")
+
+
+def test_fk_and_ee_field_disagreement_fails_behind_an_option(sim_storage, sim_cfg, tmp_path):
+    from dexbev.align.stage import align
+
+    _, out = sim_storage
+    strict = replace_sections(sim_cfg, alignment={**dict(sim_cfg.alignment), "tcp": {"compare_dataset_ee": True, "max_offset_m": 1e-5}})
+    with pytest.raises(ValueError, match=r"episode 0: FK and the dataset's EE field disagree by up to 0.\d+ mm .* over "
+                                         r"alignment.tcp.max_offset_m = 0.01 mm"):
+        align(strict, out["raw"], tmp_path / "aligned", progress=False)
+
+
+@pytest.mark.parametrize("damage, match", [
+    ("data", r"data/chunk-000/file-000.parquet: missing; meta/episodes says episode 0 is stored there"),
+    ("episodes", r"no episode metadata \(meta/episodes/\*/\*.parquet\); the dataset was not finalised"),
+    ("tasks", r"meta/tasks.parquet is missing"),
+    ("info", r"not a LeRobot dataset folder \(no meta/info.json\)"),
+])
+def test_missing_lerobot_files_are_named_before_lerobot_looks_online(sim_storage, tmp_path, damage, match):
+    root = _copy_source(sim_storage, tmp_path)
+    victims = {"data": root / "data" / "chunk-000" / "file-000.parquet", "episodes": root / "meta" / "episodes",
+               "tasks": root / "meta" / "tasks.parquet", "info": root / "meta" / "info.json"}
+    victim = victims[damage]
+    shutil.rmtree(victim) if victim.is_dir() else victim.unlink()
+    with pytest.raises((ValueError, FileNotFoundError), match=match):
+        LeRobotSource(_lerobot_mapping(root), load_robot("panda"))
+
+
+def test_an_unfinalised_lerobot_dataset_is_named(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    features = {"observation.state": {"dtype": "float32", "shape": (7,), "names": None}}
+    ds = LeRobotDataset.create("lab/unfinished", fps=10, features=features, root=tmp_path / "ds", use_videos=False)
+    for t in range(3):
+        ds.add_frame({"observation.state": np.zeros(7, np.float32), "task": "x"})
+    ds.save_episode()  # the writer crashed before finalize()
+    with pytest.raises(FileNotFoundError, match=r"ds: no episode metadata .* not finalised .*finalize\(\)"):
+        LeRobotSource(_lerobot_mapping(tmp_path / "ds"), load_robot("panda"))
+
+
+def test_a_bit_flipped_mcap_chunk_never_reaches_the_store(sim_storage, sim_cfg, tmp_path):
+    from dexbev.data.sources.mcap import write_episode_mcap
+
+    _, out = sim_storage
+    raw_sim = out["raw"]
+    ep = raw_sim.read(0)
+    log = write_episode_mcap(ep, tmp_path / "ep.mcap", load_robot("panda"), compression="none", chunk_size=256 * 1024)
+    data = bytearray(log.read_bytes())
+    k = ep.n_frames // 2
+    needle = np.ascontiguousarray(ep.cameras["agentview"].depth[k], np.float32).tobytes()[:4096]
+    at = data.find(needle)
+    assert at > 0
+    data[at + 4 * 100 + 3] ^= 0x60  # the exponent of one float: ~1 m becomes ~8e19 m
+    log.write_bytes(bytes(data))
+    source = {"type": "mcap", "files": [str(log)], "world_frame": "world", "base_frame": "base_link", "tolerance_s": 0.01,
+              "topics": {"joint_states": "/joint_states", "task": "/task"},
+              "cameras": {c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"}
+                          for c in raw_sim.info.cameras}}
+    cfg = replace_sections(sim_cfg, name="flipped", source=source)
+    with pytest.warns(UserWarning, match=r"corrupt log; .*CRC"):
+        store = ingest(cfg, tmp_path / "raw", tmp_path / "work", progress=False)
+    got = store.read(0)
+    assert 2 <= got.n_frames < ep.n_frames  # the prefix before the corrupt chunk
+    assert all(np.nanmax(c.depth) < 1000 for c in got.cameras.values())
+    assert any("corrupt (CRC mismatch)" in w for w in store.info.provenance["warnings"])

@@ -6,11 +6,9 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from dexbev.align.stage import align
 from dexbev.config import load_dataset_config, replace_sections
-from dexbev.data.cache import build_cache
 from dexbev.data.ingest import ingest
-from dexbev.data.loader import BevCacheDataset
+from tests.helpers import through_every_stage
 
 N, H, W = 6, 48, 64
 K = [[50.0, 0.0, 31.5], [0.0, 50.0, 23.5], [0.0, 0.0, 1.0]]
@@ -52,8 +50,8 @@ def libero_like(tmp_path_factory):
     cfg = replace_sections(
         base, name="libero_like",
         source={"type": "lerobot", "root": str(root / "ds"),
-                "fields": {"joint_positions": None, "gripper": "observation.state", "gripper_slice": [6, 7], "gripper_range": [0.04, 0.0],
-                           "tcp_pose": "observation.state", "tcp_pose_slice": [0, 6], "tcp_pose_format": "xyz_axis_angle",
+                "gripper": {"feature": "observation.state", "index": 6, "open": 0.04, "closed": 0.0},
+                "fields": {"joint_positions": None, "tcp_pose": "observation.state", "tcp_pose_slice": [0, 6], "tcp_pose_format": "xyz_axis_angle",
                            "T_world_base": None, "action": "action"},
                 "cameras": {"image": {"rgb": "observation.images.image"}, "wrist_image": {"rgb": "observation.images.wrist_image"}}},
         cameras={"image": {"calibration": str(root / "front.yaml")},
@@ -89,12 +87,13 @@ def test_calibration_files_and_the_wrist_mount(libero_like):
     assert raw.info.cameras["image"]["calibration"]["format"] == "plain"
 
 
-def test_rgb_only_views_carry_their_spectrum_inputs_into_the_cache(libero_like):
+def test_rgb_only_views_carry_their_spectrum_inputs_through_every_stage(libero_like):
     cfg, raw, _, _, root = libero_like
-    aligned = align(cfg, raw, root / "aligned", progress=False)
+    stages = through_every_stage(cfg, raw, root)
+    aligned, ds = stages["aligned"], stages["dataset"]
     assert aligned.info.provenance["icp"] == {}  # no depth: nothing to register
-    build_cache(cfg, aligned, root / "cache", workers=1, progress=False)
-    ds = BevCacheDataset(root / "cache", views=True)
+    assert np.isfinite(stages["train"]["final_loss"]) and stages["export"].num_frames == N
+    np.testing.assert_allclose(np.asarray(stages["export"][2]["observation.camera.image.K"]), K, atol=1e-5)
     sample = ds[2]
     assert "image.vertex" not in sample and "image.K" in sample
     np.testing.assert_allclose(sample["wrist_image.T_bev_cam"].numpy(), aligned.read(0).cameras["wrist_image"].T_ref_cam[2], atol=1e-6)

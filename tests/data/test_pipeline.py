@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from dexbev.data.cache import build_cache, build_shard, load_cache_index
 from dexbev.data.loader import BevCacheDataset, make_dataloader
-from dexbev.data.pipeline import DatasetPaths
+from dexbev.paths import DatasetPaths
 from dexbev.geometry import BevGrid, aligned_vertex_map, invert_transform
 from dexbev.geometry.reference import render_bev_reference
 from dexbev.layout import pack_state

@@ -12,7 +12,7 @@ import yaml
 
 from dexbev.config import conf_dir
 from workflows.definitions import build_definitions
-from workflows.resources import Hydra
+from assets.resources import Hydra
 
 
 def _experiment(conf, name, datasets):
@@ -26,12 +26,11 @@ def conf(tmp_path):
     conf = tmp_path / "conf"
     shutil.copytree(conf_dir(), conf)
     _experiment(conf, "panda_only", ["sim_lift_panda"])
-    _experiment(conf, "with_kinova", ["sim_lift_panda", "sim_lift_kinova"])
     return conf
 
 
 def _defs(conf, tmp_path):
-    from workflows.resources import Storage
+    from assets.resources import Storage
 
     return build_definitions(resources={"hydra": Hydra(conf_dir=str(conf)), "storage": Storage(root=str(tmp_path / "store"))})
 
@@ -111,10 +110,12 @@ def test_nothing_is_requested_when_nothing_changed(settled):
 
 
 def test_adding_a_dataset_requests_its_chain_and_the_experiments_that_list_it(settled, conf, tmp_path):
-    defs, instance, cursor, sensor_cursor = settled
+    _, instance, cursor, sensor_cursor = settled
     text = (conf / "dataset" / "sim_lift_panda.yaml").read_text()
     (conf / "dataset" / "sim_lift_kinova.yaml").write_text(
         text.replace("robot@robot: panda", "robot@robot: kinova3").replace("name: sim_lift_panda", "name: sim_lift_kinova"))
+    _experiment(conf, "with_kinova", ["sim_lift_panda", "sim_lift_kinova"])
+    defs = _defs(conf, tmp_path)  # the code location reloads and finds the new experiment
     sync = _sync_partitions(instance, defs, sensor_cursor)
     assert not sync.run_requests  # a new dataset is picked up by automation (its partition is missing), not re-run
     assert "sim_lift_kinova" in instance.get_dynamic_partitions("dataset")
@@ -133,17 +134,24 @@ def test_editing_a_robot_reruns_only_the_datasets_of_that_robot(settled, conf):
     cfg = yaml.safe_load(robot.read_text())
     cfg["arms"]["right"]["tcp"]["offset"] = [0.0, 0.0, 0.005]  # a re-measured TCP
     robot.write_text(yaml.safe_dump(cfg))
+    _assert_exactly_the_chain_reruns(defs, instance, cursor, sensor_cursor, "sim_lift_ur5e", "demo")
+
+
+def _assert_exactly_the_chain_reruns(defs, instance, cursor, sensor_cursor, dataset, experiment) -> str:
+    """The sensor requests only `dataset_config[dataset]`; once that lands, automation requests exactly the
+    dataset's chain, the experiment that lists it and the results views. Returns the sensor's new cursor."""
     sync = _sync_partitions(instance, defs, sensor_cursor)
     assert [(r.partition_key, [k.to_user_string() for k in r.asset_selection]) for r in sync.run_requests] == [
-        ("sim_lift_ur5e", ["dataset_config"])]
+        (dataset, ["dataset_config"])]
     # The sensor's run re-materialises that config; automation then takes its chain and its experiments.
-    instance.report_runless_asset_event(dg.AssetMaterialization(dg.AssetKey("dataset_config"), partition="sim_lift_ur5e"))
-    requested, ticks = _until_quiet(defs, instance, cursor)
+    instance.report_runless_asset_event(dg.AssetMaterialization(dg.AssetKey("dataset_config"), partition=dataset))
+    requested, _ = _until_quiet(defs, instance, cursor)
     conditions = {"official", "camera", "layout", "camera+layout"}
     assert requested == {
-        "raw_episodes": {"sim_lift_ur5e"}, "aligned_episodes": {"sim_lift_ur5e"}, "bev_cache": {"sim_lift_ur5e"},
-        "training_run/demo": {None}, "sim_evaluation/demo": conditions, "results_db": {None},
+        "raw_episodes": {dataset}, "aligned_episodes": {dataset}, "bev_cache": {dataset},
+        f"training_run/{experiment}": {None}, f"sim_evaluation/{experiment}": conditions, "results_db": {None},
     }
+    return sync.cursor
 
 
 def test_removing_a_dataset_file_removes_its_partition(settled, conf):
@@ -151,3 +159,59 @@ def test_removing_a_dataset_file_removes_its_partition(settled, conf):
     (conf / "dataset" / "sim_lift_ur5e.yaml").unlink()
     _sync_partitions(instance, defs, sensor_cursor)
     assert set(instance.get_dynamic_partitions("dataset")) == {"sim_lift_panda"}
+
+
+def _lerobot_episode(ds, n):
+    import numpy as np
+
+    for t in range(n):
+        ds.add_frame({"observation.state": np.full(7, 0.1 * t, np.float32), "task": "pick"})
+    ds.save_episode()
+    ds.finalize()
+
+
+def test_appending_an_episode_to_a_lerobot_source_reruns_exactly_its_chain(conf, tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = tmp_path / "lab_pick"
+    features = {"observation.state": {"dtype": "float32", "shape": (7,), "names": None}}
+    _lerobot_episode(LeRobotDataset.create("lab/pick", fps=10, features=features, root=root, use_videos=False), 3)
+    text = (conf / "dataset" / "sim_lift_panda.yaml").read_text().split("\nname:")[0]
+    (conf / "dataset" / "lab_pick.yaml").write_text(
+        text + f"\nname: lab_pick\nsource: {{type: lerobot, root: '{root}', fields: {{joint_positions: observation.state}}}}\n")
+    _experiment(conf, "lab_only", ["lab_pick"])
+    datasets = ["sim_lift_panda", "sim_lift_ur5e", "lab_pick"]
+    defs = _defs(conf, tmp_path)
+    instance = dg.DagsterInstance.ephemeral()
+    sync = _sync_partitions(instance, defs)
+    assert set(instance.get_dynamic_partitions("dataset")) == set(datasets)
+    _materialise_all(instance, defs, datasets)
+    first = dg.evaluate_automation_conditions(defs=defs, instance=instance)
+    cursor = dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=first.cursor).cursor
+    assert not _sync_partitions(instance, defs, sync.cursor).run_requests  # nothing changed yet
+
+    _lerobot_episode(LeRobotDataset("lab/pick", root=root), 4)  # lerobot appends a second episode
+    sensor_cursor = _assert_exactly_the_chain_reruns(defs, instance, cursor, sync.cursor, "lab_pick", "lab_only")
+    assert not _sync_partitions(instance, defs, sensor_cursor).run_requests  # and then it is quiet again
+
+
+def test_an_experiment_listing_an_unknown_dataset_does_not_load(conf, tmp_path):
+    _experiment(conf, "typo", ["sim_lift_pandaa"])
+    with pytest.raises(ValueError, match=r"typo.yaml: lists dataset 'sim_lift_pandaa', which has no config"):
+        _defs(conf, tmp_path)
+
+
+def test_the_raw_hash_follows_the_source_files(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from dexbev.config import load_dataset_config, replace_sections
+    from dexbev.data.ingest import raw_hash
+
+    root = tmp_path / "ds"
+    features = {"observation.state": {"dtype": "float32", "shape": (7,), "names": None}}
+    _lerobot_episode(LeRobotDataset.create("lab/pick", fps=10, features=features, root=root, use_videos=False), 3)
+    cfg = replace_sections(load_dataset_config("sim_lift_panda"), source={"type": "lerobot", "root": str(root)})
+    before = raw_hash(cfg)
+    assert raw_hash(cfg) == before
+    _lerobot_episode(LeRobotDataset("lab/pick", root=root), 2)
+    assert raw_hash(cfg) != before

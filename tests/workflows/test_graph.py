@@ -8,7 +8,7 @@ import dagster as dg
 import duckdb
 
 from workflows.definitions import build_definitions
-from workflows.resources import Hydra, Storage
+from assets.resources import Hydra, Storage
 
 EXPECTED_DEPS = {
     "dataset_config": set(),

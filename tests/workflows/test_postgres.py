@@ -59,7 +59,7 @@ def postgres():
 
 def test_one_materialisation_on_a_postgres_instance(postgres, tmp_path, monkeypatch):
     from assets.dataset_config import dataset_config
-    from workflows.resources import Hydra, Storage
+    from assets.resources import Hydra, Storage
 
     home = tmp_path / "home"
     home.mkdir()

@@ -9,15 +9,15 @@ The dataset config maps features to meanings (``source.fields`` and ``source.cam
       episodes: null                    # a list of episode indices, or all
       fields:
         joint_positions: observation.state   # joint vector; entries are matched to the robot's joints by name
-        gripper: null                        # per-arm gripper feature; null: from the gripper joints in the state
-        gripper_slice: null                  # [start, stop]: the gripper entries of that feature (default: all)
-        gripper_range: [0.0, 1.0]            # the feature's values fully open and fully closed
+        joint_order: null                    # positional: the vector's first entries are the model's joints in order
         tcp_pose: null                       # the dataset's own EE pose per arm, in the base frame
         tcp_pose_slice: null                 # [start, stop] of the pose entries in that feature (default: all)
         tcp_pose_format: xyz_quat_xyzw       # xyz_quat_xyzw | xyz_quat_wxyz | xyz_axis_angle | xyz_euler_xyz
         T_world_base: null                   # per-frame 4x4 base pose; null: `base_pose` (identity by default)
         action: action
       base_pose: null
+      joint_map: {}                          # model joint <- the dataset's joint name (dexbev.data.sources.mapping)
+      gripper: null                          # per arm {joint | feature, index, open, closed}; null: the model's gripper joint
       cameras:
         front: {rgb: observation.images.front, depth: null, K: null, T_world_cam: null}
 
@@ -34,6 +34,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from dexbev.data.episode import CameraFrames, Episode
+from dexbev.data.sources.mapping import gripper_sources, joint_indices, joint_map, pick_entry
 from dexbev.data.store import read_parquet
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -48,11 +49,7 @@ class LeRobotSource:
         self.cfg = source
         self.robot = robot
         self.root = Path(str(source.root)).expanduser()
-        info = self.root / "meta" / "info.json"
-        if not info.exists():
-            raise FileNotFoundError(f"{self.root}: not a LeRobot dataset folder (no meta/info.json)")
-        for path in sorted((self.root / "data").rglob("*.parquet")) + sorted((self.root / "meta").rglob("*.parquet")):
-            read_parquet(path, columns=[])  # a corrupt or empty file is named here, before lerobot tries the Hub
+        check_lerobot_files(self.root)  # a missing, empty or corrupt file is named here, before lerobot tries the Hub
         repo_id = source.get("repo_id") or f"local/{self.root.name}"
         try:
             self.dataset = LeRobotDataset(repo_id, root=self.root, video_backend="pyav")
@@ -61,9 +58,13 @@ class LeRobotSource:
         self.features = self.dataset.meta.features
         self.episode_meta = episode_meta or {}
         fields = source.get("fields") or {}
-        self.fields = {k: fields.get(k) for k in ("joint_positions", "gripper", "tcp_pose", "T_world_base", "action")}
-        self.gripper_range = tuple(float(x) for x in fields.get("gripper_range", (0.0, 1.0)))
-        self.gripper_slice = fields.get("gripper_slice")
+        gone = sorted({"gripper", "gripper_slice", "gripper_range"} & {k for k, v in fields.items() if v is not None})
+        if gone:
+            raise ValueError(f"{self.root}: source.fields.{gone[0]} is gone; map the gripper with source.gripper "
+                             "({feature, index, open, closed} or {joint}, docs/data.md)")
+        self.fields = {k: fields.get(k) for k in ("joint_positions", "tcp_pose", "T_world_base", "action")}
+        self.joint_map = joint_map(source, robot, str(self.root))
+        self.grippers = gripper_sources(source, robot, self.joint_map, str(self.root))
         self.tcp_slice = fields.get("tcp_pose_slice")
         self.tcp_format = str(fields.get("tcp_pose_format", "xyz_quat_xyzw"))
         if self.tcp_format not in POSE_FORMATS:
@@ -109,7 +110,7 @@ class LeRobotSource:
         }
 
     def _check_features(self):
-        wanted = [v for v in self.fields.values() if v]
+        wanted = [v for v in self.fields.values() if v] + [g.feature for g in self.grippers if g.feature]
         for name, spec in self.camera_fields.items():
             if not spec.get("rgb"):
                 raise ValueError(f"{self.root}: camera '{name}' has no rgb feature in the config")
@@ -123,23 +124,28 @@ class LeRobotSource:
         if not self.camera_fields:
             raise ValueError(f"{self.root}: the dataset config maps no cameras (source.cameras)")
 
+    def _state_names(self, key: str) -> list[str] | None:
+        names = self.features[key].get("names")
+        if isinstance(names, dict):
+            names = next(iter(names.values()))
+        return [str(n) for n in names] if names else None
+
     def _resolve_joints(self) -> np.ndarray | None:
         key = self.fields["joint_positions"]
         if not key:
             return None
-        names = self.features[key].get("names")
-        if isinstance(names, dict):
-            names = next(iter(names.values()))
         wanted = self.robot.joint_names
-        if names and all(j in names for j in wanted):
-            return np.array([names.index(j) for j in wanted])
         size = int(np.prod(self.features[key]["shape"]))
-        if size >= len(wanted) and self.cfg.get("fields", {}).get("joint_order") == "positional":
+        if (self.cfg.get("fields") or {}).get("joint_order") == "positional":
+            if size < len(wanted):
+                raise ValueError(f"{self.root}: feature {key!r} has {size} entries, fewer than the robot "
+                                 f"'{self.robot.name}' joints {wanted}")
             return np.arange(len(wanted))
-        raise ValueError(
-            f"{self.root}: feature {key!r} names {names} do not contain the robot '{self.robot.name}' joints {wanted}; "
-            "set source.fields.joint_order: positional if its first entries are those joints in order"
-        )
+        names = self._state_names(key)
+        if not names:
+            raise ValueError(f"{self.root}: feature {key!r} has no joint names in meta/info.json; map them with "
+                             "source.fields.joint_order: positional if its first entries are the model's joints in order")
+        return joint_indices(names, self.robot, self.joint_map, f"{self.root} feature {key!r}")
 
     def read(self, index: int) -> Episode:
         start, stop = self._ranges[index]
@@ -151,16 +157,7 @@ class LeRobotSource:
 
         n_arms = len(self.robot.arms)
         joints = stack(self.fields["joint_positions"])[:, self._joint_index] if self._joint_index is not None else None
-        if self.fields["gripper"]:
-            lo, hi = self.gripper_range
-            raw = _sliced(stack(self.fields["gripper"]).reshape(len(items), -1), self.gripper_slice)
-            gripper = np.clip((raw - lo) / (hi - lo), 0.0, 1.0)
-        elif joints is not None:
-            gripper = self._gripper_from_state(stack(self.fields["joint_positions"]), where)
-        else:
-            raise ValueError(f"{where}: no gripper feature and no joint state to read the gripper from")
-        if gripper.shape[1] != n_arms:
-            raise ValueError(f"{where}: gripper has {gripper.shape[1]} values per frame, robot has {n_arms} arms")
+        gripper = np.stack([self._gripper(items, g, a, where) for a, g in enumerate(self.grippers)], axis=1)
         tcp = None
         if self.fields["tcp_pose"]:
             raw = _sliced(stack(self.fields["tcp_pose"]).reshape(len(items), -1), self.tcp_slice)
@@ -183,15 +180,18 @@ class LeRobotSource:
             meta=dict(self.episode_meta.get(index, {})),
         )
 
-    def _gripper_from_state(self, state: np.ndarray, where: str) -> np.ndarray:
-        key = self.fields["joint_positions"]
-        names = self.features[key].get("names") or []
-        cols = []
-        for arm in self.robot.arms.values():
-            if arm.gripper.joint not in names:
-                raise ValueError(f"{where}: no gripper feature, and {key!r} has no joint {arm.gripper.joint!r}")
-            cols.append(arm.gripper.normalise(state[:, names.index(arm.gripper.joint)]))
-        return np.stack(cols, axis=1)
+    def _gripper(self, items, g, position: int, where: str) -> np.ndarray:
+        """One arm's gripper state per frame, from its own feature or from a joint of the state feature."""
+        key = g.feature or self.fields["joint_positions"]
+        if not key:
+            raise ValueError(f"{where}: no gripper feature (source.gripper.feature) and no joint state to read it from")
+        names = None if g.feature else self._state_names(key)
+        if not g.feature and not names:
+            raise ValueError(f"{where}: {key!r} has no joint names, so the gripper joint {g.joint!r} cannot be found; "
+                             "set source.gripper {feature, index, open, closed}")
+        values = [pick_entry(np.asarray(it[key]).reshape(-1), names, g, position, f"{where} frame {k} feature {key!r}")
+                  for k, it in enumerate(items)]
+        return g.normalise(values, f"{where} feature {key!r}")
 
     def _camera(self, items, name, spec) -> CameraFrames:
         rgb = np.stack([_to_uint8_hwc(it[spec["rgb"]]) for it in items])
@@ -207,6 +207,45 @@ class LeRobotSource:
             else np.full((n, 4, 4), np.nan)
         )
         return CameraFrames(rgb, depth, K.reshape(n, 3, 3), T.reshape(n, 4, 4))
+
+
+def check_lerobot_files(root: Path) -> None:
+    """Every file a LeRobot v3.0 dataset needs is present and readable; otherwise a ``FileNotFoundError`` /
+    ``StoreError`` names what is missing (lerobot itself would go looking on the Hub and say it is offline)."""
+    import json
+
+    info_path = root / "meta" / "info.json"
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: the LeRobot dataset folder does not exist")
+    if not info_path.exists():
+        raise FileNotFoundError(f"{root}: not a LeRobot dataset folder (no meta/info.json)")
+    try:
+        info = json.loads(info_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{info_path}: not valid JSON ({err})") from None
+    if info.get("codebase_version") != "v3.0":
+        raise ValueError(f"{info_path}: codebase_version {info.get('codebase_version')!r}; this reader needs LeRobot v3.0 "
+                         "(convert older datasets with lerobot's convert_dataset_v21_to_v30)")
+    if not (root / "meta" / "tasks.parquet").exists():
+        raise FileNotFoundError(f"{root}: meta/tasks.parquet is missing")
+    episode_files = sorted((root / "meta" / "episodes").rglob("*.parquet"))
+    if not episode_files:
+        raise FileNotFoundError(f"{root}: no episode metadata (meta/episodes/*/*.parquet); the dataset was not finalised "
+                                "(its writer must call dataset.finalize()) or the folder was deleted")
+    for path in [root / "meta" / "tasks.parquet", *episode_files]:
+        read_parquet(path, columns=[])
+    import pyarrow as pa
+
+    episodes = pa.concat_tables([read_parquet(p, columns=["episode_index", "data/chunk_index", "data/file_index"])
+                                 for p in episode_files])
+    template = str(info.get("data_path", "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"))
+    needed: dict[Path, int] = {}
+    for e, c, f in zip(*(episodes.column(k).to_pylist() for k in ("episode_index", "data/chunk_index", "data/file_index"))):
+        needed.setdefault(root / template.format(chunk_index=int(c), file_index=int(f)), int(e))
+    for path, episode in sorted(needed.items()):
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: missing; meta/episodes says episode {episode} is stored there")
+        read_parquet(path, columns=[])
 
 
 #: EE pose layouts found in public datasets -> entries per arm.

@@ -10,8 +10,9 @@
       task: "lift the red cube"      # used when no task channel is mapped
       topics:
         joint_states: /joint_states  # sensor_msgs/JointState (or JSON {name, position}); the reference stream
-        gripper: null                # JSON {values: [...]} per arm in [0, 1]; null: from the gripper joints
         task: /task                  # JSON {task: "..."}; the latest one at or before each frame
+      joint_map: {}                  # model joint <- the driver's name (dexbev.data.sources.mapping)
+      gripper: null                  # per arm {joint | topic, index, open, closed}; null: the model's gripper joint
       cameras:
         front: {image: /front/color, depth: /front/depth, camera_info: /front/camera_info, frame: null}
 
@@ -38,6 +39,7 @@ import numpy as np
 
 from dexbev.data.calibration import Calibration, calibration_from_camera_info
 from dexbev.data.episode import CameraFrames, Episode
+from dexbev.data.sources.mapping import gripper_sources, joint_indices, joint_map, pick_entry
 from dexbev.geometry.se3 import make_transform, quat_to_matrix
 
 
@@ -81,15 +83,17 @@ def read_log(path: str | Path, topics: set[str], time_mode: str = "header") -> L
     decoders = DecoderFactory()
     count, good = 0, 0
     with open(path, "rb") as f:
-        reader = NonSeekingReader(f, decoder_factories=[decoders])
+        reader = NonSeekingReader(f, decoder_factories=[decoders], validate_crcs=True)  # a flipped bit stops here
         it = reader.iter_messages(topics=sorted(wanted), log_time_order=False)
         while True:
             try:
                 schema, channel, message = next(it)
             except StopIteration:
                 break
-            except Exception as err:  # the stream ended mid-record: keep what was read
-                out.truncated = {"bytes_read": good, "file_size": size, "messages": count, "error": f"{type(err).__name__}: {err}"}
+            except Exception as err:  # the stream ended mid-record, or a chunk is corrupt: keep what was read
+                corrupt = "CRC" in type(err).__name__
+                out.truncated = {"bytes_read": good, "file_size": size, "messages": count, "corrupt": corrupt,
+                                 "error": f"{type(err).__name__}: {err}"}
                 break
             good = f.tell()  # the reader has consumed whole records (chunks) up to here
             if channel.message_encoding == "json":
@@ -110,9 +114,11 @@ def read_log(path: str | Path, topics: set[str], time_mode: str = "header") -> L
         last = max((m[-1][0] for m in out.topics.values() if m), default=float("nan"))
         first = min((m[0][0] for m in out.topics.values() if m), default=float("nan"))
         t["seconds_read"] = last - first
-        warnings.warn(f"{path}: truncated log; kept {t['messages']} messages ({t['seconds_read']:.2f} s) from the first "
-                      f"{t['bytes_read']} bytes; the last {t['file_size'] - t['bytes_read']} of {t['file_size']} bytes "
-                      f"({100.0 * (1 - t['bytes_read'] / t['file_size']):.0f}%) were an incomplete record and are lost "
+        what = "a corrupt chunk (CRC mismatch) and everything after it" if t["corrupt"] else "an incomplete record"
+        warnings.warn(f"{path}: {'corrupt' if t['corrupt'] else 'truncated'} log; kept {t['messages']} messages "
+                      f"({t['seconds_read']:.2f} s) from the first {t['bytes_read']} bytes; the last "
+                      f"{t['file_size'] - t['bytes_read']} of {t['file_size']} bytes "
+                      f"({100.0 * (1 - t['bytes_read'] / t['file_size']):.0f}%) were {what} and are lost "
                       f"({t['error'] or 'end of file'})", TruncatedLogWarning, stacklevel=2)
     return out
 
@@ -148,6 +154,20 @@ class TfBuffer:
             T = mats[k] @ T
             frame = parent
         return T
+
+
+def _vector(msg) -> tuple[list, list | None]:
+    """(values, names) of a gripper message: JointState, std_msgs/Float64(MultiArray), or JSON."""
+    if isinstance(msg, dict):
+        for key in ("position", "values", "value", "data", "width"):
+            if key in msg:
+                return msg[key], msg.get("name")
+        raise ValueError(f"a JSON gripper message needs one of position, values, value, data or width; got {sorted(msg)}")
+    if hasattr(msg, "position"):
+        return list(msg.position), list(msg.name)
+    if hasattr(msg, "data"):
+        return msg.data, None
+    raise ValueError(f"unsupported gripper message type {type(msg).__name__}")
 
 
 def _get(obj, name):
@@ -206,6 +226,12 @@ class McapSource:
         self.cameras = {name: dict(spec) for name, spec in (source.get("cameras") or {}).items()}
         if not self.cameras:
             raise ValueError("mcap source: no cameras mapped (source.cameras)")
+        if self.topics.get("gripper"):
+            raise ValueError("mcap source: topics.gripper is gone; map the gripper with source.gripper "
+                             "({topic, index, open, closed}, docs/data.md)")
+        where = f"mcap source {self.files[0].parent}"
+        self.joint_map = joint_map(source, robot, where)
+        self.grippers = gripper_sources(source, robot, self.joint_map, where)
         self.tolerance = float(source.get("tolerance_s", 0.02))
         self.time_mode = str(source.get("time", "header"))
         self._first = self.read(0)
@@ -237,7 +263,7 @@ class McapSource:
             return self._first
         path = self.files[index]
         streams = {self.topics["joint_states"]}
-        streams |= {t for t in (self.topics.get("gripper"), self.topics.get("task")) if t}
+        streams |= {t for t in [self.topics.get("task"), *(g.topic for g in self.grippers)] if t}
         for name, spec in self.cameras.items():
             streams |= {spec[k] for k in ("image", "depth", "camera_info") if spec.get(k)}
         log = read_log(path, streams, self.time_mode)
@@ -298,25 +324,19 @@ class McapSource:
                        joint_positions=joints, T_ref_base=base, meta=meta)
 
     def _joints(self, msgs, log, picks, frames, where):
-        names = list(_get(msgs[0], "name"))
-        missing = [j for j in self.robot.joint_names if j not in names]
-        if missing:
-            raise ValueError(f"{where}: joint_states lack the robot '{self.robot.name}' joints {missing} (it has {names})")
-        idx = [names.index(j) for j in self.robot.joint_names]
+        names = [str(n) for n in _get(msgs[0], "name")]
+        idx = joint_indices(names, self.robot, self.joint_map, f"{where} topic {self.topics['joint_states']}")
         pos = np.array([np.asarray(_get(m, "position"), np.float64) for m in msgs])
-        joints = pos[:, idx]
-        topic = self.topics.get("gripper")
-        if topic:
-            vals = [log.topics[topic][picks[topic][i]][1] for i in frames]
-            gripper = np.array([np.atleast_1d(v["values"] if isinstance(v, dict) else v) for v in vals], np.float64)
-        else:
-            cols = []
-            for arm in self.robot.arms.values():
-                if arm.gripper.joint not in names:
-                    raise ValueError(f"{where}: no gripper topic and joint_states lack {arm.gripper.joint!r}")
-                cols.append(arm.gripper.normalise(pos[:, names.index(arm.gripper.joint)]))
-            gripper = np.stack(cols, axis=1)
-        return joints, gripper
+        cols = []
+        for position, g in enumerate(self.grippers):
+            if g.topic:
+                msgs_g = [log.topics[g.topic][picks[g.topic][i]][1] for i in frames]
+                raw = [pick_entry(*_vector(m), g, position, f"{where} topic {g.topic} frame {k}") for k, m in enumerate(msgs_g)]
+            else:
+                raw = [pick_entry(p, names, g, position, f"{where} topic {self.topics['joint_states']} frame {k}")
+                       for k, p in enumerate(pos)]
+            cols.append(g.normalise(raw, where))
+        return pos[:, idx], np.stack(cols, axis=1)
 
     def _tasks(self, log, t_frames) -> list[str]:
         topic = self.topics.get("task")
@@ -331,13 +351,18 @@ class McapSource:
 
 def write_episode_mcap(ep: Episode, path: str | Path, robot, cameras: dict[str, str] | None = None,
                        world_frame: str = "world", base_frame: str = "base_link", camera_offset_s: float = 0.0,
-                       chunk_size: int = 1 << 20) -> Path:
+                       chunk_size: int = 1 << 20, joint_names: dict[str, str] | None = None,
+                       gripper_topic: str | None = None, depth_encoding: str = "32FC1", compression: str = "zstd") -> Path:
     """Write a raw (world-frame) episode as a ROS 2 MCAP log: joint states (with gripper joints), tf,
-    per camera colour, 32FC1 depth and CameraInfo, and the task on a JSON channel.
+    per camera colour, depth and CameraInfo, and the task on a JSON channel.
 
     ``cameras`` maps camera -> topic prefix (default ``/<camera>``); ``camera_offset_s`` stamps the
-    camera messages later than the joint states, as real drivers do.
+    camera messages later than the joint states, as real drivers do. ``joint_names`` renames model
+    joints the way a lab's driver would (model -> published name), ``gripper_topic`` publishes the
+    gripper joints on a JointState topic of their own (as franka_ros does), and ``depth_encoding``
+    is ``32FC1`` (metres) or ``16UC1`` (millimetres). ``compression`` is ``zstd`` or ``none``.
     """
+    from mcap.writer import CompressionType
     from mcap_ros2.writer import Writer
 
     from dexbev.data.ros2_msgdefs import MSGDEFS
@@ -361,18 +386,27 @@ def write_episode_mcap(ep: Episode, path: str | Path, robot, cameras: dict[str, 
 
     t0 = 1_700_000_000.0  # a plausible wall-clock epoch, so stamps are non-zero
     with open(path, "wb") as f:
-        w = Writer(f, chunk_size=chunk_size)
+        w = Writer(f, chunk_size=chunk_size, compression=CompressionType[compression.upper()])
         s = {k.split("/")[-1]: w.register_msgdef(k, v) for k, v in MSGDEFS.items()}
         # mcap-ros2's Writer wraps an mcap Writer; JSON channels go through that inner writer.
         json_schema = w._writer.register_schema("dexbev/Task", "jsonschema", b'{"type": "object"}')
         task_channel = w._writer.register_channel("/task", "json", json_schema)
-        names = robot.joint_names + [arm.gripper.joint for arm in robot.arms.values()]
+        rename = joint_names or {}
+        arm_names = [rename.get(j, j) for j in robot.joint_names]
+        grip_names = [rename.get(arm.gripper.joint, arm.gripper.joint) for arm in robot.arms.values()]
         for k in range(ep.n_frames):
             t = t0 + float(ep.timestamps[k])
             ns = int(round(t * 1e9))
             grip = [float(arm.gripper.joint_value(ep.gripper[k, a])) for a, arm in enumerate(robot.arms.values())]
+            arm_q = list(map(float, ep.joint_positions[k]))
+            if gripper_topic:
+                w.write_message(gripper_topic, s["JointState"], {"header": header(t, base_frame), "name": grip_names,
+                                "position": grip, "velocity": [], "effort": []}, log_time=ns)
+                names, q = arm_names, arm_q
+            else:
+                names, q = arm_names + grip_names, arm_q + grip
             w.write_message("/joint_states", s["JointState"], {"header": header(t, base_frame), "name": names,
-                            "position": list(map(float, ep.joint_positions[k])) + grip, "velocity": [], "effort": []}, log_time=ns)
+                            "position": q, "velocity": [], "effort": []}, log_time=ns)
             transforms = [tf(world_frame, base_frame, ep.T_ref_base[k], t)]
             tc = t + camera_offset_s
             for cam, prefix in cameras.items():
@@ -386,9 +420,13 @@ def write_episode_mcap(ep: Episode, path: str | Path, robot, cameras: dict[str, 
                 w.write_message(f"{prefix}/color", s["Image"], {"header": header(tc, f"{cam}_optical"), "height": h, "width": wd,
                                 "encoding": "rgb8", "is_bigendian": 0, "step": wd * 3, "data": c.rgb[k].tobytes()}, log_time=nsc)
                 if c.depth is not None:
+                    if depth_encoding == "16UC1":
+                        d = np.nan_to_num(c.depth[k] * 1000.0, nan=0.0, posinf=0.0)
+                        data, step = np.clip(np.rint(d), 0, 65535).astype(np.uint16).tobytes(), wd * 2
+                    else:
+                        data, step = np.ascontiguousarray(c.depth[k], np.float32).tobytes(), wd * 4
                     w.write_message(f"{prefix}/depth", s["Image"], {"header": header(tc, f"{cam}_optical"), "height": h, "width": wd,
-                                    "encoding": "32FC1", "is_bigendian": 0, "step": wd * 4,
-                                    "data": np.ascontiguousarray(c.depth[k], np.float32).tobytes()}, log_time=nsc)
+                                    "encoding": depth_encoding, "is_bigendian": 0, "step": step, "data": data}, log_time=nsc)
                 K = c.K[k]
                 w.write_message(f"{prefix}/camera_info", s["CameraInfo"], {
                     "header": header(tc, f"{cam}_optical"), "height": h, "width": wd, "distortion_model": "plumb_bob",

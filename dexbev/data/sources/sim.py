@@ -24,19 +24,31 @@ from dexbev.data.sources.lerobot import LeRobotSource
 
 
 def generator_config(source: DictConfig, robot: str, out_dir: Path, name: str) -> DictConfig:
-    overrides = [
-        f"robot={robot}",
-        f"task={source.task}",
-        f"condition={source.get('condition', 'official')}",
-        f"n_episodes={int(source.n_episodes)}",
-        f"seed={int(source.get('seed', 0))}",
-        f"out_dir={out_dir}",
-        f"repo_id=dexbev/{name}",
-    ]
+    """The generator's config for this source. Only the robot (a config-group choice, a validated name) is a
+    Hydra override; every other value, the output folder above all, is merged as a plain value, so nothing in
+    it is parsed or interpolated (a `${...}` in a path stays text)."""
+    from dexbev.names import check_name
+
+    cfg = load_config("generate", [f"robot={check_name(robot, 'robot')}"])
+    values = {
+        "task": str(source.task),
+        "condition": str(source.get("condition", "official")),
+        "n_episodes": int(source.n_episodes),
+        "seed": int(source.get("seed", 0)),
+        "out_dir": str(out_dir),
+        "repo_id": f"dexbev/{check_name(name, 'dataset')}",
+    }
     if source.get("image_size"):
         h, w = source.image_size
-        overrides.append(f"image_size=[{int(h)},{int(w)}]")
-    return load_config("generate", overrides)
+        values["image_size"] = [int(h), int(w)]
+    merged = OmegaConf.merge(cfg, OmegaConf.create({k: _literal(v) for k, v in values.items()}))
+    OmegaConf.set_readonly(merged, True)
+    return merged
+
+
+def _literal(value):
+    """A value OmegaConf must not interpolate: a backslash escapes each ``${``."""
+    return value.replace("${", "\\${") if isinstance(value, str) else value
 
 
 def sim_dataset(source: DictConfig, robot: str, work_dir: Path, name: str) -> Path:
@@ -71,11 +83,11 @@ def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotS
         "repo_id": f"dexbev/{name}",
         "fields": {
             "joint_positions": "observation.state",
-            "gripper": "observation.gripper",
             "tcp_pose": "observation.tcp_pose",
             "T_world_base": "observation.T_world_base",
             "action": "action",
         },
+        "gripper": {arm: {"feature": "observation.gripper", "index": i} for i, arm in enumerate(robot.arm_names)},
         "cameras": cameras,
     })
     episode_meta = {}

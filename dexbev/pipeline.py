@@ -1,58 +1,21 @@
 """One dataset through every data stage: raw -> aligned -> BEV cache (+ the inspector), from the CLI.
 
-    python -m dexbev.data.pipeline sim_lift_panda [--storage outputs/store] [--stages raw,aligned,cache,inspect] [overrides...]
+    python -m dexbev.pipeline sim_lift_panda [--storage outputs/store] [--stages raw,aligned,cache,inspect] [--debug] [overrides...]
 
-Every path derives from a validated dataset name under one storage root (``DatasetPaths``); the
-Dagster assets (``assets/``) call the same stage functions with the same paths.
+This driver sits above the layers it drives (``dexbev.data`` for ingestion and the cache,
+``dexbev.align`` for alignment). Every path derives from a validated dataset name under one storage
+root (``dexbev.paths.DatasetPaths``); the Dagster assets (``assets/``) call the same stage functions
+with the same paths. Errors end in one paragraph (``dexbev.cli``); ``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-from dataclasses import dataclass
 from pathlib import Path
 
-from dexbev.names import check_name
+from dexbev.paths import DatasetPaths, default_storage
 
 STAGES = ("raw", "aligned", "cache", "inspect")
-
-
-@dataclass(frozen=True)
-class DatasetPaths:
-    storage: Path
-    name: str
-
-    def __post_init__(self):
-        check_name(self.name, "dataset")
-
-    @property
-    def raw(self) -> Path:
-        return self.storage / "raw" / self.name
-
-    @property
-    def aligned(self) -> Path:
-        return self.storage / "aligned" / self.name
-
-    @property
-    def cache(self) -> Path:
-        return self.storage / "cache" / self.name
-
-    @property
-    def inspect(self) -> Path:
-        return self.storage / "inspect" / self.name
-
-    @property
-    def work(self) -> Path:
-        return self.storage / "work"
-
-    @property
-    def export(self) -> Path:
-        return self.storage / "export" / self.name
-
-
-def default_storage() -> Path:
-    return Path(os.environ.get("DEXBEV_STORAGE", "outputs/store"))
 
 
 def run(name: str, storage: Path | None = None, overrides=(), stages=STAGES, progress: bool = True) -> dict:
@@ -83,6 +46,7 @@ def main(argv=None) -> int:
     parser.add_argument("dataset")
     parser.add_argument("--storage", type=Path, default=None)
     parser.add_argument("--stages", default=",".join(STAGES))
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of the dataset config, e.g. source.n_episodes=2")
     args = parser.parse_intermixed_args(argv)
     stages = tuple(s.strip() for s in args.stages.split(","))
@@ -102,4 +66,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from dexbev.cli import run_cli
+
+    raise SystemExit(run_cli(main))

@@ -1,0 +1,103 @@
+"""Checks of a dataset config's values, before any stage reads data with them.
+
+A wrong value (``cache.chunk_steps: 0``, ``depth_scale: abc``, a 2-element ``rotation_deg``) is an
+error that names the config and the key, instead of a ``cv2.error`` or silently wrong data later.
+"""
+
+from __future__ import annotations
+
+import math
+
+from omegaconf import DictConfig, OmegaConf
+
+#: Keys of ``cameras.<name>`` in a dataset config.
+CAMERA_KEYS = {"calibration", "convention", "depth_scale", "mount", "extrinsic_override", "icp"}
+
+
+class ConfigError(ValueError):
+    """A dataset config value breaks a rule; the message names the config and the key."""
+
+
+def _number(where: str, key: str, value, *, positive=False, minimum=None, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: {key} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: {key} must be finite, got {value!r}")
+    if integer and int(value) != value:
+        raise ConfigError(f"{where}: {key} must be a whole number, got {value!r}")
+    if positive and value <= 0:
+        raise ConfigError(f"{where}: {key} must be > 0, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ConfigError(f"{where}: {key} must be >= {minimum}, got {value!r}")
+    return value
+
+
+def _vector(where: str, key: str, value, n: int, **rules) -> list:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise ConfigError(f"{where}: {key} must be a list of {n} numbers, got {value!r}")
+    return [_number(where, f"{key}[{i}]", v, **rules) for i, v in enumerate(value)]
+
+
+def check_dataset_config(cfg: DictConfig, where: str | None = None) -> DictConfig:
+    """Raise ``ConfigError`` on the first value that breaks a rule; return ``cfg`` unchanged."""
+    where = where or f"dataset config '{cfg.get('name')}' (conf/dataset/{cfg.get('name')}.yaml)"
+    data = OmegaConf.to_container(cfg, resolve=True)
+    cache = data.get("cache") or {}
+    if cache:
+        _number(where, "cache.chunk_steps", cache.get("chunk_steps"), minimum=1, integer=True)
+        _number(where, "cache.chunk_spacing_s", cache.get("chunk_spacing_s"), positive=True)
+        if cache.get("sample_spacing_s") is not None:
+            _number(where, "cache.sample_spacing_s", cache["sample_spacing_s"], positive=True)
+        _vector(where, "cache.view_size", cache.get("view_size"), 2, minimum=1, integer=True)
+        _number(where, "cache.workers", cache.get("workers", 1), minimum=0, integer=True)
+    bev = data.get("bev") or {}
+    if bev:
+        _number(where, "bev.extent", bev.get("extent"), positive=True)
+        _number(where, "bev.resolution", bev.get("resolution"), minimum=1, integer=True)
+        lo, hi = _number(where, "bev.z_min", bev.get("z_min")), _number(where, "bev.z_max", bev.get("z_max"))
+        if lo >= hi:
+            raise ConfigError(f"{where}: bev.z_min ({lo}) must be below bev.z_max ({hi})")
+    temporal = data.get("temporal") or {}
+    if temporal:
+        _number(where, "temporal.v_std", temporal.get("v_std"), positive=True)
+        _number(where, "temporal.omega_std", temporal.get("omega_std"), positive=True)
+        _number(where, "temporal.eps", temporal.get("eps"), minimum=0)
+    depth = ((data.get("alignment") or {}).get("depth")) or {}
+    if depth.get("plausible_m") is not None:
+        lo, hi = _vector(where, "alignment.depth.plausible_m", depth["plausible_m"], 2, positive=True)
+        if lo >= hi:
+            raise ConfigError(f"{where}: alignment.depth.plausible_m must be [low, high] with low < high, got {[lo, hi]}")
+    tcp = ((data.get("alignment") or {}).get("tcp")) or {}
+    if tcp.get("max_offset_m") is not None:
+        _number(where, "alignment.tcp.max_offset_m", tcp["max_offset_m"], positive=True)
+    for cam, settings in (data.get("cameras") or {}).items():
+        _check_camera(where, cam, settings or {})
+    return cfg
+
+
+def _check_camera(where: str, cam: str, settings: dict) -> None:
+    prefix = f"cameras.{cam}"
+    if not isinstance(settings, dict):
+        raise ConfigError(f"{where}: {prefix} must be a mapping of settings, got {settings!r}")
+    unknown = sorted(set(settings) - CAMERA_KEYS)
+    if unknown:
+        raise ConfigError(f"{where}: {prefix} has unknown keys {unknown} (known: {sorted(CAMERA_KEYS)})")
+    if "depth_scale" in settings:
+        _number(where, f"{prefix}.depth_scale", settings["depth_scale"], positive=True)
+    override = settings.get("extrinsic_override")
+    if override:
+        if not isinstance(override, dict):
+            raise ConfigError(f"{where}: {prefix}.extrinsic_override must be a mapping, got {override!r}")
+        unknown = sorted(set(override) - {"T_world_cam", "translation", "rotation_deg"})
+        if unknown:
+            raise ConfigError(f"{where}: {prefix}.extrinsic_override has unknown keys {unknown} "
+                              "(known: T_world_cam, or translation + rotation_deg)")
+        if override.get("T_world_cam") is not None:
+            T = override["T_world_cam"]
+            if not isinstance(T, (list, tuple)) or len(T) != 4:
+                raise ConfigError(f"{where}: {prefix}.extrinsic_override.T_world_cam must be a 4x4 matrix, got {T!r}")
+            for i, row in enumerate(T):
+                _vector(where, f"{prefix}.extrinsic_override.T_world_cam[{i}]", row, 4)
+        for key in ("translation", "rotation_deg"):
+            if override.get(key) is not None:
+                _vector(where, f"{prefix}.extrinsic_override.{key}", override[key], 3)

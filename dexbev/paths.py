@@ -1,0 +1,49 @@
+"""Where a dataset's artefacts live under the storage root: one validated name, one place for every path."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from dexbev.names import check_name, check_storage_root
+
+
+def default_storage() -> Path:
+    """``$DEXBEV_STORAGE``, or ``outputs/store``."""
+    return check_storage_root(os.environ.get("DEXBEV_STORAGE", "outputs/store"))
+
+
+@dataclass(frozen=True)
+class DatasetPaths:
+    storage: Path
+    name: str
+
+    def __post_init__(self):
+        check_storage_root(self.storage)
+        check_name(self.name, "dataset")
+
+    @property
+    def raw(self) -> Path:
+        return self.storage / "raw" / self.name
+
+    @property
+    def aligned(self) -> Path:
+        return self.storage / "aligned" / self.name
+
+    @property
+    def cache(self) -> Path:
+        return self.storage / "cache" / self.name
+
+    @property
+    def inspect(self) -> Path:
+        return self.storage / "inspect" / self.name
+
+    @property
+    def work(self) -> Path:
+        return self.storage / "work"
+
+    @property
+    def export(self) -> Path:
+        return self.storage / "export" / self.name
+
