@@ -1,81 +1,105 @@
 """Closed-loop evaluation of a trained policy in the simulated benchmark: the library behind ``sim_evaluation``.
 
-Each step the controller builds the BEV image from the simulator's RGB-D cameras in the BEV frame
-of the robot's dataset (``eval.robots`` maps robot -> dataset), samples an action chunk (absolute
-20-D TCP poses in that frame), and turns the first ``replan_steps`` targets into robosuite OSC
-deltas the way the scripted experts do (a proportional step toward each target, in the world frame).
+On each replanning step the controller builds the BEV image from the simulator's RGB-D cameras in
+the BEV frame of the robot's dataset (``eval.robots`` maps robot -> dataset), samples an action chunk
+(absolute 20-D TCP poses in that frame) and hands it to the ``ChunkTracker`` (``dexbev.control``),
+which follows it at a pace the arm can keep for the next ``eval.replan_steps`` control steps. Images
+are rendered only on replanning steps; an episode ends at success (robosuite's check, held for
+``success_hold_steps``) or at the horizon. Episodes run in ``eval.workers`` processes, one per core.
 """
 
 from __future__ import annotations
 
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from scipy.spatial.transform import Rotation
 
 from dexbev.align.frames import heading_frame, roi_frame
-from dexbev.geometry import BevGrid, CameraView, bev_from_views, invert_transform, matrix_to_quat, rot6d_to_matrix
-from dexbev.layout import ARM_DIM, pack_state
-from dexbev.sim.benchmark import BenchmarkEnv, rollout
+from dexbev.control import ChunkController, ChunkTracker
+from dexbev.data.cache import object_state
+from dexbev.geometry import BevGrid, CameraView, bev_from_views, matrix_to_quat, transforms_to_poses
+from dexbev.layout import pack_state
 
-POSITION_GAIN, ROTATION_GAIN, ACTION_LIMIT = 10.0, 2.0, 0.6
+def bev_frame(bev: dict):
+    """``obs -> T_world_bev`` for a dataset's BEV settings (``frame``, ``roi``)."""
+    if bev["frame"] == "robot_base":
+        return lambda obs: heading_frame(obs["T_world_base"])
+    if not isinstance(bev.get("roi"), dict):
+        raise ValueError(f"BEV frame roi_bottom_center needs an RoI {{center, size}}, got {bev.get('roi')!r}")
+    T = roi_frame(bev["roi"])
+    return lambda obs: T
 
 
-class BevPolicyController:
-    """``act(observation) -> (replan_steps, action_dim)`` robosuite actions from a ``BevFlowPolicy``."""
+class PolicyChunks:
+    """Chunks sampled from a ``FlowPolicy`` on what it reads: the BEV image built from the observation's
+    cameras, or (the privileged-state baseline) the simulator's object poses; always the proprioception."""
 
-    needs_images = True
-
-    def __init__(self, model, tasks: list[str], bev, robot, arm_order: list[str], replan_steps: int = 4):
-        """``bev``: the dataset's BEV settings (frame, roi, extent, resolution, z range), as its aligned store records them."""
-        self.model, self.tasks, self.robot, self.arm_order = model, tasks, robot, arm_order
-        self.bev = OmegaConf.create(dict(bev))
-        self.grid = BevGrid(float(self.bev.extent), int(self.bev.resolution), float(self.bev.z_min), float(self.bev.z_max))
-        self.replan_steps = int(replan_steps)
-        self.generator = torch.Generator().manual_seed(0)
-
-    def reset(self, seed: int):
+    def __init__(self, model, tasks: list[str], bev: dict, robot, objects: list[str] = (), seed: int = 0):
+        self.model, self.tasks, self.robot, self.objects = model, tasks, robot, list(objects)
+        self.grid = BevGrid(float(bev["extent"]), int(bev["resolution"]), float(bev["z_min"]), float(bev["z_max"]))
         self.generator = torch.Generator().manual_seed(int(seed))
 
-    def T_world_bev(self, obs: dict) -> np.ndarray:
-        if self.bev.frame == "robot_base":
-            return heading_frame(obs["T_world_base"])
-        if not isinstance(self.bev.get("roi"), DictConfig):
-            raise ValueError(f"BEV frame roi_bottom_center needs an RoI {{center, size}}, got {self.bev.get('roi')!r}")
-        return roi_frame(self.bev.roi)
+    @property
+    def needs_images(self) -> bool:
+        return "bev_rgb" in self.model.inputs
 
-    def act(self, obs: dict) -> np.ndarray:
-        T_world_bev = self.T_world_bev(obs)
-        T_bev_world = invert_transform(T_world_bev)
-        views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
-                 for c in obs["images"]]
-        bev = bev_from_views(views, self.grid)
+    def reset(self, seed: int):
+        """Each episode samples its chunks from its own seed, so runs are reproducible."""
+        self.generator.manual_seed(int(seed))
+
+    def observation(self, obs: dict, T_world_bev: np.ndarray) -> dict:
+        """The policy's input tensors (batch of one) from a benchmark observation."""
+        T_bev_world = np.linalg.inv(T_world_bev)
         T_bev_tcp = np.stack([T_bev_world @ obs["T_world_base"] @ obs["T_base_tcp"][a] for a in self.robot.arm_names])
         g = np.array([obs["gripper"][a] for a in self.robot.arm_names])
         proprio, _ = pack_state(T_bev_tcp[:, :3, 3], matrix_to_quat(T_bev_tcp[:, :3, :3]), g)
         task = self.tasks.index(obs["instruction"]) if obs["instruction"] in self.tasks else 0
-        chunk = self.model.sample(
-            torch.from_numpy(bev.rgb[None]), torch.from_numpy(bev.height[None]), torch.from_numpy(proprio[None]).float(),
-            torch.tensor([task]), generator=self.generator,
-        )[0].numpy().astype(np.float64)
-        actions = np.zeros((self.replan_steps, 7 * len(self.arm_order)))
-        for i, arm in enumerate(self.arm_order):
-            slot = self.robot.arm_names.index(arm) * ARM_DIM
-            T_prev = T_world_bev @ T_bev_tcp[self.robot.arm_names.index(arm)]
-            for k in range(self.replan_steps):
-                step = chunk[min(k, len(chunk) - 1), slot:slot + ARM_DIM]
-                p = T_world_bev[:3, :3] @ step[:3] + T_world_bev[:3, 3]
-                R = T_world_bev[:3, :3] @ rot6d_to_matrix(step[3:9])
-                rotvec = Rotation.from_matrix(R @ T_prev[:3, :3].T).as_rotvec()
-                a = actions[k, 7 * i:7 * i + 7]
-                a[:3] = np.clip(POSITION_GAIN * (p - T_prev[:3, 3]), -ACTION_LIMIT, ACTION_LIMIT)
-                a[3:6] = np.clip(ROTATION_GAIN * rotvec, -ACTION_LIMIT, ACTION_LIMIT)
-                a[6] = 1.0 if step[9] > 0.5 else -1.0
-                T_prev = np.eye(4)
-                T_prev[:3, :3], T_prev[:3, 3] = R, p
-        return actions
+        out = {"proprio": torch.from_numpy(proprio[None]).float(), "task_id": torch.tensor([task])}
+        if "bev_rgb" in self.model.inputs:
+            views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
+                     for c in obs["images"]]
+            bev = bev_from_views(views, self.grid)
+            out["bev_rgb"], out["bev_height"] = torch.from_numpy(bev.rgb[None]), torch.from_numpy(bev.height[None])
+        if "object_state" in self.model.inputs:
+            poses = np.stack([transforms_to_poses(T_bev_world @ obs["object_poses"][o]) for o in self.objects])
+            out["object_state"] = torch.from_numpy(object_state(poses)[None]).float()
+        return out
+
+    def __call__(self, obs: dict, T_world_bev: np.ndarray) -> np.ndarray:
+        chunk = self.model.sample(self.observation(obs, T_world_bev), generator=self.generator)
+        return chunk[0].numpy().astype(np.float64)
+
+
+def policy_controller(model, tasks, bev: dict, env, spacing: float, replan_steps: int, control: dict | None = None,
+                      objects: list[str] = ()):
+    """The evaluation controller: policy chunks through a ``ChunkTracker`` (``control`` overrides its defaults)."""
+    tracker = ChunkTracker(chunk_spacing=spacing, **(control or {}))
+    chunks = PolicyChunks(model, tasks, bev, env.robot, objects)
+    return ChunkController(env.robot, env.arm_order, bev_frame(bev), tracker, replan_steps, plan=chunks)
+
+
+def run_episodes(checkpoint: str, task: str, robot: str, condition: str, seeds: list[int], bev: dict,
+                 image_size: tuple[int, int] | None, replan_steps: int, control: dict | None = None) -> list[dict]:
+    """One worker's share: ``seeds`` episodes of one robot under one condition (picklable arguments only)."""
+    from dexbev.sim.benchmark import BenchmarkEnv, rollout
+    from dexbev.train import load_policy
+
+    torch.set_num_threads(1)
+    model, state = load_policy(checkpoint)
+    rows = []
+    with BenchmarkEnv(task, robot, image_size=image_size) as env:
+        controller = policy_controller(model, state["tasks"], bev, env, float(state["chunk_spacing"]), replan_steps, control,
+                                       state.get("objects", []))
+        for seed in seeds:
+            start = time.perf_counter()
+            result = rollout(controller, task, robot, condition, int(seed), env=env)
+            rows.append({"robot": robot, "task": task, "condition": condition, "seed": int(seed), "success": bool(result.success),
+                         "steps": int(result.steps), "seconds": time.perf_counter() - start, "checkpoint": str(checkpoint),
+                         "checkpoint_steps": int(state["steps"])})
+    return rows
 
 
 def evaluate(exp: DictConfig, checkpoint: str, condition: str, progress: bool = True, dataset_config=None,
@@ -86,27 +110,38 @@ def evaluate(exp: DictConfig, checkpoint: str, condition: str, progress: bool = 
     ``bev_for(name)`` gives its BEV settings (default: the config's ``bev``; the asset passes the aligned
     store's record, which holds a suggested RoI).
     """
+    import multiprocessing as mp
+
     from tqdm import tqdm
 
     from dexbev.config import load_dataset_config
-    from dexbev.train import load_policy
 
     dataset_config = dataset_config or load_dataset_config
-    model, state = load_policy(checkpoint)
-    torch.set_num_threads(1)
+    ev = exp.eval
+    control = OmegaConf.to_container(ev.control, resolve=True) if ev.get("control") else None
+    workers = max(1, int(ev.get("workers", 1)))
+    jobs = []
+    for robot, dataset in ev.robots.items():
+        cfg = dataset_config(dataset)
+        bev = dict(bev_for(dataset)) if bev_for else OmegaConf.to_container(cfg.bev, resolve=True)
+        size = tuple(cfg.source.image_size) if cfg.source.get("image_size") else None
+        seeds = list(range(int(ev.seed), int(ev.seed) + int(ev.episodes)))
+        for part in np.array_split(np.array(seeds), min(workers, len(seeds))):
+            jobs.append(((str(checkpoint), str(ev.task), robot, condition, part.tolist(), bev, size, int(ev.replan_steps), control),
+                         dataset))
     rows = []
-    for robot_name, dataset in exp.eval.robots.items():
-        ds_cfg = dataset_config(dataset)
-        bev = bev_for(dataset) if bev_for else OmegaConf.to_container(ds_cfg.bev, resolve=True)
-        size = tuple(ds_cfg.source.image_size) if ds_cfg.source.get("image_size") else None
-        with BenchmarkEnv(exp.eval.task, robot_name, image_size=size) as env:
-            controller = BevPolicyController(model, state["tasks"], bev, env.robot, env.arm_order, exp.eval.replan_steps)
-            seeds = range(int(exp.eval.seed), int(exp.eval.seed) + int(exp.eval.episodes))
-            for seed in tqdm(seeds, desc=f"eval {exp.name} {robot_name} {condition}", disable=not progress):
-                start = time.perf_counter()
-                result = rollout(controller, exp.eval.task, robot_name, condition, seed, env=env)
-                rows.append({"experiment": str(exp.name), "robot": robot_name, "dataset": dataset, "task": str(exp.eval.task),
-                             "condition": condition, "seed": seed, "success": bool(result.success), "steps": int(result.steps),
-                             "seconds": time.perf_counter() - start, "checkpoint": str(checkpoint),
-                             "checkpoint_steps": int(state["steps"])})
-    return rows
+    bar = tqdm(total=sum(len(j[0][4]) for j in jobs), desc=f"eval {exp.name} {condition}", unit="episode", disable=not progress)
+    if workers == 1:
+        for args, dataset in jobs:
+            for row in run_episodes(*args):
+                rows.append({"experiment": str(exp.name), "dataset": dataset, **row})
+                bar.update(1)
+    else:
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(run_episodes, *args): dataset for args, dataset in jobs}
+            for fut in as_completed(futures):
+                for row in fut.result():
+                    rows.append({"experiment": str(exp.name), "dataset": futures[fut], **row})
+                bar.update(len(fut.result()))
+    bar.close()
+    return sorted(rows, key=lambda r: (r["robot"], r["seed"]))

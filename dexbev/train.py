@@ -1,4 +1,4 @@
-"""Train a ``BevFlowPolicy`` on BEV caches: the library behind the ``training_run`` assets.
+"""Train a ``FlowPolicy`` on BEV caches: the library behind the ``training_run`` assets.
 
     python -m dexbev.train demo                     # conf/experiment/demo.yaml, caches under outputs/store
     torchrun --standalone --nproc-per-node 2 -m dexbev.train demo    # data-parallel (DDP), one process per GPU/core
@@ -15,6 +15,7 @@ Writes ``<out>/checkpoint.pt`` (a plain dict of tensors and config, loadable wit
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -24,42 +25,71 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from dexbev.data.loader import BevCacheDataset, make_dataloader
+from dexbev.data.loader import BEV_FIELDS, BevCacheDataset, make_dataloader
 from dexbev.io import atomic_path, write_json
-from dexbev.policy import BevFlowPolicy, PolicyConfig
+from dexbev.policy import FlowPolicy, PolicyConfig
 
 
-def action_statistics(ds: BevCacheDataset, model: BevFlowPolicy, limit: int = 2048) -> tuple[list[float], list[float]]:
-    """Mean and std of the relative, flattened action chunks over (up to ``limit``) training samples."""
+def fit_statistics(ds: BevCacheDataset, model: FlowPolicy, limit: int = 4096) -> dict[str, list[float]]:
+    """Normalisation fitted on (up to ``limit``) training samples: the relative, flattened action chunks, and
+    the state encoder's input (proprio + object state)."""
     idx = np.linspace(0, len(ds) - 1, min(limit, len(ds))).astype(int)
-    acts = torch.stack([ds[int(i)]["actions"] for i in idx]).float()
-    prop = torch.stack([ds[int(i)]["proprio"] for i in idx]).float()
+    samples = [ds[int(i)] for i in idx]
+    acts = torch.stack([s["actions"] for s in samples]).float()
+    prop = torch.stack([s["proprio"] for s in samples]).float()
     rel = model.relative(acts, prop)  # un-normalised: ``model`` still has identity statistics
-    return rel.mean(0).tolist(), rel.std(0).clamp_min(1e-3).tolist()
+    out = {"action_mean": rel.mean(0).tolist(), "action_std": rel.std(0).clamp_min(1e-3).tolist()}
+    if "object_state" in samples[0]:
+        obs = torch.cat([prop, torch.stack([s["object_state"] for s in samples]).float()], dim=-1)
+        out.update(obs_mean=obs.mean(0).tolist(), obs_std=obs.std(0).clamp_min(1e-3).tolist())
+    return out
+
+
+def learning_rate(step: int, total: int, peak: float, warmup: int) -> float:
+    """Linear warmup to ``peak`` over ``warmup`` steps, then a cosine decay to 0 at ``total``."""
+    if step < warmup:
+        return peak * (step + 1) / warmup
+    progress = (step - warmup) / max(1, total - warmup)
+    return peak * 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
+
+
+def policy_config(exp: DictConfig, ds: BevCacheDataset) -> PolicyConfig:
+    """The experiment's model config, completed from the data: tasks, chunk length, object state size."""
+    knobs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in OmegaConf.to_container(exp.model, resolve=True).items()}
+    fields = ds.indexes[0]["fields"]
+    return PolicyConfig(**knobs, n_tasks=len(ds.tasks), chunk_steps=int(ds.indexes[0]["chunk"]["steps"]),
+                        object_dim=int(fields["object_state"]["shape"][0]) if "object_state" in fields else 0)
 
 
 def train(exp: DictConfig, cache_roots: list[str | Path], out_dir: str | Path, progress: bool = True, wandb_run=None) -> dict:
-    """Train for ``exp.train.steps`` steps; returns ``{checkpoint, losses, final_loss, seconds, samples}``."""
+    """Train for ``exp.train.steps`` steps; returns ``{checkpoint, losses, final_loss, seconds, samples}``.
+
+    AdamW with linear warmup and cosine decay, gradient clipping, and an exponential moving average of
+    the weights (``train.ema_decay``) that is what the checkpoint holds for evaluation.
+    """
     torch.manual_seed(int(exp.train.seed))
     rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
     if world > 1 and not torch.distributed.is_initialized():
         torch.distributed.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    ds = BevCacheDataset(cache_roots)
-    policy_cfg = PolicyConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in
-                                 OmegaConf.to_container(exp.model, resolve=True).items()})
-    policy_cfg.n_tasks = len(ds.tasks)
-    policy_cfg.chunk_steps = int(ds.indexes[0]["chunk"]["steps"])
-    model = BevFlowPolicy(policy_cfg)
-    policy_cfg.action_mean, policy_cfg.action_std = action_statistics(ds, model)
-    model = BevFlowPolicy(policy_cfg)
+    encoder = str(exp.model.get("encoder", "bev"))
+    fields = [*BEV_FIELDS] if encoder == "bev" else ["proprio", "arm_mask", "actions", "task_id", "object_state"]
+    ds = BevCacheDataset(cache_roots, fields=fields)
+    policy_cfg = policy_config(exp, ds)
+    for key, value in fit_statistics(ds, FlowPolicy(policy_cfg)).items():
+        setattr(policy_cfg, key, value)
+    model = FlowPolicy(policy_cfg)
+    ema = torch.optim.swa_utils.AveragedModel(
+        model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(float(exp.train.get("ema_decay", 0.999))))
     trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
-    optimiser = torch.optim.AdamW(model.parameters(), lr=float(exp.train.lr), weight_decay=float(exp.train.weight_decay))
+    peak = float(exp.train.lr)
+    optimiser = torch.optim.AdamW(model.parameters(), lr=peak, weight_decay=float(exp.train.weight_decay))
     sampler = torch.utils.data.DistributedSampler(ds, world, rank, seed=int(exp.train.seed)) if world > 1 else None
     loader = make_dataloader(ds, batch_size=int(exp.train.batch_size), num_workers=int(exp.train.workers), seed=int(exp.train.seed),
                              sampler=sampler)
     steps, losses, start, epoch = int(exp.train.steps), [], time.perf_counter(), 0
+    warmup = int(exp.train.get("warmup_steps", min(500, steps // 10)))
     bar = tqdm(total=steps, desc=f"train {exp.name}", unit="step", disable=not progress or rank != 0)
     model.train()
     while len(losses) < steps:
@@ -67,14 +97,18 @@ def train(exp: DictConfig, cache_roots: list[str | Path], out_dir: str | Path, p
             sampler.set_epoch(epoch)
         epoch += 1
         for batch in loader:
+            lr = learning_rate(len(losses), steps, peak, warmup)
+            for group in optimiser.param_groups:
+                group["lr"] = lr
             loss = trained(batch) if world > 1 else model.loss(batch)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             optimiser.step()
+            ema.update_parameters(model)
             losses.append(loss.item())
             if wandb_run is not None:
-                wandb_run.log({"train/loss": losses[-1]}, step=len(losses))
+                wandb_run.log({"train/loss": losses[-1], "train/lr": lr}, step=len(losses))
             bar.update(1)
             bar.set_postfix(loss=f"{losses[-1]:.3f}")
             if len(losses) >= steps:
@@ -89,8 +123,11 @@ def train(exp: DictConfig, cache_roots: list[str | Path], out_dir: str | Path, p
     if rank != 0:
         return {"checkpoint": str(checkpoint), "losses": losses, "rank": rank}
     with atomic_path(checkpoint) as tmp:
-        torch.save({"state_dict": model.state_dict(), "policy": policy_cfg.to_dict(), "tasks": ds.tasks,
-                    "experiment": str(exp.name), "steps": steps}, tmp)
+        torch.save({"state_dict": ema.module.state_dict(), "policy": policy_cfg.to_dict(), "tasks": ds.tasks,
+                    "experiment": str(exp.name), "steps": steps, "weights": "ema",
+                    "chunk_spacing": float(ds.indexes[0]["chunk"]["spacing_s"]), "objects": list(ds.indexes[0].get("objects", [])),
+                    "caches": [{"root": str(r), "config_hash": idx["config_hash"], "aligned_hash": idx["aligned_hash"]}
+                               for r, idx in zip(cache_roots, ds.indexes)]}, tmp)
     write_json(out / "losses.json", losses)
     plot_losses(losses, out / "loss_curve.png", str(exp.name))
     result = {"checkpoint": str(checkpoint), "losses": losses, "final_loss": float(np.mean(losses[-max(1, steps // 10):])),
@@ -114,10 +151,10 @@ def train_distributed(exp_name: str, overrides: list[str], cache_roots: list[str
     return result
 
 
-def load_policy(checkpoint: str | Path) -> tuple[BevFlowPolicy, dict]:
+def load_policy(checkpoint: str | Path) -> tuple[FlowPolicy, dict]:
     """Rebuild the policy from a checkpoint written by ``train`` (safe loading: ``weights_only=True``)."""
     state = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    model = BevFlowPolicy(PolicyConfig.from_dict(state["policy"]))
+    model = FlowPolicy(PolicyConfig.from_dict(state["policy"]))
     model.load_state_dict(state["state_dict"])
     return model.eval(), state
 

@@ -29,7 +29,8 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
     per_experiment = [a for exp in experiments for a in (training_run_asset(exp), sim_evaluation_asset(exp))]
     upstream = [aligned_episodes.aligned_episodes.key, bev_cache.bev_cache.key, real_robot_results.real_robot_results.key]
     upstream += [k for exp in experiments for k in (training_key(exp.name), evaluation_key(exp.name))]
-    schedules = [nightly_evaluation([e.name for e in experiments])] if experiments else []
+    nightly = [e.name for e in experiments if e.get("automation", "eager") != "on_demand"]  # on_demand: only when asked
+    schedules = [nightly_evaluation(nightly)] if nightly else []
     # DEXBEV_SENSORS=stopped starts `dagster dev` with automation paused (turn it on in the UI).
     status = dg.DefaultSensorStatus.STOPPED if os.environ.get("DEXBEV_SENSORS") == "stopped" else dg.DefaultSensorStatus.RUNNING
     return dg.Definitions(

@@ -3,6 +3,7 @@ task: lift
 env: Lift
 robots: [panda, ur5e, kinova3, iiwa]
 instruction: "lift the red cube"
+objects: [cube]                 # privileged object poses recorded with each demo (<name>_pos, <name>_quat)
 horizon: 200
 control_freq: 20
 # Cameras the observation carries: the third-person one is the one the `camera` condition mutates.

@@ -3,6 +3,7 @@ task: stack
 env: Stack
 robots: [panda, ur5e, kinova3, iiwa]
 instruction: "stack the red cube on the green cube"
+objects: [cubeA, cubeB]                 # privileged object poses recorded with each demo (<name>_pos, <name>_quat)
 horizon: 320
 control_freq: 20
 # Cameras the observation carries: the third-person one is the one the `camera` condition mutates.

@@ -4,6 +4,7 @@ env: TwoArmLift
 env_kwargs: {env_configuration: parallel}
 robots: [panda_pair]
 instruction: "lift the pot with both hands"
+objects: [pot]                 # privileged object poses recorded with each demo (<name>_pos, <name>_quat)
 horizon: 300
 control_freq: 20
 third_person: agentview

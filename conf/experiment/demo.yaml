@@ -13,7 +13,12 @@ eval:
   task: lift
   episodes: 2                                # per robot and condition
   seed: 1000                                 # evaluation seeds start here (the demos used 0..)
-  replan_steps: 4                            # actions executed from each predicted chunk before replanning
+  replan_steps: 8                            # control steps executed from each predicted chunk before replanning
+  workers: 2                                 # episodes run in this many processes (one per core)
+  control:                                   # the ChunkTracker (dexbev/control.py): how a chunk is followed
+    rate: 0.1                                # normalised seconds of chunk per control step (2x v_std in real time)
+    lag_m: 0.01                              # the reference slows down when the TCP lags it by more than this
+    grip_threshold: 0.25                     # close the gripper where the chunk's gripper state passes this
   robots:                                    # robot -> the dataset whose BEV frame and grid it is evaluated in
     panda: sim_lift_panda
     ur5e: sim_lift_ur5e

@@ -1,5 +1,6 @@
-# A small BevFlowPolicy (dexbev/policy/configuration.py documents every knob): about 0.3 M parameters,
+# A small FlowPolicy on the BEV image (dexbev/policy/configuration.py documents every knob): about 0.3 M parameters,
 # fast enough to train for a few hundred steps on a CPU.
+encoder: bev                 # the BEV image with its 3D positional embedding (dexbev/policy/encoders.py)
 channels: [16, 32, 64]
 width: 128
 flow_steps: 10

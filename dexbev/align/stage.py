@@ -191,6 +191,7 @@ def align_episode(cfg, robot, ep: Episode, roi, estimator, missing_depth: list[s
     spatial = Episode(
         index=ep.index, timestamps=ep.timestamps, tasks=ep.tasks, gripper=ep.gripper, cameras=cameras,
         joint_positions=ep.joint_positions, tcp_pose=tcp, T_ref_base=T_bev_world @ ep.T_ref_base, action=ep.action,
+        object_pose=None if ep.object_pose is None else transforms_to_poses(T_bev_world @ poses_to_transforms(ep.object_pose)),
         meta=dict(ep.meta),
     )
     aligned, stats = align_timeline(spatial, cfg.temporal, int(cfg.cache.chunk_steps), float(cfg.cache.chunk_spacing_s))

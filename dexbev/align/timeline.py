@@ -80,5 +80,5 @@ def select_frames(ep: Episode, keep: np.ndarray) -> Episode:
     return Episode(
         index=ep.index, timestamps=ep.timestamps[keep], tasks=[ep.tasks[i] for i in keep], gripper=ep.gripper[keep],
         cameras=cameras, joint_positions=sub(ep.joint_positions), tcp_pose=sub(ep.tcp_pose), T_ref_base=sub(ep.T_ref_base),
-        action=sub(ep.action), tau=sub(ep.tau), meta=dict(ep.meta),
+        action=sub(ep.action), tau=sub(ep.tau), object_pose=sub(ep.object_pose), meta=dict(ep.meta),
     )

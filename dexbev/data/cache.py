@@ -12,7 +12,9 @@ Per sample (one per aligned frame, or every ``sample_spacing_s`` of normalised t
   ``<cam>.T_bev_cam``, the inputs of the vertex spectrum for views without depth;
 * ``proprio`` (20,) float32 and ``arm_mask`` (2,) bool in the DESIGN layout (``dexbev.layout``);
 * ``actions`` (M, 20) float32: the TCP spline at ``tau + m * chunk_spacing_s``, m = 1..M;
-* ``task_id`` int32, an index into ``cache.json``'s ``tasks``; ``episode_index``, ``frame_index``, ``tau``.
+* ``task_id`` int32, an index into ``cache.json``'s ``tasks``; ``episode_index``, ``frame_index``, ``tau``;
+* ``object_state`` (9K,) float32, ``[x, y, z, r6d]`` per object in the BEV frame, for sim-born data that
+  records the simulator's object poses (the privileged-state policy's input; vision policies never read it).
 
 Shards are built in parallel over episodes (processes), each written to a temporary folder and
 renamed; the cache is built under a partial folder and swapped into place, so a crashed build
@@ -66,6 +68,7 @@ class CacheSpec:
     cameras: tuple[str, ...]
     depth_cameras: tuple[str, ...]
     tasks: tuple[str, ...]
+    n_objects: int = 0
 
     def fields(self) -> dict[str, tuple[str, tuple[int, ...]]]:
         """field -> (dtype, per-sample shape)."""
@@ -75,6 +78,8 @@ class CacheSpec:
             "proprio": ("float32", (STATE_DIM,)), "arm_mask": ("bool", (2,)), "actions": ("float32", (M, STATE_DIM)),
             "task_id": ("int32", ()), "episode_index": ("int32", ()), "frame_index": ("int32", ()), "tau": ("float64", ()),
         }
+        if self.n_objects:
+            out["object_state"] = ("float32", (9 * self.n_objects,))
         if self.views:
             for cam in self.cameras:
                 out[f"{cam}.rgb"] = ("uint8", (h, w, 3))
@@ -94,7 +99,7 @@ def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
         chunk_spacing=float(c.chunk_spacing_s), sample_spacing=None if c.sample_spacing_s is None else float(c.sample_spacing_s),
         view_size=tuple(int(x) for x in c.view_size), views=bool(c.views), cameras=tuple(aligned.info.cameras),
         depth_cameras=tuple(k for k, v in aligned.info.cameras.items() if v["depth"]),
-        tasks=tuple(sorted({e["task"] for e in aligned.info.episodes})),
+        tasks=tuple(sorted({e["task"] for e in aligned.info.episodes})), n_objects=len(aligned.info.objects),
     )
 
 
@@ -143,7 +148,7 @@ def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, wo
     bar.close()
     index = {
         "format": CACHE_FORMAT, "name": cfg.name, "config_hash": key, "aligned_hash": aligned.info.config_hash,
-        "robot": aligned.info.robot, "arms": aligned.info.arms, "tasks": list(tasks),
+        "robot": aligned.info.robot, "arms": aligned.info.arms, "tasks": list(tasks), "objects": list(aligned.info.objects),
         "grid": {"extent": spec.extent, "resolution": spec.resolution, "z_min": spec.z_min, "z_max": spec.z_max},
         "chunk": {"steps": spec.chunk_steps, "spacing_s": spec.chunk_spacing},
         "cameras": {cam: {"depth": cam in spec.depth_cameras, "size": list(spec.view_size)} for cam in spec.cameras},
@@ -205,6 +210,8 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     ap, aq, ag = resample(ep.tau, p, q, g, query)
     actions, _ = pack_state(ap, aq, ag)
     out["actions"][:] = actions.reshape(n, spec.chunk_steps, STATE_DIM)
+    if spec.n_objects:
+        out["object_state"][:] = object_state(ep.object_pose[frames])
     out["task_id"][:] = [spec.tasks.index(ep.tasks[f]) for f in frames]
     out["episode_index"][:] = ep.index
     out["frame_index"][:] = frames
@@ -227,6 +234,15 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
     return meta
+
+
+def object_state(object_pose: np.ndarray) -> np.ndarray:
+    """(..., K, 7) poses -> (..., 9K) ``[x, y, z, r6d]`` per object: the privileged-state policy's input."""
+    from dexbev.geometry.se3 import matrix_to_rot6d, quat_to_matrix
+
+    pose = np.asarray(object_pose, np.float64)
+    per_object = np.concatenate([pose[..., :3], matrix_to_rot6d(quat_to_matrix(pose[..., 3:]))], axis=-1)
+    return per_object.reshape(pose.shape[:-2] + (-1,))
 
 
 def load_cache_index(root: str | Path) -> dict:

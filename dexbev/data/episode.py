@@ -61,6 +61,7 @@ class Episode:
     T_ref_base: np.ndarray | None = None  # (T, 4, 4) robot base pose in the reference frame
     action: np.ndarray | None = None  # (T, D) the source's own action vector, kept for reference
     tau: np.ndarray | None = None  # (T,) speed-normalised time (aligned stage only)
+    object_pose: np.ndarray | None = None  # (T, K, 7) privileged object poses (sim-born data), in the reference frame
     meta: dict = field(default_factory=dict)  # per-episode facts: seed, perturbation, T_world_bev, statistics
 
     @property
@@ -110,6 +111,9 @@ class Episode:
             _check_magnitude(self, "base position", np.linalg.norm(self.T_ref_base[:, :3, 3], axis=-1), MAX_POSITION_M, "m", source)
         if self.tau is not None:
             _check_shape(self, "tau", self.tau, (n,), source)
+        if self.object_pose is not None:
+            _check_shape(self, "object_pose", self.object_pose, (n, None, 7), source)
+            _check_magnitude(self, "object position", np.linalg.norm(self.object_pose[..., :3], axis=-1), MAX_POSITION_M, "m", source)
         if not self.cameras:
             raise ValueError(f"{self.where(None, source)}: no cameras")
         for name, cam in self.cameras.items():
@@ -224,6 +228,7 @@ def episode_schema(
     action_dim: int | None,
     has_tcp_pose: bool,
     has_base: bool,
+    n_objects: int = 0,
 ) -> pa.Schema:
     """The Arrow schema of one episode file. ``cameras`` maps name -> ``{"height", "width", "depth"}``.
 
@@ -249,6 +254,8 @@ def episode_schema(
         fields.append(pa.field("action", _fsl(pa.float32(), action_dim), nullable=False))
     if stage == "aligned":
         fields.append(pa.field("tau", pa.float64(), nullable=False))
+    if n_objects:
+        fields.append(pa.field(f"object_pose_{ref}", _fsl(_fsl(pa.float64(), 7), n_objects), nullable=False))
     for cam, spec in cameras.items():
         fields.append(pa.field(f"{cam}.rgb", pa.binary(), nullable=False))
         if spec.get("depth"):
@@ -316,6 +323,8 @@ def episode_to_table(ep: Episode, stage: Stage, schema: pa.Schema) -> pa.Table:
         put("action", ep.action)
     if "tau" in schema.names:
         columns["tau"] = pa.array(np.asarray(ep.tau, np.float64))
+    if f"object_pose_{ref}" in schema.names:
+        put(f"object_pose_{ref}", ep.object_pose)
     for cam, frames in ep.cameras.items():
         columns[f"{cam}.rgb"] = pa.array([np.ascontiguousarray(im).tobytes() for im in frames.rgb], pa.binary())
         if f"{cam}.depth" in schema.names:
@@ -341,7 +350,7 @@ def _fields_without_column(ep: Episode, stage: Stage, schema: pa.Schema) -> list
     ref = REFERENCE_FRAME[stage]
     carried = {
         "joint_positions": ep.joint_positions, ("tcp_pose_base" if stage == "raw" else "tcp_pose_bev"): ep.tcp_pose,
-        f"T_{ref}_base": ep.T_ref_base, "action": ep.action, "tau": ep.tau,
+        f"T_{ref}_base": ep.T_ref_base, "action": ep.action, "tau": ep.tau, f"object_pose_{ref}": ep.object_pose,
     }
     for cam, frames in ep.cameras.items():
         carried[f"{cam}.rgb"] = frames.rgb
@@ -367,6 +376,9 @@ def table_to_episode(table: pa.Table, stage: Stage, cameras: dict[str, dict], n_
             depth = np.frombuffer(b"".join(table.column(f"{cam}.depth").to_pylist()), np.float32).reshape(n, h, w)
         cams[cam] = CameraFrames(rgb, depth, col(f"{cam}.K", (3, 3)), col(f"{cam}.T_{ref}_cam", (4, 4)))
     tcp = col("tcp_pose_base" if stage == "raw" else "tcp_pose_bev", (n_arms, 7))
+    objects = None
+    if f"object_pose_{ref}" in names:
+        objects = col(f"object_pose_{ref}", (table.schema.field(f"object_pose_{ref}").type.list_size, 7))
     base = col(f"T_{ref}_base", (4, 4))
     action = col("action", (table.schema.field("action").type.list_size,), np.float32) if "action" in names else None
     joints = None
@@ -383,5 +395,6 @@ def table_to_episode(table: pa.Table, stage: Stage, cameras: dict[str, dict], n_
         T_ref_base=base,
         action=action,
         tau=table.column("tau").to_numpy() if "tau" in names else None,
+        object_pose=objects,
         meta=dict(meta),
     )

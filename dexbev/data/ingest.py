@@ -93,7 +93,7 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
         name=cfg.name, stage="raw", robot=robot.name, arms=robot.arm_names, fps=source.fps, cameras=cameras,
         source={"type": cfg.source.type, "location": source.location}, config_hash=key,
         joint_names=facts["joint_names"], action_dim=facts["action_dim"], has_tcp_pose=facts["has_tcp_pose"],
-        has_base=facts["has_base"], depth_scale=depth_scale,
+        has_base=facts["has_base"], objects=facts.get("objects", []), depth_scale=depth_scale,
     )
     writer = StoreWriter(out_root, info)
     plausible = tuple(cfg.alignment.depth.plausible_m) if cfg.get("alignment") else (0.01, 20.0)

@@ -45,6 +45,7 @@ class DatasetInfo:
     action_dim: int | None = None
     has_tcp_pose: bool = False
     has_base: bool = False
+    objects: list[str] = field(default_factory=list)  # names of the privileged object poses (sim-born data)
     bev: dict = field(default_factory=dict)  # frame designation, dataset T_world_bev (null: per episode), RoI
     depth_scale: dict = field(default_factory=dict)  # camera -> the scale applied to its integer depth at ingestion
     provenance: dict = field(default_factory=dict)  # what each stage did: calibration, ICP, overrides, statistics
@@ -54,7 +55,7 @@ class DatasetInfo:
     def schema(self) -> pa.Schema:
         return episode_schema(
             self.stage, self.cameras, len(self.arms), len(self.joint_names or []) or None, self.action_dim,
-            self.has_tcp_pose, self.has_base,
+            self.has_tcp_pose, self.has_base, len(self.objects),
         )
 
     @property

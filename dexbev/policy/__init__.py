@@ -1,7 +1,8 @@
-"""The Dex-BEV policy: a 2D convolutional backbone over the BEV image with 3D positional embeddings
-from its vertex map, and a flow-matching action expert (pure torch; no file access)."""
+"""The policy (pure torch; no file access): observation encoders, a task embedding and a flow-matching
+action expert. ``configuration`` holds every knob, ``encoders`` and ``expert`` the parts, ``modeling``
+the policy that composes them."""
 
 from dexbev.policy.configuration import PolicyConfig
-from dexbev.policy.modeling import BevFlowPolicy
+from dexbev.policy.modeling import FlowPolicy
 
-__all__ = ["BevFlowPolicy", "PolicyConfig"]
+__all__ = ["FlowPolicy", "PolicyConfig"]

@@ -4,35 +4,59 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+#: Observation encoders (``dexbev.policy.encoders``): what the policy sees.
+ENCODERS = ("bev", "state")
+
 
 @dataclass
 class PolicyConfig:
-    #: Channels of the backbone's stages (each halves the resolution twice: stride-2 conv, stride-2 conv).
+    #: What the policy sees: ``bev`` (the BEV image with its 3D positional embedding) or ``state`` (the
+    #: privileged-state baseline of the diagnostic ladder: proprioception + the simulator's object poses).
+    encoder: str = "bev"
+    #: Channels of the BEV backbone's stages (each halves the resolution twice: stride-2 conv, stride-2 conv).
     channels: tuple[int, ...] = (16, 32, 64)
     #: Width of the fused observation embedding and of the action expert's hidden layers.
     width: int = 128
+    #: Hidden layers of the state encoder's MLP.
+    state_layers: int = 2
     #: Actions per chunk (M) and per-step state size (20-D, two arm slots, DESIGN.md §3).
     chunk_steps: int = 16
     state_dim: int = 20
+    #: Entries of the privileged object state (9 per object: position + 6D rotation); 0 without objects.
+    object_dim: int = 0
     #: Number of task ids the task embedding covers.
     n_tasks: int = 1
     #: Euler steps when sampling an action chunk (integrating the flow from noise to actions).
     flow_steps: int = 10
+    #: Flow-matching times are drawn as ``sigma = time_max * (1 - Beta(a, b))`` (sigma = 0 is pure noise), so
+    #: training favours the noisy end, as pi0 does (its Beta(1.5, 1) on the noise level).
+    time_beta: tuple[float, float] = (1.5, 1.0)
+    time_max: float = 0.999
     #: Height range (m) mapped to [0, 1] in the 3D positional embedding (x and y span the BEV square).
     height_range: tuple[float, float] = (-0.3, 1.0)
-    #: Normalisation of actions and proprioception, fitted on the training set (mean, std per entry).
+    #: Normalisation fitted on the training set: the relative action chunk, and the state encoder's input.
     action_mean: list[float] = field(default_factory=list)
     action_std: list[float] = field(default_factory=list)
+    obs_mean: list[float] = field(default_factory=list)
+    obs_std: list[float] = field(default_factory=list)
+
+    def __post_init__(self):
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"policy encoder must be one of {ENCODERS}, got {self.encoder!r}")
+        if self.encoder == "state" and self.object_dim <= 0:
+            raise ValueError("the state encoder needs the privileged object state (object_dim > 0): a dataset recorded "
+                             "with the simulator's object poses (observation.object_pose)")
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d["channels"] = list(self.channels)
-        d["height_range"] = list(self.height_range)
+        for key in ("channels", "height_range", "time_beta"):
+            d[key] = list(d[key])
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "PolicyConfig":
         d = dict(d)
-        d["channels"] = tuple(d["channels"])
-        d["height_range"] = tuple(d["height_range"])
+        for key in ("channels", "height_range", "time_beta"):
+            if key in d:
+                d[key] = tuple(d[key])
         return cls(**d)

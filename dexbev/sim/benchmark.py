@@ -272,10 +272,22 @@ class BenchmarkEnv:
             "T_base_tcp": self.robot.tcp_poses(m, d),
             "gripper": self.robot.gripper_state(m, d),
             "instruction": str(self.spec.instruction),
+            "object_poses": self.object_poses(),
             # Forced: robosuite's own per-step observables can lag a step when their sampling
             # timer rounds the wrong way, which made experts' runs differ by a step.
             "privileged": self.env._get_observations(force_update=True),
         }
+
+    def object_poses(self) -> dict[str, np.ndarray]:
+        """``T_world_obj`` of each of the task's objects (``objects`` in its benchmark config), from the simulator."""
+        out = {}
+        for name in self.spec.get("objects") or []:
+            obj = getattr(self.env, name, None)  # robosuite keeps each task object as an attribute
+            body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, obj.root_body) if obj is not None else -1
+            if body < 0:
+                raise ValueError(f"task {self.task!r}: the robosuite environment has no object {name!r}")
+            out[name] = _from_mujoco_pose(self.data.xpos[body], self.data.xquat[body])
+        return out
 
     def close(self):
         self._renderer.close()
@@ -317,20 +329,20 @@ class EpisodeResult:
 def rollout(policy, task: str, robot: str, condition: str, seed: int, env: BenchmarkEnv | None = None) -> EpisodeResult:
     """Run one seeded episode of ``policy`` (any object with ``act(observation) -> action chunk``).
 
-    A policy with ``needs_images = False`` (the scripted experts) gets observations without images.
+    A policy's ``needs_images`` (read before every step) says whether the next observation must carry
+    camera images: False for the scripted experts, True only on replanning steps for a chunk controller.
     """
     own = env is None
     env = env or BenchmarkEnv(task, robot)
     start = time.perf_counter()
     try:
-        render = getattr(policy, "needs_images", True)
-        obs = env.reset(seed, condition, render=render)
         if hasattr(policy, "reset"):
             policy.reset(seed)
+        obs = env.reset(seed, condition, render=getattr(policy, "needs_images", True))
         success = False
         while env.steps < env.spec.horizon and not success:
             for action in np.atleast_2d(policy.act(obs)):
-                obs, success = env.step(action, render=render)
+                obs, success = env.step(action, render=getattr(policy, "needs_images", True))
                 if success or env.steps >= env.spec.horizon:
                     break
         return EpisodeResult(task, robot, condition, seed, bool(success), env.steps, time.perf_counter() - start, env.perturbation.to_dict())

@@ -53,6 +53,9 @@ def dataset_features(env: BenchmarkEnv) -> dict:
         },
         "observation.T_world_base": {"dtype": "float64", "shape": (4, 4), "names": None},
         "action": {"dtype": "float32", "shape": (env.env.action_dim,), "names": None},
+        # The simulator's object poses (world frame): the privileged-state policy's input, never the vision policies'.
+        "observation.object_pose": {"dtype": "float64", "shape": (len(env.spec.objects), 7),
+                                    "names": {"objects": list(env.spec.objects), "pose": ["x", "y", "z", "qx", "qy", "qz", "qw"]}},
         "next.success": {"dtype": "bool", "shape": (1,), "names": None},
     }
     for cam in env.cameras:
@@ -71,6 +74,7 @@ def frame_from(env: BenchmarkEnv, obs: dict, action: np.ndarray, success: bool) 
         "observation.gripper": np.array([obs["gripper"][a] for a in env.robot.arms], np.float32),
         "observation.tcp_pose": tcp,
         "observation.T_world_base": obs["T_world_base"],
+        "observation.object_pose": np.stack([np.concatenate(transform_to_pose(obs["object_poses"][o])) for o in env.spec.objects]),
         "action": np.asarray(action, np.float32),
         "next.success": np.array([success]),
         "task": obs["instruction"],

@@ -25,6 +25,13 @@ def _experiment(conf, name, datasets):
 def conf(tmp_path):
     conf = tmp_path / "conf"
     shutil.copytree(conf_dir(), conf)
+    # A fixed graph: the two demo datasets and the demo experiment, whatever else conf/ ships.
+    for path in (conf / "dataset").glob("*.yaml"):
+        if path.stem not in ("sim_lift_panda", "sim_lift_ur5e"):
+            path.unlink()
+    for path in (conf / "experiment").glob("*.yaml"):
+        if path.stem != "demo":
+            path.unlink()
     _experiment(conf, "panda_only", ["sim_lift_panda"])
     return conf
 

@@ -17,8 +17,11 @@ EXPECTED_DEPS = {
     "bev_cache": {"aligned_episodes"},
     "training_run/demo": {"bev_cache"},
     "sim_evaluation/demo": {"training_run/demo"},
+    "training_run/ladder_state": {"bev_cache"},
+    "sim_evaluation/ladder_state": {"training_run/ladder_state"},
     "real_robot_results": set(),
-    "results_db": {"aligned_episodes", "bev_cache", "real_robot_results", "training_run/demo", "sim_evaluation/demo"},
+    "results_db": {"aligned_episodes", "bev_cache", "real_robot_results", "training_run/demo", "sim_evaluation/demo",
+                   "training_run/ladder_state", "sim_evaluation/ladder_state"},
     "tabletop_demo_bev": set(),
 }
 
@@ -48,7 +51,8 @@ def test_select_syntax_names_the_chain(tmp_path):
     one_layer = dg.AssetSelection.from_string('key:"raw_episodes"+1').resolve(graph)
     assert {k.to_user_string() for k in one_layer} == {"raw_episodes", "aligned_episodes"}
     downstream = dg.AssetSelection.from_string("key:bev_cache+").resolve(graph)
-    assert {k.to_user_string() for k in downstream} == {"bev_cache", "training_run/demo", "sim_evaluation/demo", "results_db"}
+    assert {k.to_user_string() for k in downstream} == {"bev_cache", "training_run/demo", "sim_evaluation/demo", "results_db",
+                                                        "training_run/ladder_state", "sim_evaluation/ladder_state"}
 
 
 def test_nightly_schedule_yields_one_request_per_partition(tmp_path):

@@ -15,6 +15,7 @@ The dataset config maps features to meanings (``source.fields`` and ``source.cam
         tcp_pose_format: xyz_quat_xyzw       # xyz_quat_xyzw | xyz_quat_wxyz | xyz_axis_angle | xyz_euler_xyz
         T_world_base: null                   # per-frame 4x4 base pose; null: `base_pose` (identity by default)
         action: action
+        object_pose: null                    # (K, 7) privileged object poses, world frame (sim-born data)
       base_pose: null
       joint_map: {}                          # model joint <- the dataset's joint name (dexbev.data.sources.mapping)
       gripper: null                          # per arm {joint | feature, index, open, closed}; null: the model's gripper joint
@@ -62,7 +63,7 @@ class LeRobotSource:
         if gone:
             raise ValueError(f"{self.root}: source.fields.{gone[0]} is gone; map the gripper with source.gripper "
                              "({feature, index, open, closed} or {joint}, docs/data.md)")
-        self.fields = {k: fields.get(k) for k in ("joint_positions", "tcp_pose", "T_world_base", "action")}
+        self.fields = {k: fields.get(k) for k in ("joint_positions", "tcp_pose", "T_world_base", "action", "object_pose")}
         self.joint_map = joint_map(source, robot, str(self.root))
         self.grippers = gripper_sources(source, robot, self.joint_map, str(self.root))
         self.tcp_slice = fields.get("tcp_pose_slice")
@@ -107,7 +108,17 @@ class LeRobotSource:
             "action_dim": int(np.prod(self.features[self.fields["action"]]["shape"])) if self.fields["action"] else None,
             "has_tcp_pose": bool(self.fields["tcp_pose"]),
             "has_base": True,
+            "objects": self._object_names(),
         }
+
+    def _object_names(self) -> list[str]:
+        key = self.fields["object_pose"]
+        if not key:
+            return []
+        names = self.features[key].get("names")
+        names = names.get("objects") if isinstance(names, dict) else None
+        count = int(self.features[key]["shape"][0])
+        return [str(n) for n in names] if names else [f"object{i}" for i in range(count)]
 
     def _check_features(self):
         wanted = [v for v in self.fields.values() if v] + [g.feature for g in self.grippers if g.feature]
@@ -167,6 +178,9 @@ class LeRobotSource:
         else:
             base = np.broadcast_to(np.asarray(self.cfg.get("base_pose") or np.eye(4), np.float64), (len(items), 4, 4)).copy()
         cameras = {name: self._camera(items, name, spec) for name, spec in self.camera_fields.items()}
+        objects = None
+        if self.fields["object_pose"]:
+            objects = stack(self.fields["object_pose"]).reshape(len(items), -1, 7)
         return Episode(
             index=index,
             timestamps=stack("timestamp"),
@@ -177,6 +191,7 @@ class LeRobotSource:
             tcp_pose=tcp,
             T_ref_base=base,
             action=stack(self.fields["action"], np.float32).reshape(len(items), -1) if self.fields["action"] else None,
+            object_pose=objects,
             meta=dict(self.episode_meta.get(index, {})),
         )
 

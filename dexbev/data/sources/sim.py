@@ -86,6 +86,7 @@ def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotS
             "tcp_pose": "observation.tcp_pose",
             "T_world_base": "observation.T_world_base",
             "action": "action",
+            "object_pose": "observation.object_pose" if "observation.object_pose" in info["features"] else None,
         },
         "gripper": {arm: {"feature": "observation.gripper", "index": i} for i, arm in enumerate(robot.arm_names)},
         "cameras": cameras,

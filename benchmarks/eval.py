@@ -1,0 +1,89 @@
+"""Closed-loop evaluation speed on one core, printed as a table (median of repeats; ratio vs physics only).
+
+    .venv/bin/python benchmarks/eval.py [--repeats 3] [--steps 120] [--robot panda]
+
+Lift with 2 cameras at 128², the same seed for every row, in one process:
+
+* physics only: robosuite steps with zero actions, no rendering (the floor every row shares);
+* render every step: what evaluation did before this issue (the observation of every control step rendered);
+* the evaluation loop: ``dexbev.evaluate``'s controller (BEV build + a policy sample every
+  ``replan_steps`` steps, renders only then, the ``ChunkTracker`` on every step) with a freshly
+  initialised policy of ``conf/model/small.yaml`` (the weights do not change the cost).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[var] = "1"
+os.environ.setdefault("MUJOCO_GL", "egl")
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+torch.set_num_threads(1)
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+from omegaconf import OmegaConf  # noqa: E402
+
+from dexbev.config import load_config  # noqa: E402
+from dexbev.evaluate import policy_controller  # noqa: E402
+from dexbev.policy import FlowPolicy, PolicyConfig  # noqa: E402
+from dexbev.sim.benchmark import BenchmarkEnv  # noqa: E402
+
+BEV = {"frame": "roi_bottom_center", "roi": {"center": [0.0, 0.0, 0.95], "size": [0.8, 0.8, 0.3]},
+       "extent": 1.5, "resolution": 224, "z_min": -0.05, "z_max": 1.0}
+
+
+def steps_per_second(env, step, steps: int, seed: int) -> float:
+    env.reset(seed, "camera+layout", render=True)
+    start = time.perf_counter()
+    for _ in range(steps):
+        step()
+    return steps / (time.perf_counter() - start)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=120)
+    parser.add_argument("--robot", default="panda")
+    parser.add_argument("--replan", type=int, default=8)
+    args = parser.parse_args(argv)
+    model_cfg = OmegaConf.to_container(load_config("model/small").model, resolve=True)
+    model = FlowPolicy(PolicyConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in model_cfg.items()})).eval()
+    rows = {"physics only (no rendering)": [], "render every step (before)": [], "evaluation loop": []}
+    with BenchmarkEnv("lift", args.robot) as env:
+        zero = np.zeros(7 * len(env.arm_order))
+        controller = policy_controller(model, ["lift the red cube"], BEV, env, 0.1, args.replan)
+        state = {}
+
+        def loop_step():
+            obs = state.get("obs") or env.observation(render=True)
+            state["obs"], _ = env.step(controller.act(obs)[0], render=controller.needs_images)
+
+        for r in range(args.repeats):
+            rows["physics only (no rendering)"].append(steps_per_second(env, lambda: env.step(zero, render=False), args.steps, r))
+            rows["render every step (before)"].append(steps_per_second(env, lambda: env.step(zero, render=True), args.steps, r))
+            controller.reset(r)
+            state.clear()
+            rows["evaluation loop"].append(steps_per_second(env, loop_step, args.steps, r))
+    floor = statistics.median(rows["physics only (no rendering)"])
+    print(f"Lift / {args.robot}, 2 cameras at {env.image_size[0]}x{env.image_size[1]}, one core, {args.steps} steps, "
+          f"median of {args.repeats}; replan every {args.replan} steps\n")
+    print("| loop | steps/s | time / physics only |")
+    print("|---|---:|---:|")
+    for name, values in rows.items():
+        v = statistics.median(values)
+        print(f"| {name} | {v:.1f} | {floor / v:.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,83 @@
+"""Observation encoders: a dict of observation tensors -> one (B, width) context vector for the action expert.
+
+* ``BevEncoder``: the BEV image; its vertex map ``(x_c, y_c, height)`` (plus occupancy) is embedded by a
+  patch convolution and added to the RGB patch embedding (the paper's 3D positional embedding), then a
+  convolutional backbone, global pooling and the proprioception.
+* ``StateEncoder``: the privileged-state baseline (diagnostic ladder step 2): proprioception and the
+  simulator's object poses, normalised with training-set statistics, through an MLP.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from dexbev.policy.configuration import PolicyConfig
+
+PATCH = 4
+
+
+def _block(c_in: int, c_out: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(c_in, c_out, 3, stride=2, padding=1), nn.GroupNorm(4, c_out), nn.SiLU(),
+        nn.Conv2d(c_out, c_out, 3, stride=2, padding=1), nn.GroupNorm(4, c_out), nn.SiLU(),
+    )
+
+
+class BevEncoder(nn.Module):
+    """Reads ``bev_rgb`` (B, R, R, 3) uint8, ``bev_height`` (B, R, R) (NaN where empty) and ``proprio`` (B, 20)."""
+
+    inputs = ("bev_rgb", "bev_height", "proprio")
+
+    def __init__(self, cfg: PolicyConfig):
+        super().__init__()
+        self.cfg = cfg
+        c0 = cfg.channels[0]
+        # A 4x4 patch embedding (as ViTs do) keeps the first stage cheap at 224^2 on a CPU.
+        self.stem = nn.Conv2d(3, c0, PATCH, stride=PATCH)
+        self.pos_embed = nn.Conv2d(4, c0, PATCH, stride=PATCH)  # (x, y, height, occupied) per pixel -> features
+        stages, c_in = [], c0
+        for c in cfg.channels[1:]:
+            stages.append(_block(c_in, c))
+            c_in = c
+        self.backbone = nn.Sequential(*stages)
+        self.proj = nn.Linear(c_in + cfg.state_dim, cfg.width)
+
+    def forward(self, obs: dict) -> torch.Tensor:
+        rgb = obs["bev_rgb"].permute(0, 3, 1, 2).float() / 255.0
+        h = obs["bev_height"].float()
+        occupied = ~torch.isnan(h)
+        lo, hi = self.cfg.height_range
+        h = torch.where(occupied, (h - lo) / (hi - lo), torch.zeros_like(h))
+        R = h.shape[-1]
+        axis = torch.linspace(-1.0, 1.0, R, device=h.device)
+        y, x = torch.meshgrid(-axis, axis, indexing="ij")  # +y points up the image (DESIGN.md §3)
+        pos = torch.stack([x.expand_as(h), y.expand_as(h), h, occupied.float()], dim=1)
+        f = self.backbone(self.stem(rgb) + self.pos_embed(pos)).mean(dim=(2, 3))
+        return self.proj(torch.cat([f, obs["proprio"].float()], dim=-1))
+
+
+class StateEncoder(nn.Module):
+    """Reads ``proprio`` (B, 20) and ``object_state`` (B, 9K), normalised by ``obs_mean`` / ``obs_std``."""
+
+    inputs = ("proprio", "object_state")
+
+    def __init__(self, cfg: PolicyConfig):
+        super().__init__()
+        dim = cfg.state_dim + cfg.object_dim
+        mean = torch.tensor(cfg.obs_mean or [0.0] * dim, dtype=torch.float32)
+        std = torch.tensor(cfg.obs_std or [1.0] * dim, dtype=torch.float32)
+        self.register_buffer("obs_mean", mean)
+        self.register_buffer("obs_std", std.clamp_min(1e-3))
+        layers, width = [], dim
+        for _ in range(cfg.state_layers):
+            layers += [nn.Linear(width, cfg.width), nn.SiLU()]
+            width = cfg.width
+        self.mlp = nn.Sequential(*layers, nn.Linear(width, cfg.width))
+
+    def forward(self, obs: dict) -> torch.Tensor:
+        x = torch.cat([obs["proprio"].float(), obs["object_state"].float()], dim=-1)
+        return self.mlp((x - self.obs_mean) / self.obs_std)
+
+
+ENCODER_CLASSES = {"bev": BevEncoder, "state": StateEncoder}
