@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from dexbev.align.frames import heading_frame, roi_frame
 from dexbev.control import ChunkController, ChunkTracker
-from dexbev.data.cache import object_state
+from dexbev.data.cache import bev_vertex_map, object_state, view_sample
 from dexbev.geometry import BevGrid, CameraView, bev_from_views, matrix_to_quat, transforms_to_poses
 from dexbev.layout import pack_state
 
@@ -40,11 +40,12 @@ class PolicyChunks:
     def __init__(self, model, tasks: list[str], bev: dict, robot, objects: list[str] = (), seed: int = 0):
         self.model, self.tasks, self.robot, self.objects = model, tasks, robot, list(objects)
         self.grid = BevGrid(float(bev["extent"]), int(bev["resolution"]), float(bev["z_min"]), float(bev["z_max"]))
+        self.cell_centers = self.grid.cell_centers()
         self.generator = torch.Generator().manual_seed(int(seed))
 
     @property
     def needs_images(self) -> bool:
-        return "bev_rgb" in self.model.inputs
+        return any(k.startswith("bev_") or k.endswith(".rgb") for k in self.model.inputs)
 
     def reset(self, seed: int):
         """Each episode samples its chunks from its own seed, so runs are reproducible."""
@@ -58,11 +59,21 @@ class PolicyChunks:
         proprio, _ = pack_state(T_bev_tcp[:, :3, 3], matrix_to_quat(T_bev_tcp[:, :3, :3]), g)
         task = self.tasks.index(obs["instruction"]) if obs["instruction"] in self.tasks else 0
         out = {"proprio": torch.from_numpy(proprio[None]).float(), "task_id": torch.tensor([task])}
-        if "bev_rgb" in self.model.inputs:
+        inputs = set(self.model.inputs)
+        if inputs & {"bev_rgb", "bev_height", "bev_vertex"}:
             views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
                      for c in obs["images"]]
             bev = bev_from_views(views, self.grid)
             out["bev_rgb"], out["bev_height"] = torch.from_numpy(bev.rgb[None]), torch.from_numpy(bev.height[None])
+            out["bev_vertex"] = torch.from_numpy(bev_vertex_map(bev.height, self.cell_centers)[None])
+        cfg = self.model.cfg
+        for cam in cfg.cameras:
+            if f"{cam}.rgb" not in inputs:
+                continue
+            depth = obs["depth"][cam] if cam in cfg.depth_cameras else None
+            view = view_sample(obs["images"][cam], depth, obs["K"][cam], T_bev_world @ obs["T_world_cam"][cam], cfg.view_size)
+            for key, value in view.items():
+                out[f"{cam}.{key}"] = torch.from_numpy(np.asarray(value)[None])
         if "object_state" in self.model.inputs:
             poses = np.stack([transforms_to_poses(T_bev_world @ obs["object_poses"][o]) for o in self.objects])
             out["object_state"] = torch.from_numpy(object_state(poses)[None]).float()

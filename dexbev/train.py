@@ -25,7 +25,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from dexbev.data.loader import BEV_FIELDS, BevCacheDataset, make_dataloader
+from dexbev.data.cache import load_cache_index
+from dexbev.data.loader import BevCacheDataset, make_dataloader
 from dexbev.io import atomic_path, write_json
 from dexbev.policy import FlowPolicy, PolicyConfig
 
@@ -53,12 +54,33 @@ def learning_rate(step: int, total: int, peak: float, warmup: int) -> float:
     return peak * 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
 
 
-def policy_config(exp: DictConfig, ds: BevCacheDataset) -> PolicyConfig:
-    """The experiment's model config, completed from the data: tasks, chunk length, object state size."""
+def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
+    """The experiment's model config, completed from the caches: tasks, chunk length, object state size and,
+    for the token encoder, the cameras (which have depth), the view size and the RoI of the BEV grid."""
     knobs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in OmegaConf.to_container(exp.model, resolve=True).items()}
-    fields = ds.indexes[0]["fields"]
-    return PolicyConfig(**knobs, n_tasks=len(ds.tasks), chunk_steps=int(ds.indexes[0]["chunk"]["steps"]),
-                        object_dim=int(fields["object_state"]["shape"][0]) if "object_state" in fields else 0)
+    first = indexes[0]
+    fields, grid, cameras = first["fields"], first["grid"], first["cameras"]
+    for idx in indexes[1:]:
+        if idx["cameras"] != cameras and knobs.get("encoder") == "dexbev" and knobs.get("views", True):
+            raise ValueError(f"caches '{first['name']}' and '{idx['name']}' have different cameras "
+                             f"({sorted(cameras)} vs {sorted(idx['cameras'])}); a view-token policy needs the same set")
+    half = float(grid["extent"]) / 2
+    return PolicyConfig(
+        **knobs, n_tasks=len({t for idx in indexes for t in idx["tasks"]}), chunk_steps=int(first["chunk"]["steps"]),
+        object_dim=int(fields["object_state"]["shape"][0]) if "object_state" in fields else 0,
+        tasks=tuple(sorted({t for idx in indexes for t in idx["tasks"]})), cameras=tuple(cameras),
+        depth_cameras=tuple(c for c, spec in cameras.items() if spec["depth"]),
+        view_size=tuple(next(iter(cameras.values()))["size"]) if cameras else (128, 128),
+        roi_bounds=((-half, half), (-half, half), (float(grid["z_min"]), float(grid["z_max"]))),
+    )
+
+
+def training_fields(model: FlowPolicy) -> tuple[list[str], bool]:
+    """The cache fields a policy trains on, and whether the loader builds the BEV vertex map."""
+    inputs = set(model.inputs)
+    vertex = "bev_vertex" in inputs
+    fields = (inputs - {"bev_vertex"}) | {"actions", "arm_mask", "task_id", "proprio"} | ({"bev_height"} if vertex else set())
+    return sorted(fields), vertex
 
 
 def train(exp: DictConfig, cache_roots: list[str | Path], out_dir: str | Path, progress: bool = True, wandb_run=None) -> dict:
@@ -73,10 +95,9 @@ def train(exp: DictConfig, cache_roots: list[str | Path], out_dir: str | Path, p
         torch.distributed.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    encoder = str(exp.model.get("encoder", "bev"))
-    fields = [*BEV_FIELDS] if encoder == "bev" else ["proprio", "arm_mask", "actions", "task_id", "object_state"]
-    ds = BevCacheDataset(cache_roots, fields=fields)
-    policy_cfg = policy_config(exp, ds)
+    policy_cfg = policy_config(exp, [load_cache_index(r) for r in cache_roots])
+    fields, bev_vertex = training_fields(FlowPolicy(policy_cfg))
+    ds = BevCacheDataset(cache_roots, fields=fields, bev_vertex=bev_vertex)
     for key, value in fit_statistics(ds, FlowPolicy(policy_cfg)).items():
         setattr(policy_cfg, key, value)
     model = FlowPolicy(policy_cfg)

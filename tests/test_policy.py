@@ -76,3 +76,57 @@ def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_
         cube_bev = np.linalg.inv(T_world_bev) @ obs["object_poses"]["cube"]
         np.testing.assert_allclose(x["object_state"][0, :3].numpy(), cube_bev[:3, 3], atol=1e-6)
         assert chunks(obs, T_world_bev).shape == (out["cache"]["chunk"]["steps"], 20)
+
+
+def test_ray_points_are_the_vertex_spectrum():
+    from dexbev.geometry import look_at, vertex_spectrum
+    from dexbev.policy.encoders import lid_depths_torch, ray_points
+
+    K = np.array([[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]])
+    T = look_at([0.8, -0.4, 0.9], [0.0, 0.0, 0.0])
+    ref = vertex_spectrum(K, T, 48, 64, 0.2, 2.5, 8)  # numba kernel, (H, W, M, 3)
+    pixels = torch.tensor([[7.5, 7.5], [39.5, 23.5], [0.0, 47.0]])
+    got = ray_points(torch.tensor(K)[None].float(), torch.tensor(T)[None].float(), pixels, lid_depths_torch(0.2, 2.5, 8))
+    for k, (u, v) in enumerate([(7.5, 7.5), (39.5, 23.5), (0, 47)]):
+        if float(u).is_integer():
+            np.testing.assert_allclose(got[0, k].numpy(), ref[int(v), int(u)], atol=1e-4)
+        else:  # between pixel centres the spectrum is the mean of its four neighbours (it is affine in u, v)
+            block = ref[int(v - 0.5):int(v + 1.5), int(u - 0.5):int(u + 1.5)].mean(axis=(0, 1))
+            np.testing.assert_allclose(got[0, k].numpy(), block, atol=1e-4)
+
+
+def test_the_vertex_embedding_input_is_the_patch_mean_of_valid_vertices():
+    from dexbev.policy.encoders import _patch_mean
+
+    rng = np.random.default_rng(0)
+    v = rng.normal(size=(1, 3, 8, 8)).astype(np.float32)
+    v[0, :, :3, :2] = np.nan
+    valid = torch.isfinite(torch.from_numpy(v))
+    mean, frac = _patch_mean(torch.nan_to_num(torch.from_numpy(v)), valid, 4)
+    expected = np.nanmean(v[0].reshape(3, 2, 4, 2, 4), axis=(2, 4))
+    np.testing.assert_allclose(mean[0].numpy(), expected, atol=1e-6)
+    assert float(frac[0, 0, 0, 0]) == pytest.approx(1 - 6 / 16)
+
+
+@pytest.mark.parametrize("views, bev, positional", [(True, True, "3d"), (False, True, "3d"), (True, False, "2d")])
+def test_the_token_encoder_variants(views, bev, positional):
+    cfg = PolicyConfig(encoder="dexbev", views=views, bev=bev, positional=positional, cameras=("front", "wrist"),
+                       depth_cameras=("front",), view_size=(32, 32), patch=8, bev_patch=8, channels=(8, 16), width=32,
+                       heads=2, layers=1, chunk_steps=4, tasks=("lift the red cube", "stack the cubes"))
+    model = FlowPolicy(cfg)
+    n = 3
+    batch = _batch(n, R=32)
+    batch["task_id"] = torch.tensor([0, 1, 0])
+    batch["bev_vertex"] = torch.rand(n, 32, 32, 3)
+    batch["front.rgb"] = torch.randint(0, 255, (n, 32, 32, 3), dtype=torch.uint8)
+    batch["front.vertex"] = torch.rand(n, 32, 32, 3)
+    batch["wrist.rgb"] = torch.randint(0, 255, (n, 32, 32, 3), dtype=torch.uint8)
+    batch["wrist.K"] = torch.tensor([[40.0, 0, 15.5], [0, 40.0, 15.5], [0, 0, 1]]).expand(n, 3, 3)
+    batch["wrist.T_bev_cam"] = torch.eye(4).expand(n, 4, 4).clone()
+    loss = model.loss(batch)
+    loss.backward()
+    assert torch.isfinite(loss)
+    used = {k for k in model.inputs}
+    assert ("bev_vertex" in used) == bev and ("front.rgb" in used) == views
+    assert ("wrist.K" in used) == (views and positional == "3d")
+    assert model.sample(batch).shape == (n, 4, 20)

@@ -171,9 +171,7 @@ def sample_frames(tau: np.ndarray, spacing: float | None) -> np.ndarray:
 
 def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     """Compute and write one episode's shard; returns its ``shard.json`` record."""
-    import cv2
-
-    from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, bev_from_views, scale_intrinsics
+    from dexbev.geometry import BevGrid, CameraView, bev_from_views
     from dexbev.temporal import resample
 
     store = EpisodeStore(spec.aligned_root)
@@ -195,14 +193,9 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
             out["bev_height"][j] = np.nan
         if spec.views:
             for name, cam in ep.cameras.items():
-                H, W = cam.size
-                K_small = scale_intrinsics(cam.K[f], (H, W), (h, w))
-                out[f"{name}.rgb"][j] = cv2.resize(cam.rgb[f], (w, h), interpolation=cv2.INTER_AREA)
-                out[f"{name}.K"][j] = K_small
-                out[f"{name}.T_bev_cam"][j] = cam.T_ref_cam[f]
-                if cam.depth is not None:
-                    depth_small = cv2.resize(cam.depth[f], (w, h), interpolation=cv2.INTER_NEAREST)
-                    out[f"{name}.vertex"][j] = aligned_vertex_map(depth_small, K_small, cam.T_ref_cam[f])
+                view = view_sample(cam.rgb[f], None if cam.depth is None else cam.depth[f], cam.K[f], cam.T_ref_cam[f], (h, w))
+                for key, value in view.items():
+                    out[f"{name}.{key}"][j] = value
     p, q, g = ep.tcp_pose[..., :3], ep.tcp_pose[..., 3:], ep.gripper
     out["proprio"][:], mask = pack_state(p[frames], q[frames], g[frames])
     out["arm_mask"][:] = mask
@@ -234,6 +227,30 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
     return meta
+
+
+def view_sample(rgb: np.ndarray, depth: np.ndarray | None, K: np.ndarray, T_bev_cam: np.ndarray, size: tuple[int, int]) -> dict:
+    """One camera frame as the cache (and the policy) sees it at ``size`` (h, w): ``rgb`` (area-resized),
+    ``K`` (scaled), ``T_bev_cam``, and ``vertex`` (BEV frame, from nearest-resized depth) when it has depth."""
+    import cv2
+
+    from dexbev.geometry import aligned_vertex_map, scale_intrinsics
+
+    h, w = size
+    K_small = scale_intrinsics(K, rgb.shape[:2], (h, w))
+    out = {"rgb": cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA), "K": K_small, "T_bev_cam": T_bev_cam}
+    if depth is not None:
+        out["vertex"] = aligned_vertex_map(cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST), K_small, T_bev_cam)
+    return out
+
+
+def bev_vertex_map(height: np.ndarray, cell_centers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The BEV vertex map ``(x_c, y_c, height)`` (R, R, 3) float16 of a height map, NaN where empty (DESIGN.md §3);
+    ``cell_centers`` is the grid's ``BevGrid.cell_centers()``."""
+    xc, yc = cell_centers
+    vertex = np.stack([xc, yc, np.asarray(height, np.float32)], axis=-1).astype(np.float16)
+    vertex[np.isnan(height)] = np.nan
+    return vertex
 
 
 def object_state(object_pose: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from dexbev.data.cache import load_cache_index
+from dexbev.data.cache import bev_vertex_map, load_cache_index
 from dexbev.geometry.bev import BevGrid
 
 #: The fields of a BEV-only sample.
@@ -53,11 +53,10 @@ class BevCacheDataset(torch.utils.data.Dataset):
                 self._task_map.append(remap)
                 counts.append(shard["samples"])
         self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self._bev_xy = None
+        self._cell_centers = None
         if bev_vertex:
             g = self.indexes[0]["grid"]
-            xc, yc = BevGrid(g["extent"], g["resolution"], g["z_min"], g["z_max"]).cell_centers()
-            self._bev_xy = np.stack([xc, yc], axis=-1).astype(np.float16)
+            self._cell_centers = BevGrid(g["extent"], g["resolution"], g["z_min"], g["z_max"]).cell_centers()
 
     def __len__(self) -> int:
         return int(self._offsets[-1])
@@ -75,13 +74,8 @@ class BevCacheDataset(torch.utils.data.Dataset):
         out = {k: torch.from_numpy(np.array(v[row])) for k, v in shard.items()}
         if "task_id" in out:
             out["task_id"] = torch.tensor(int(self._task_map[s][int(out["task_id"])]), dtype=torch.int32)
-        if self._bev_xy is not None:
-            h = shard["bev_height"][row]
-            vertex = np.empty(h.shape + (3,), np.float16)
-            vertex[..., :2] = self._bev_xy
-            vertex[..., 2] = h
-            vertex[np.isnan(h)] = np.nan
-            out["bev_vertex"] = torch.from_numpy(vertex)
+        if self._cell_centers is not None:
+            out["bev_vertex"] = torch.from_numpy(bev_vertex_map(shard["bev_height"][row], self._cell_centers))
         return out
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 #: Observation encoders (``dexbev.policy.encoders``): what the policy sees.
-ENCODERS = ("bev", "state")
+ENCODERS = ("bev", "state", "dexbev")
 
 
 @dataclass
@@ -34,6 +34,29 @@ class PolicyConfig:
     time_max: float = 0.999
     #: Height range (m) mapped to [0, 1] in the 3D positional embedding (x and y span the BEV square).
     height_range: tuple[float, float] = (-0.3, 1.0)
+    # --- the Dex-BEV token encoder (encoder: dexbev) -------------------------------------------------
+    #: Camera views as tokens (their names and which have depth are filled in from the data), and the BEV branch.
+    views: bool = True
+    bev: bool = True
+    cameras: tuple[str, ...] = ()
+    depth_cameras: tuple[str, ...] = ()
+    #: ``3d``: each token's positional embedding from its 3D position (vertex map, or vertex spectrum without
+    #: depth); ``2d``: a learned embedding per token index (the paper's 2D ablation).
+    positional: str = "3d"
+    #: Pixels per token side for camera views and for the BEV image; the views' size (from the cache).
+    patch: int = 16
+    bev_patch: int = 16
+    view_size: tuple[int, int] = (128, 128)
+    #: The fusion transformer.
+    heads: int = 4
+    layers: int = 2
+    #: The instructions of the training set (their words are the language token's vocabulary).
+    tasks: tuple[str, ...] = ()
+    #: The RoI the 3D coordinates are normalised to, [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]] in the BEV frame
+    #: (filled in from the cache's grid), and the vertex spectrum's LID depths (M, d_min, d_max).
+    roi_bounds: tuple = ((-0.75, 0.75), (-0.75, 0.75), (-0.05, 1.0))
+    spectrum_depths: int = 16
+    spectrum_range: tuple[float, float] = (0.2, 2.5)
     #: Normalisation fitted on the training set: the relative action chunk, and the state encoder's input.
     action_mean: list[float] = field(default_factory=list)
     action_std: list[float] = field(default_factory=list)
@@ -43,20 +66,35 @@ class PolicyConfig:
     def __post_init__(self):
         if self.encoder not in ENCODERS:
             raise ValueError(f"policy encoder must be one of {ENCODERS}, got {self.encoder!r}")
+        if self.positional not in ("3d", "2d"):
+            raise ValueError(f"positional must be 3d or 2d, got {self.positional!r}")
         if self.encoder == "state" and self.object_dim <= 0:
             raise ValueError("the state encoder needs the privileged object state (object_dim > 0): a dataset recorded "
                              "with the simulator's object poses (observation.object_pose)")
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        for key in ("channels", "height_range", "time_beta"):
-            d[key] = list(d[key])
+        for key in TUPLE_KEYS:
+            d[key] = _lists(d[key])
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "PolicyConfig":
         d = dict(d)
-        for key in ("channels", "height_range", "time_beta"):
+        for key in TUPLE_KEYS:
             if key in d:
-                d[key] = tuple(d[key])
+                d[key] = _tuples(d[key])
         return cls(**d)
+
+
+#: Fields stored as lists in checkpoints and configs, tuples in the dataclass.
+TUPLE_KEYS = ("channels", "height_range", "time_beta", "cameras", "depth_cameras", "view_size", "tasks", "roi_bounds",
+              "spectrum_range")
+
+
+def _lists(x):
+    return [_lists(v) for v in x] if isinstance(x, (list, tuple)) else x
+
+
+def _tuples(x):
+    return tuple(_tuples(v) for v in x) if isinstance(x, (list, tuple)) else x

@@ -80,4 +80,172 @@ class StateEncoder(nn.Module):
         return self.mlp((x - self.obs_mean) / self.obs_std)
 
 
-ENCODER_CLASSES = {"bev": BevEncoder, "state": StateEncoder}
+
+# ----------------------------------------------------------------------------------------------
+# The Dex-BEV token encoder (paper §3.3, Fig. 2b): view and BEV tokens with 3D positional embeddings,
+# a language token and a proprioception token, fused by a transformer.
+
+
+def task_vocabulary(tasks) -> list[str]:
+    """The words of the training set's instructions (lower case), sorted; id 0 is padding."""
+    return sorted({w for t in tasks for w in str(t).lower().split()})
+
+
+def task_word_ids(tasks, vocabulary: list[str]) -> torch.Tensor:
+    """(n_tasks, longest) word ids (1-based; 0 pads) of each instruction."""
+    ids = [[vocabulary.index(w) + 1 for w in str(t).lower().split()] for t in tasks] or [[0]]
+    width = max(1, max(len(i) for i in ids))
+    return torch.tensor([i + [0] * (width - len(i)) for i in ids], dtype=torch.long)
+
+
+def normalise_to_roi(points: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
+    """(..., 3) BEV-frame points -> [0, 1] per axis inside the RoI ``bounds`` (3, 2) = [[lo, hi], ...]."""
+    return (points - bounds[:, 0]) / (bounds[:, 1] - bounds[:, 0])
+
+
+def lid_depths_torch(d_min: float, d_max: float, M: int) -> torch.Tensor:
+    """PETR's linear-increasing depth hypotheses (DESIGN.md §3), as ``dexbev.geometry.lid_depths``."""
+    j = torch.arange(M, dtype=torch.float32)
+    return d_min + (d_max - d_min) * j * (j + 1) / (M * (M + 1))
+
+
+def ray_points(K: torch.Tensor, T_bev_cam: torch.Tensor, pixels: torch.Tensor, depths: torch.Tensor) -> torch.Tensor:
+    """The vertex spectrum at ``pixels``: (B, 3, 3) K, (B, 4, 4) ``T_bev_cam``, (P, 2) pixel (u, v), (M,) depths ->
+    (B, P, M, 3) BEV-frame points ``T_bev_cam @ (K^-1 [u, v, 1] d)``."""
+    uv1 = torch.cat([pixels, torch.ones_like(pixels[:, :1])], dim=-1)  # (P, 3)
+    rays = torch.einsum("bij,pj->bpi", torch.linalg.inv(K), uv1)  # camera frame, z = 1
+    rays = torch.einsum("bij,bpj->bpi", T_bev_cam[:, :3, :3], rays)
+    return T_bev_cam[:, None, None, :3, 3] + rays[:, :, None, :] * depths[None, None, :, None]
+
+
+def _patch_mean(x: torch.Tensor, valid: torch.Tensor, patch: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean of (B, C, H, W) ``x`` over its valid pixels in each patch, and the valid fraction (B, 1, h, w)."""
+    w = valid.float()
+    total = nn.functional.avg_pool2d(torch.where(valid, x, torch.zeros_like(x)), patch) * patch * patch
+    count = nn.functional.avg_pool2d(w, patch) * patch * patch
+    return total / count.clamp_min(1.0), count / (patch * patch)
+
+
+class PositionalEmbedding3D(nn.Module):
+    """Eq. 3-4: the 3D position of a token -> a d-dim embedding, by an MLP (1x1 convolutions).
+
+    From a vertex map (a view with depth, or the BEV): the RoI-normalised mean vertex of the token's
+    patch and its valid fraction. From a vertex spectrum (a view without depth): the M ray points of
+    the token's centre pixel, RoI-normalised, clamped and passed through the inverse sigmoid (PETR).
+    """
+
+    def __init__(self, d: int, spectrum_depths: int):
+        super().__init__()
+        self.vertex_mlp = nn.Sequential(nn.Conv2d(4, d, 1), nn.SiLU(), nn.Conv2d(d, d, 1))
+        self.spectrum_mlp = nn.Sequential(nn.Conv2d(3 * spectrum_depths, d, 1), nn.SiLU(), nn.Conv2d(d, d, 1))
+
+    def from_vertex(self, vertex: torch.Tensor, bounds: torch.Tensor, patch: int) -> torch.Tensor:
+        """(B, H, W, 3) BEV-frame vertex map (NaN where empty) -> (B, d, H/patch, W/patch)."""
+        v = vertex.float().permute(0, 3, 1, 2)
+        valid = torch.isfinite(v).all(dim=1, keepdim=True)
+        mean, frac = _patch_mean(torch.nan_to_num(v), valid.expand_as(v), patch)
+        norm = normalise_to_roi(mean.permute(0, 2, 3, 1), bounds).permute(0, 3, 1, 2)
+        return self.vertex_mlp(torch.cat([norm * (frac > 0), frac[:, :1]], dim=1))
+
+    def from_spectrum(self, K, T_bev_cam, size: tuple[int, int], patch: int, depths: torch.Tensor, bounds) -> torch.Tensor:
+        """A view without depth -> (B, d, H/patch, W/patch) from the ray points of each token's centre pixel."""
+        h, w = size[0] // patch, size[1] // patch
+        v, u = torch.meshgrid(torch.arange(h) * patch + (patch - 1) / 2, torch.arange(w) * patch + (patch - 1) / 2, indexing="ij")
+        pts = ray_points(K.float(), T_bev_cam.float(), torch.stack([u.reshape(-1), v.reshape(-1)], -1).float(), depths)
+        x = normalise_to_roi(pts, bounds).clamp(1e-3, 1 - 1e-3)
+        x = torch.log(x / (1 - x))  # inverse sigmoid
+        B = K.shape[0]
+        return self.spectrum_mlp(x.reshape(B, h, w, -1).permute(0, 3, 1, 2))
+
+
+def _image_backbone(channels: tuple[int, ...], patch: int) -> nn.Sequential:
+    """A small CNN from scratch: a patch stem, then stride-1 residual-free conv blocks (CPU-sized)."""
+    layers = [nn.Conv2d(3, channels[0], patch, stride=patch), nn.GroupNorm(4, channels[0]), nn.SiLU()]
+    for c_in, c_out in zip(channels[:-1], channels[1:]):
+        layers += [nn.Conv2d(c_in, c_out, 3, padding=1), nn.GroupNorm(4, c_out), nn.SiLU()]
+    return nn.Sequential(*layers)
+
+
+class TokenEncoder(nn.Module):
+    """Camera-view tokens and/or BEV tokens (each with its 3D positional embedding, or a learned 2D one for
+    the 2D ablation), a language token and a proprioception token, fused by a transformer; the output is
+    the fused [readout] token.
+
+    Reads ``<cam>.rgb`` and ``<cam>.vertex`` (or ``<cam>.K`` + ``<cam>.T_bev_cam``) per camera in
+    ``cfg.cameras``, ``bev_rgb`` + ``bev_vertex`` for the BEV branch, ``proprio`` and ``task_id`` (its words,
+    from the training set's instructions, are the language token: no text model, nothing to download).
+    """
+
+    reads_language = True
+
+    def __init__(self, cfg: PolicyConfig):
+        super().__init__()
+        self.cfg = cfg
+        d = cfg.width
+        self.use_views, self.use_bev = bool(cfg.cameras) and cfg.views, cfg.bev
+        if not (self.use_views or self.use_bev):
+            raise ValueError("the token encoder needs camera views (cameras + views: true) or the BEV branch (bev: true)")
+        self.backbone = _image_backbone(tuple(cfg.channels), cfg.patch)
+        self.bev_backbone = _image_backbone(tuple(cfg.channels), cfg.bev_patch) if self.use_bev else None
+        self.to_token = nn.Conv2d(cfg.channels[-1], d, 1)
+        self.pe = PositionalEmbedding3D(d, cfg.spectrum_depths) if cfg.positional == "3d" else None
+        h, w = cfg.view_size
+        self.view_pe_2d = nn.Parameter(torch.zeros(len(cfg.cameras), d, h // cfg.patch, w // cfg.patch)) \
+            if cfg.positional == "2d" and self.use_views else None
+        self.camera_embed = nn.Parameter(torch.zeros(max(1, len(cfg.cameras)), d))
+        self.bev_embed = nn.Parameter(torch.zeros(d))
+        self.proprio = nn.Linear(cfg.state_dim, d)
+        vocabulary = task_vocabulary(cfg.tasks)
+        self.words = nn.EmbeddingBag(len(vocabulary) + 1, d, mode="mean", padding_idx=0)
+        self.register_buffer("task_words", task_word_ids(cfg.tasks, vocabulary))
+        self.readout = nn.Parameter(torch.zeros(1, 1, d))
+        layer = nn.TransformerEncoderLayer(d, cfg.heads, 2 * d, dropout=0.0, batch_first=True, norm_first=True)
+        self.fusion = nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)
+        self.norm = nn.LayerNorm(d)
+        self.register_buffer("bounds", torch.tensor(cfg.roi_bounds, dtype=torch.float32))
+        self.register_buffer("depths", lid_depths_torch(*cfg.spectrum_range, cfg.spectrum_depths))
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        out = ["proprio"]
+        if self.use_bev:
+            out += ["bev_rgb", "bev_vertex"]
+        if self.use_views:
+            for cam in self.cfg.cameras:
+                out.append(f"{cam}.rgb")
+                if self.pe is not None:
+                    out += [f"{cam}.vertex"] if cam in self.cfg.depth_cameras else [f"{cam}.K", f"{cam}.T_bev_cam"]
+        return tuple(out)
+
+    def _tokens(self, f: torch.Tensor) -> torch.Tensor:
+        return f.flatten(2).transpose(1, 2)  # (B, d, h, w) -> (B, h*w, d)
+
+    def forward(self, obs: dict) -> torch.Tensor:
+        cfg = self.cfg
+        B = obs["proprio"].shape[0]
+        tokens = [self.readout.expand(B, -1, -1), self.proprio(obs["proprio"].float())[:, None],
+                  self.words(self.task_words[obs["task_id"].long()])[:, None]]
+        if self.use_views:
+            for i, cam in enumerate(cfg.cameras):
+                rgb = obs[f"{cam}.rgb"].permute(0, 3, 1, 2).float() / 255.0
+                f = self.to_token(self.backbone(rgb))
+                if self.pe is not None:
+                    if cam in cfg.depth_cameras:
+                        f = f + self.pe.from_vertex(obs[f"{cam}.vertex"], self.bounds, cfg.patch)
+                    else:
+                        f = f + self.pe.from_spectrum(obs[f"{cam}.K"], obs[f"{cam}.T_bev_cam"], rgb.shape[-2:], cfg.patch,
+                                                      self.depths, self.bounds)
+                elif self.view_pe_2d is not None:
+                    f = f + self.view_pe_2d[i]
+                tokens.append(self._tokens(f) + self.camera_embed[i])
+        if self.use_bev:
+            rgb = obs["bev_rgb"].permute(0, 3, 1, 2).float() / 255.0
+            f = self.to_token(self.bev_backbone(rgb))
+            if self.pe is not None:
+                f = f + self.pe.from_vertex(obs["bev_vertex"], self.bounds, cfg.bev_patch)
+            tokens.append(self._tokens(f) + self.bev_embed)
+        x = self.fusion(torch.cat(tokens, dim=1))
+        return self.norm(x[:, 0])
+
+
+ENCODER_CLASSES = {"bev": BevEncoder, "state": StateEncoder, "dexbev": TokenEncoder}

@@ -36,7 +36,10 @@ class FlowPolicy(nn.Module):
         return self.encoder.inputs
 
     def encode(self, obs: dict) -> torch.Tensor:
-        return self.encoder(obs) + self.task_embed(obs["task_id"].long())
+        c = self.encoder(obs)
+        if getattr(self.encoder, "reads_language", False):  # its own language token
+            return c
+        return c + self.task_embed(obs["task_id"].long())
 
     def relative(self, actions, proprio) -> torch.Tensor:
         """(B, M, 20) absolute chunk -> normalised (B, M*20), positions relative to the current state."""
