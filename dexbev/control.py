@@ -11,7 +11,8 @@ step cannot simply be one control step (DESIGN.md §8: the old controller ran 3-
   when the TCP lags the reference by more than ``lag_m`` (so the reference never runs away);
 * the OSC command puts the controller's goal on the reference: the delta, in the robot's base frame
   (robosuite's OSC ``input_ref_frame``), divided by the controller's ``output_max``;
-* the gripper closes where the reference's interpolated gripper state passes ``grip_threshold``.
+* the gripper command follows the reference's gripper state relative to the measured one, with hysteresis
+  (``grip_margin``), so a half-closed start or a part-closed grasp is never misread.
 
 ``ChunkController`` replans every ``replan_steps`` control steps from any chunk source (the policy, or
 a demo's own cached chunks for the diagnostic replay), and says ahead of time whether the next step
@@ -39,15 +40,22 @@ class ChunkTracker:
     chunk_spacing: float
     rate: float = 0.1  # normalised seconds of chunk consumed per control step (0.05 would be v_std in real time at 20 Hz)
     lag_m: float = 0.01  # TCP-to-reference distance beyond which the reference slows down
-    # Gripper states are normalised joint positions, and a parallel gripper holding an object stops
-    # part-way (the Panda at 0.5 on Lift's cube): the command closes above this state, not above 0.5.
-    grip_threshold: float = 0.25
+    # Gripper states are normalised joint positions: a parallel gripper holding an object stops part-way (the
+    # Panda at 0.5 on Lift's cube), and one may start half-closed. So no fixed threshold on the state decides
+    # the command; the reference's motion relative to the measured state does, with hysteresis: close when
+    # the reference is ``grip_margin`` above the state, open when it is twice that below, else keep.
+    grip_margin: float = 0.1
+    _command: np.ndarray = field(default_factory=lambda: np.zeros(0))
     output_max: tuple[float, float] = OSC_OUTPUT_MAX
     _u: float = 0.0
     _knots: np.ndarray = field(default_factory=lambda: np.zeros(0))
     _positions: list = field(default_factory=list)
     _rotations: list = field(default_factory=list)
     _grippers: list = field(default_factory=list)
+
+    def reset(self, n_arms: int) -> None:
+        """A new episode: every gripper command starts open (as robosuite's grippers do)."""
+        self._command = -np.ones(n_arms)
 
     def start(self, chunk: np.ndarray, arms: list[int], T_bev_tcp: np.ndarray, gripper: np.ndarray) -> None:
         """``chunk`` (M, 20) in the BEV frame; ``arms`` the layout slots to follow; ``T_bev_tcp`` (A, 4, 4) and
@@ -77,9 +85,12 @@ class ChunkTracker:
         p = np.array([np.interp(u, self._knots, self._positions[a][:, k]) for k in range(3)])
         return p, self._rotations[a](u).as_matrix(), float(np.interp(u, self._knots, self._grippers[a]))
 
-    def step(self, T_bev_tcp: np.ndarray, R_bev_base: np.ndarray) -> np.ndarray:
-        """(A, 7) OSC actions ``[dx, dy, dz, rx, ry, rz, grip]`` (delta in the base frame, grip +1 closes)."""
+    def step(self, T_bev_tcp: np.ndarray, R_bev_base: np.ndarray, gripper: np.ndarray) -> np.ndarray:
+        """(A, 7) OSC actions ``[dx, dy, dz, rx, ry, rz, grip]`` (delta in the base frame, grip +1 closes) from the
+        arms' poses ``T_bev_tcp`` (A, 4, 4), base rotations (A, 3, 3) and measured gripper states (A,)."""
         n = len(self._positions)
+        if len(self._command) != n:
+            self.reset(n)
         lag = max(np.linalg.norm(self.reference(a)[0] - T_bev_tcp[a, :3, 3]) for a in range(n))
         self._u = min(self._u + self.rate * min(1.0, self.lag_m / max(lag, 1e-9)), self._knots[-1])
         out = np.zeros((n, 7))
@@ -89,7 +100,11 @@ class ChunkTracker:
             d_rot = R_bev_base[a].T @ Rotation.from_matrix(R @ T_bev_tcp[a, :3, :3].T).as_rotvec()
             out[a, :3] = np.clip(d_pos / self.output_max[0], -1.0, 1.0)
             out[a, 3:6] = np.clip(d_rot / self.output_max[1], -1.0, 1.0)
-            out[a, 6] = 1.0 if g > self.grip_threshold else -1.0
+            if g > gripper[a] + self.grip_margin:
+                self._command[a] = 1.0
+            elif g < gripper[a] - 2 * self.grip_margin:
+                self._command[a] = -1.0
+            out[a, 6] = self._command[a]
         return out
 
 
@@ -121,6 +136,7 @@ class ChunkController:
 
     def reset(self, seed: int):
         self._since_replan = None
+        self.tracker.reset(len(self.arm_order))
         if hasattr(self._plan, "reset"):
             self._plan.reset(seed)
 
@@ -144,4 +160,4 @@ class ChunkController:
             self.tracker.start(chunk, slots, T_bev_tcp, g)
             self._since_replan = 0
         self._since_replan += 1
-        return self.tracker.step(T_bev_tcp, R_bev_base).reshape(1, -1)
+        return self.tracker.step(T_bev_tcp, R_bev_base, g).reshape(1, -1)

@@ -58,7 +58,8 @@ class PolicyChunks:
         g = np.array([obs["gripper"][a] for a in self.robot.arm_names])
         proprio, _ = pack_state(T_bev_tcp[:, :3, 3], matrix_to_quat(T_bev_tcp[:, :3, :3]), g)
         task = self.tasks.index(obs["instruction"]) if obs["instruction"] in self.tasks else 0
-        out = {"proprio": torch.from_numpy(proprio[None]).float(), "task_id": torch.tensor([task])}
+        out = {"proprio": torch.from_numpy(proprio[None]).float(), "task_id": torch.tensor([task]),
+               "T_bev_base": torch.from_numpy(T_bev_world @ obs["T_world_base"])[None].float()}
         inputs = set(self.model.inputs)
         if inputs & {"bev_rgb", "bev_height", "bev_vertex"}:
             views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)

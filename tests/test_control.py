@@ -30,25 +30,38 @@ def test_the_reference_advances_at_the_rate_and_waits_for_a_lagging_arm():
     T_now = make_transform(t=[0.0, 0.0, 0.0])[None]
     tracker = ChunkTracker(chunk_spacing=spacing, rate=0.05, lag_m=1.0)
     tracker.start(chunk, [0], T_now, np.zeros(1))
-    a = tracker.step(T_now, np.eye(3)[None])
+    a = tracker.step(T_now, np.eye(3)[None], np.zeros(1))
     assert tracker.consumed == pytest.approx(0.05)  # half a chunk step of normalised time
     np.testing.assert_allclose(a[0, :3], [0.005 / 0.05, 0.0, 0.0], atol=1e-12)  # the OSC goal sits on the reference
     assert a[0, 6] == -1.0
     slow = ChunkTracker(chunk_spacing=spacing, rate=0.05, lag_m=0.001)
     slow.start(chunk, [0], T_now, np.zeros(1))
-    slow.step(T_now, np.eye(3)[None])
-    slow.step(T_now, np.eye(3)[None])  # the arm has not moved: 5 mm behind, 5x the lag tolerance
+    slow.step(T_now, np.eye(3)[None], np.zeros(1))
+    slow.step(T_now, np.eye(3)[None], np.zeros(1))  # the arm has not moved: 5 mm behind, 5x the lag tolerance
     assert slow.consumed == pytest.approx(0.05 + 0.05 * 0.001 / 0.005)
 
 
-def test_deltas_are_in_the_robots_base_frame_and_the_gripper_closes_part_way():
+def test_deltas_are_in_the_robots_base_frame():
     R_bev_base = Rotation.from_euler("z", 90, degrees=True).as_matrix()
-    chunk = _chunk([[0.0, 0.01, 0.0]] * 16, [0.3] * 16)
+    chunk = _chunk([[0.0, 0.01, 0.0]] * 16, [0.0] * 16)
     tracker = ChunkTracker(chunk_spacing=0.1, rate=0.1, lag_m=1.0)
     tracker.start(chunk, [0], np.eye(4)[None], np.zeros(1))
-    a = tracker.step(np.eye(4)[None], R_bev_base[None])
+    a = tracker.step(np.eye(4)[None], R_bev_base[None], np.zeros(1))
     np.testing.assert_allclose(a[0, :3], [0.01 / 0.05, 0.0, 0.0], atol=1e-9)  # BEV +y is the base's +x
-    assert a[0, 6] == 1.0  # the reference's gripper state (0.3) is past the threshold (0.25): close
+
+
+@pytest.mark.parametrize("measured, planned, before, after", [
+    (0.48, 0.45, -1.0, -1.0),  # a half-closed start the plan keeps: stays open (a fixed 0.25 threshold would close)
+    (0.0, 0.3, -1.0, 1.0),     # the plan closes: close
+    (0.5, 0.45, 1.0, 1.0),     # holding the cube part-way closed: keep closing
+    (0.5, 0.1, 1.0, -1.0),     # the plan releases: open
+])
+def test_the_gripper_command_follows_the_plan_with_hysteresis(measured, planned, before, after):
+    tracker = ChunkTracker(chunk_spacing=0.1, rate=0.1, lag_m=1.0)
+    tracker.reset(1)
+    tracker._command[:] = before
+    tracker.start(_chunk([[0.0, 0.0, 0.0]] * 16, [planned] * 16), [0], np.eye(4)[None], np.array([measured]))
+    assert tracker.step(np.eye(4)[None], np.eye(3)[None], np.array([measured]))[0, 6] == after
 
 
 def test_the_controller_asks_for_images_only_when_it_replans():

@@ -130,3 +130,42 @@ def test_the_token_encoder_variants(views, bev, positional):
     assert ("bev_vertex" in used) == bev and ("front.rgb" in used) == views
     assert ("wrist.K" in used) == (views and positional == "3d")
     assert model.sample(batch).shape == (n, 4, 20)
+
+
+def test_change_frame_is_the_pose_composition():
+    from scipy.spatial.transform import Rotation
+
+    from dexbev.geometry import make_transform, matrix_to_quat
+    from dexbev.layout import pack_state
+    from dexbev.policy.transforms import change_frame
+
+    rng = np.random.default_rng(3)
+    T_bev_tcp = np.stack([make_transform(Rotation.random(random_state=i).as_matrix(), rng.normal(size=3)) for i in range(5)])
+    T_base_bev = make_transform(Rotation.from_euler("xyz", [0.1, -0.2, 1.0]).as_matrix(), [0.3, -0.1, 0.05])
+    state, _ = pack_state(T_bev_tcp[:, None, :3, 3], matrix_to_quat(T_bev_tcp[:, None, :3, :3]), np.full((5, 1), 0.7))
+    T_base_tcp = T_base_bev @ T_bev_tcp
+    expected, _ = pack_state(T_base_tcp[:, None, :3, 3], matrix_to_quat(T_base_tcp[:, None, :3, :3]), np.full((5, 1), 0.7))
+    got = change_frame(torch.tensor(state)[None].float(), torch.tensor(T_base_bev)[None].float())[0].numpy()
+    np.testing.assert_allclose(got[:, :10], expected[:, :10], atol=1e-5)
+
+
+def test_a_base_frame_policy_moves_with_its_robot():
+    """The 2D ablation's convention: move the robot (base and TCP) rigidly on the table, and its chunk in the
+    BEV frame moves the same way (its images are the same: it has no 3D input to notice)."""
+    from scipy.spatial.transform import Rotation
+
+    from dexbev.geometry import make_transform
+    from dexbev.policy.transforms import change_frame
+
+    cfg = PolicyConfig(encoder="dexbev", views=True, bev=False, positional="2d", frame="base", cameras=("front",),
+                       view_size=(32, 32), patch=8, channels=(8, 16), width=32, heads=2, layers=1, chunk_steps=4,
+                       tasks=("lift the red cube",))
+    model = FlowPolicy(cfg).eval()
+    obs = {"front.rgb": torch.randint(0, 255, (1, 32, 32, 3), dtype=torch.uint8), "task_id": torch.tensor([0]),
+           "proprio": torch.tensor([[0.4, 0.1, 0.3, 1, 0, 0, 0, 1, 0, 0.2] + [0.0] * 10]),
+           "T_bev_base": torch.eye(4)[None]}
+    G = torch.tensor(make_transform(Rotation.from_euler("z", 30, degrees=True).as_matrix(), [0.1, -0.05, 0.0]))[None].float()
+    moved = dict(obs, proprio=change_frame(obs["proprio"], G), T_bev_base=G @ obs["T_bev_base"])
+    a = model.sample(obs, generator=torch.Generator().manual_seed(5))
+    b = model.sample(moved, generator=torch.Generator().manual_seed(5))
+    np.testing.assert_allclose(b[0, :, :10].numpy(), change_frame(a, G)[0, :, :10].numpy(), atol=1e-4)

@@ -18,7 +18,7 @@ eval:
   control:                                   # the ChunkTracker (dexbev/control.py): how a chunk is followed
     rate: 0.1                                # normalised seconds of chunk per control step (2x v_std in real time)
     lag_m: 0.01                              # the reference slows down when the TCP lags it by more than this
-    grip_threshold: 0.25                     # close the gripper where the chunk's gripper state passes this
+    grip_margin: 0.1                         # close when the chunk's gripper state leads the measured one by this
   robots:                                    # robot -> the dataset whose BEV frame and grid it is evaluated in
     panda: sim_lift_panda
     ur5e: sim_lift_ur5e

@@ -16,6 +16,6 @@ eval:
   seed: 1000                                 # evaluation seeds start here (the demos used 0..)
   replan_steps: 8
   workers: 2
-  control: {rate: 0.1, lag_m: 0.01, grip_threshold: 0.25}
+  control: {rate: 0.1, lag_m: 0.01, grip_margin: 0.1}
   robots:
     panda: sim_lift_panda_official

@@ -10,7 +10,8 @@ Per sample (one per aligned frame, or every ``sample_spacing_s`` of normalised t
 * per camera ``<cam>.rgb`` (h, w, 3) uint8 resized to ``view_size``, and ``<cam>.vertex``
   (h, w, 3) float16 in the BEV frame when the view has depth; always ``<cam>.K`` (resized) and
   ``<cam>.T_bev_cam``, the inputs of the vertex spectrum for views without depth;
-* ``proprio`` (20,) float32 and ``arm_mask`` (2,) bool in the DESIGN layout (``dexbev.layout``);
+* ``proprio`` (20,) float32 and ``arm_mask`` (2,) bool in the DESIGN layout (``dexbev.layout``), and
+  ``T_bev_base`` (4, 4), the robot base in the BEV frame (for policies that work in the base frame);
 * ``actions`` (M, 20) float32: the TCP spline at ``tau + m * chunk_spacing_s``, m = 1..M;
 * ``task_id`` int32, an index into ``cache.json``'s ``tasks``; ``episode_index``, ``frame_index``, ``tau``;
 * ``object_state`` (9K,) float32, ``[x, y, z, r6d]`` per object in the BEV frame, for sim-born data that
@@ -76,6 +77,7 @@ class CacheSpec:
         out = {
             "bev_rgb": ("uint8", (R, R, 3)), "bev_height": ("float16", (R, R)),
             "proprio": ("float32", (STATE_DIM,)), "arm_mask": ("bool", (2,)), "actions": ("float32", (M, STATE_DIM)),
+            "T_bev_base": ("float32", (4, 4)),
             "task_id": ("int32", ()), "episode_index": ("int32", ()), "frame_index": ("int32", ()), "tau": ("float64", ()),
         }
         if self.n_objects:
@@ -199,6 +201,7 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     p, q, g = ep.tcp_pose[..., :3], ep.tcp_pose[..., 3:], ep.gripper
     out["proprio"][:], mask = pack_state(p[frames], q[frames], g[frames])
     out["arm_mask"][:] = mask
+    out["T_bev_base"][:] = ep.T_ref_base[frames]
     query = (ep.tau[frames, None] + spec.chunk_spacing * np.arange(1, spec.chunk_steps + 1)[None]).reshape(-1)
     ap, aq, ag = resample(ep.tau, p, q, g, query)
     actions, _ = pack_state(ap, aq, ag)

@@ -19,6 +19,9 @@ class PolicyConfig:
     width: int = 128
     #: Hidden layers of the state encoder's MLP.
     state_layers: int = 2
+    #: The frame of proprioception and actions: ``bev`` (the shared BEV frame) or ``base`` (each robot's base
+    #: frame, the 2D ablation's convention; chunks are turned back into the BEV frame for the controller).
+    frame: str = "bev"
     #: Actions per chunk (M) and per-step state size (20-D, two arm slots, DESIGN.md §3).
     chunk_steps: int = 16
     state_dim: int = 20
@@ -66,6 +69,8 @@ class PolicyConfig:
     def __post_init__(self):
         if self.encoder not in ENCODERS:
             raise ValueError(f"policy encoder must be one of {ENCODERS}, got {self.encoder!r}")
+        if self.frame not in ("bev", "base"):
+            raise ValueError(f"frame must be bev or base, got {self.frame!r}")
         if self.positional not in ("3d", "2d"):
             raise ValueError(f"positional must be 3d or 2d, got {self.positional!r}")
         if self.encoder == "state" and self.object_dim <= 0:

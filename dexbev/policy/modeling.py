@@ -15,6 +15,7 @@ from dexbev.layout import ARM_DIM
 from dexbev.policy.configuration import PolicyConfig
 from dexbev.policy.encoders import ENCODER_CLASSES
 from dexbev.policy.expert import FlowExpert
+from dexbev.policy.transforms import change_frame, invert
 
 
 class FlowPolicy(nn.Module):
@@ -33,7 +34,18 @@ class FlowPolicy(nn.Module):
     @property
     def inputs(self) -> tuple[str, ...]:
         """The observation entries the policy reads (besides ``task_id``)."""
-        return self.encoder.inputs
+        return self.encoder.inputs + (("T_bev_base",) if self.cfg.frame == "base" else ())
+
+    def in_policy_frame(self, batch: dict) -> dict:
+        """``proprio`` (and ``actions``) in the policy's frame: the BEV frame, or the robot's base frame."""
+        if self.cfg.frame == "bev":
+            return batch
+        T_base_bev = invert(batch["T_bev_base"].float())
+        out = dict(batch)
+        out["proprio"] = change_frame(batch["proprio"].float(), T_base_bev)
+        if "actions" in batch:
+            out["actions"] = change_frame(batch["actions"].float(), T_base_bev)
+        return out
 
     def encode(self, obs: dict) -> torch.Tensor:
         c = self.encoder(obs)
@@ -60,6 +72,7 @@ class FlowPolicy(nn.Module):
         return self.loss(batch)
 
     def loss(self, batch: dict) -> torch.Tensor:
+        batch = self.in_policy_frame(batch)
         a1 = self.relative(batch["actions"].float(), batch["proprio"].float())
         weight = None
         if "arm_mask" in batch:  # entries of empty arm slots carry no signal
@@ -69,5 +82,7 @@ class FlowPolicy(nn.Module):
 
     @torch.inference_mode()
     def sample(self, obs: dict, generator: torch.Generator | None = None) -> torch.Tensor:
-        """(B, M, 20) absolute action chunks, by Euler integration of the flow from Gaussian noise."""
-        return self.absolute(self.expert.sample(self.encode(obs), generator), obs["proprio"].float())
+        """(B, M, 20) absolute action chunks in the BEV frame, by Euler integration of the flow from Gaussian noise."""
+        x = self.in_policy_frame(obs)
+        chunk = self.absolute(self.expert.sample(self.encode(x), generator), x["proprio"].float())
+        return chunk if self.cfg.frame == "bev" else change_frame(chunk, obs["T_bev_base"].float())

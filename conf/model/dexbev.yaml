@@ -1,0 +1,18 @@
+# The Dex-BEV policy (paper §3.3, Fig. 2b): camera-view tokens and BEV tokens, each with 3D positional
+# embeddings (vertex maps where the view has depth, vertex spectra where it has none), an instruction-word
+# language token and a proprioception token, fused by a transformer; the flow-matching action expert.
+# Proprioception and actions in the shared BEV frame. Sized for a CPU (dexbev/policy/configuration.py).
+encoder: dexbev
+views: true
+bev: true
+positional: 3d
+frame: bev
+channels: [16, 32, 64]
+patch: 16                  # 128² views -> 8x8 tokens each
+bev_patch: 16              # 224² BEV -> 14x14 tokens
+width: 128
+heads: 4
+layers: 2
+spectrum_depths: 16
+spectrum_range: [0.2, 2.5]
+flow_steps: 10
