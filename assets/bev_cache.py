@@ -11,7 +11,7 @@ from assets.resources import Hydra, Storage
 
 
 
-@data_stage(aligned_episodes, kinds={"numpy"})
+@data_stage(aligned_episodes, kinds={"numpy"}, code_version="2")  # 2: T_bev_base, object_state
 def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
     """Training-ready, memory-mapped samples: BEV image + height, camera views, proprio, action chunks."""
     from dexbev.data.cache import build_cache

@@ -41,7 +41,8 @@ from dexbev.data.store import EpisodeStore
 from dexbev.io import PartialDir, write_json
 from dexbev.layout import STATE_DIM, pack_state
 
-CACHE_FORMAT = "dexbev-bev-cache/1"
+#: Bumped whenever what a shard holds changes (2: T_bev_base, object_state), so old caches are rebuilt.
+CACHE_FORMAT = "dexbev-bev-cache/2"
 CACHE_KEYS = ("cache", "bev")
 #: Keys that change how a cache is built, not what it holds.
 EXECUTION_KEYS = ("workers",)
@@ -49,7 +50,8 @@ EXECUTION_KEYS = ("workers",)
 
 def cache_hash(cfg: DictConfig, aligned_hash: str) -> str:
     content = {k: v for k, v in OmegaConf.to_container(cfg.cache, resolve=True).items() if k not in EXECUTION_KEYS}
-    return config_hash({"cache": content, "bev": OmegaConf.to_container(cfg.bev, resolve=True)}, aligned_hash)
+    return config_hash({"cache": content, "bev": OmegaConf.to_container(cfg.bev, resolve=True), "format": CACHE_FORMAT},
+                       aligned_hash)
 
 
 @dataclass(frozen=True)
