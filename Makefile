@@ -28,6 +28,7 @@ test-slow: setup
 bench: setup
 	$(PY) benchmarks/geometry.py $(ARGS)
 	$(PY) benchmarks/loader.py
+	$(PY) benchmarks/eval.py
 
 # One dataset through raw -> aligned -> BEV cache -> inspector: `make data DATASET=sim_lift_ur5e`.
 DATASET ?= sim_lift_panda

@@ -32,9 +32,9 @@ def load_config(name: str, overrides: Sequence[str] = (), conf: Path | None = No
         with initialize_config_dir(config_dir=str(Path(conf or conf_dir()).resolve()), job_name="dexbev"):
             cfg = compose(config_name=name, overrides=list(overrides))
     except yaml.YAMLError as err:  # the mark in the message names the file that is broken (this one or one it includes)
-        raise ValueError(f"{where}: invalid YAML: {' '.join(str(err).split())}") from None
+        raise ValueError(f"{where}: invalid YAML: {' '.join(str(err).split())}") from err
     except (HydraException, OmegaConfBaseException) as err:
-        raise ValueError(f"{where}: the config does not compose: {' '.join(str(err).split())}") from None
+        raise ValueError(f"{where}: the config does not compose: {' '.join(str(err).split())}") from err
     OmegaConf.set_readonly(cfg, True)
     return cfg
 

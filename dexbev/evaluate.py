@@ -138,6 +138,8 @@ def evaluate(exp: DictConfig, checkpoint: str, condition: str, progress: bool = 
         bev = dict(bev_for(dataset)) if bev_for else OmegaConf.to_container(cfg.bev, resolve=True)
         size = tuple(cfg.source.image_size) if cfg.source.get("image_size") else None
         seeds = list(range(int(ev.seed), int(ev.seed) + int(ev.episodes)))
+        if not seeds:
+            continue
         for part in np.array_split(np.array(seeds), min(workers, len(seeds))):
             jobs.append(((str(checkpoint), str(ev.task), robot, condition, part.tolist(), bev, size, int(ev.replan_steps), control),
                          dataset))

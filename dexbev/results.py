@@ -1,7 +1,8 @@
 """The results database: per-partition Parquet files under one folder, and DuckDB views over them.
 
     <results>/<table>/<partition>.parquet     written by the stage that owns the partition
-    <results>/results.duckdb                   views: one per table, over <results>/<table>/*.parquet
+    <results>/results.duckdb                   views: one per table, over <results>/<table>/*.parquet,
+                                               and sim_success (success % with Wilson 95% intervals)
 
 Parallel partitions each write their own file (atomically), so they never contend for DuckDB's
 single writer; only ``refresh_views`` opens the database for writing. Query it from anywhere:
@@ -67,7 +68,28 @@ def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dic
             glob = str(results / table / "*.parquet").replace("'", "''")
             con.execute(f"CREATE OR REPLACE VIEW {table} AS SELECT * FROM read_parquet('{glob}', union_by_name = true)")
             counts[table] = con.execute(f"SELECT count(*) FROM {table}").fetchall()[0][0]
+        columns = {r[0] for r in con.execute("DESCRIBE sim_evaluation").fetchall()} if "sim_evaluation" in counts else set()
+        if {"experiment", "robot", "condition", "success"} <= columns:
+            con.execute(SIM_SUCCESS_VIEW)
+            counts["sim_success"] = con.execute("SELECT count(*) FROM sim_success").fetchall()[0][0]
     return counts
+
+
+#: Success per experiment x robot x condition with its Wilson score 95% interval (z = 1.96), in percent.
+SIM_SUCCESS_VIEW = """
+CREATE OR REPLACE VIEW sim_success AS
+WITH cells AS (
+    SELECT experiment, robot, condition, count(*) AS episodes, sum(success::INT) AS successes,
+           sum(success::INT) / count(*) AS p
+    FROM sim_evaluation GROUP BY ALL
+)
+SELECT experiment, robot, condition, episodes, successes, round(100 * p, 1) AS success_pct,
+       round(100 * ((p + 1.96^2 / (2 * episodes)) - 1.96 * sqrt(p * (1 - p) / episodes + 1.96^2 / (4 * episodes^2)))
+             / (1 + 1.96^2 / episodes), 1) AS wilson_lo_pct,
+       round(100 * ((p + 1.96^2 / (2 * episodes)) + 1.96 * sqrt(p * (1 - p) / episodes + 1.96^2 / (4 * episodes^2)))
+             / (1 + 1.96^2 / episodes), 1) AS wilson_hi_pct
+FROM cells ORDER BY experiment, robot, condition
+"""
 
 
 def query(db_file: str | Path, sql: str):

@@ -25,3 +25,25 @@ def test_views_over_partitions_and_an_empty_fixed_table(tmp_path):
 def test_partition_names_are_validated(tmp_path):
     with pytest.raises(ValueError, match="invalid results partition"):
         write_rows(tmp_path, "sim_evaluation", "../escape", [])
+
+
+def test_success_view_has_wilson_intervals(tmp_path):
+    import math
+
+    rows = [{"experiment": "e", "robot": "panda", "condition": "official", "success": i < 36} for i in range(50)]
+    rows += [{"experiment": "e", "robot": "panda", "condition": "layout", "success": False} for _ in range(20)]
+    write_rows(tmp_path, "sim_evaluation", "e__all", rows)
+    counts = refresh_views(tmp_path)
+    assert counts["sim_success"] == 2
+    _, got = query(tmp_path / "results.duckdb", "SELECT condition, successes, success_pct, wilson_lo_pct, wilson_hi_pct "
+                                                "FROM sim_success ORDER BY condition")
+
+    def wilson(k, n, z=1.96):  # the closed form, independently of the SQL
+        p = k / n
+        centre, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+        return 100 * (centre - half) / (1 + z * z / n), 100 * (centre + half) / (1 + z * z / n)
+
+    assert got[0][:2] == ("layout", 0) and got[0][3] == 0.0 and got[0][4] == pytest.approx(wilson(0, 20)[1], abs=0.05)
+    lo, hi = wilson(36, 50)
+    assert got[1][:3] == ("official", 36, 72.0) and got[1][3] == pytest.approx(lo, abs=0.05) and got[1][4] == pytest.approx(hi, abs=0.05)
+    assert (round(lo, 1), round(hi, 1)) == (58.3, 82.5)
