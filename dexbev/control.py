@@ -45,8 +45,8 @@ class ChunkTracker:
     # the command; the reference's motion relative to the measured state does, with hysteresis: close when
     # the reference is ``grip_margin`` above the state, open when it is twice that below, else keep.
     grip_margin: float = 0.1
-    _command: np.ndarray = field(default_factory=lambda: np.zeros(0))
     output_max: tuple[float, float] = OSC_OUTPUT_MAX
+    _command: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per arm: +1 close, -1 open
     _u: float = 0.0
     _knots: np.ndarray = field(default_factory=lambda: np.zeros(0))
     _positions: list = field(default_factory=list)
