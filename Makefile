@@ -29,6 +29,7 @@ bench: setup
 	$(PY) benchmarks/geometry.py $(ARGS)
 	$(PY) benchmarks/loader.py
 	$(PY) benchmarks/eval.py
+	$(PY) benchmarks/policy.py
 
 # One dataset through raw -> aligned -> BEV cache -> inspector: `make data DATASET=sim_lift_ur5e`.
 DATASET ?= sim_lift_panda

@@ -20,7 +20,7 @@ class DatasetPaths:
     name: str
 
     def __post_init__(self):
-        check_storage_root(self.storage)
+        object.__setattr__(self, "storage", check_storage_root(self.storage))  # a str is accepted, kept as a Path
         check_name(self.name, "dataset")
 
     @property

@@ -1,0 +1,115 @@
+"""Policy cost on the CPU, per model config, printed as a table (median of repeats).
+
+    .venv/bin/python benchmarks/policy.py [--repeats 5] [--batch 32] [--storage outputs/bench]
+
+* training samples/s: forward + backward + AdamW step on batches from the BEV cache, with 1 and with 2
+  torch threads (the ratio says how much a second core buys);
+* inference latency per chunk: ``dexbev.evaluate.PolicyChunks`` on a live benchmark observation (Lift,
+  2 cameras at 128²), which includes the BEV build from the raw RGB-D, the views' preparation and the
+  10-step flow sampling; the reference row is the BEV build alone.
+
+It builds (once, then reuses) ``sim_lift_panda`` with 2 demos through the real stages.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+from dexbev.config import load_experiment_config  # noqa: E402
+from dexbev.data.cache import load_cache_index  # noqa: E402
+from dexbev.data.loader import BevCacheDataset, make_dataloader  # noqa: E402
+from dexbev.data.store import EpisodeStore  # noqa: E402
+from dexbev.paths import DatasetPaths  # noqa: E402
+from dexbev.pipeline import run  # noqa: E402
+from dexbev.policy import FlowPolicy  # noqa: E402
+from dexbev.train import policy_config, training_fields  # noqa: E402
+
+MODELS = ("small", "state", "dexbev", "dexbev_bev", "ablation_2d")
+
+
+def model_for(name: str, cache) -> FlowPolicy:
+    exp = load_experiment_config("demo", [f"model={name}"])
+    return FlowPolicy(policy_config(exp, [load_cache_index(cache)]))
+
+
+def train_rate(model: FlowPolicy, cache, batch_size: int, repeats: int, threads: int) -> float:
+    torch.set_num_threads(threads)
+    fields, vertex = training_fields(model)
+    ds = BevCacheDataset(cache, fields=fields, bev_vertex=vertex)
+    batches = [b for b, _ in zip(make_dataloader(ds, batch_size=batch_size, num_workers=0, seed=0), range(repeats + 1))]
+    optimiser = torch.optim.AdamW(model.parameters(), lr=1e-4)
+    times = []
+    for i, batch in enumerate(batches):
+        start = time.perf_counter()
+        loss = model.loss(batch)
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        optimiser.step()
+        if i:  # the first step warms up allocators
+            times.append(time.perf_counter() - start)
+    return batch_size / statistics.median(times)
+
+
+def main(argv=None) -> int:
+    from dexbev.evaluate import PolicyChunks, bev_frame
+    from dexbev.geometry import CameraView, bev_from_views
+    from dexbev.sim.benchmark import BenchmarkEnv
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--batch", type=int, default=32)
+    parser.add_argument("--storage", default="outputs/bench")
+    args = parser.parse_args(argv)
+    run("sim_lift_panda", args.storage, ["source.n_episodes=2"], stages=("raw", "aligned", "cache"), progress=False)
+    paths = DatasetPaths(args.storage, "sim_lift_panda")
+    index = load_cache_index(paths.cache)
+    bev = dict(EpisodeStore(paths.aligned).info.bev)
+    rows = []
+    with BenchmarkEnv("lift", "panda") as env:
+        obs = env.reset(1000, "camera+layout", render=True)
+        T_world_bev = bev_frame(bev)(obs)
+        torch.set_num_threads(1)
+        grid_chunks = PolicyChunks(model_for("small", paths.cache).eval(), index["tasks"], bev, env.robot)
+        bev_ms = []
+        for _ in range(args.repeats):
+            start = time.perf_counter()
+            T_bev_world = np.linalg.inv(T_world_bev)
+            views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
+                     for c in obs["images"]]
+            bev_from_views(views, grid_chunks.grid)
+            bev_ms.append(1000 * (time.perf_counter() - start))
+        for name in MODELS:
+            model = model_for(name, paths.cache)
+            params = sum(p.numel() for p in model.parameters())
+            one = train_rate(model, paths.cache, args.batch, args.repeats, 1)
+            two = train_rate(model_for(name, paths.cache), paths.cache, args.batch, args.repeats, 2)
+            torch.set_num_threads(1)
+            chunks = PolicyChunks(model.eval(), index["tasks"], bev, env.robot, index.get("objects", []))
+            latency = []
+            for _ in range(args.repeats):
+                start = time.perf_counter()
+                chunks(obs, T_world_bev)
+                latency.append(1000 * (time.perf_counter() - start))
+            rows.append((name, params, one, two, statistics.median(latency)))
+    print(f"one CPU core (two for the second column), batch {args.batch}, median of {args.repeats}\n")
+    print("| model | parameters | train samples/s, 1 thread | 2 threads | ratio | inference ms / chunk (1 thread) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name, params, one, two, ms in rows:
+        print(f"| `{name}` | {params / 1e6:.2f} M | {one:.0f} | {two:.0f} | {two / one:.2f} | {ms:.1f} |")
+    print(f"| BEV build alone (2 views, 224²) | | | | | {statistics.median(bev_ms):.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
