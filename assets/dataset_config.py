@@ -16,7 +16,8 @@ def dataset_config(context: dg.AssetExecutionContext, hydra: Hydra, storage: Sto
     appending episodes to a dataset, changes exactly the datasets concerned."""
     name = context.partition_key
     cfg = hydra.dataset(name)
-    digest, files = dataset_version(cfg), source_fingerprint(cfg)
+    files = source_fingerprint(cfg)
+    digest = dataset_version(cfg, files)
     text = OmegaConf.to_yaml(cfg)
     path = write_text(storage.path / "configs" / f"{name}.yaml", text)
     return dg.MaterializeResult(

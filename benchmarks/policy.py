@@ -63,7 +63,7 @@ def train_rate(model: FlowPolicy, cache, batch_size: int, repeats: int, threads:
 
 def main(argv=None) -> int:
     from dexbev.evaluate import PolicyChunks, bev_frame
-    from dexbev.geometry import CameraView, bev_from_views
+    from dexbev.geometry import CameraView, bev_from_views, invert_transform
     from dexbev.sim.benchmark import BenchmarkEnv
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
         bev_ms = []
         for _ in range(args.repeats):
             start = time.perf_counter()
-            T_bev_world = np.linalg.inv(T_world_bev)
+            T_bev_world = invert_transform(T_world_bev)
             views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
                      for c in obs["images"]]
             bev_from_views(views, grid_chunks.grid)

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from dexbev.geometry import rot6d_to_matrix
+from dexbev.geometry import invert_transform, rot6d_to_matrix
 from dexbev.layout import ARM_DIM
 
 #: robosuite's OSC_POSE default scaling: an action of 1 moves the goal 5 cm / 0.5 rad.
@@ -152,7 +152,7 @@ class ChunkController:
 
     def act(self, obs: dict) -> np.ndarray:
         T_world_bev = self.T_world_bev_of(obs)
-        T_bev_world = np.linalg.inv(T_world_bev)
+        T_bev_world = invert_transform(T_world_bev)
         T_bev_tcp, g, R_bev_base = self.arm_state(obs, T_bev_world)
         if self.replans_next:
             chunk = self.plan(obs, T_world_bev)

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from dexbev.align.frames import heading_frame, roi_frame
 from dexbev.control import ChunkController, ChunkTracker
 from dexbev.data.cache import bev_vertex_map, object_state, view_sample
-from dexbev.geometry import BevGrid, CameraView, bev_from_views, matrix_to_quat, transforms_to_poses
+from dexbev.geometry import BevGrid, CameraView, bev_from_views, invert_transform, matrix_to_quat, transforms_to_poses
 from dexbev.layout import pack_state
 
 def bev_frame(bev: dict):
@@ -53,7 +53,7 @@ class PolicyChunks:
 
     def observation(self, obs: dict, T_world_bev: np.ndarray) -> dict:
         """The policy's input tensors (batch of one) from a benchmark observation."""
-        T_bev_world = np.linalg.inv(T_world_bev)
+        T_bev_world = invert_transform(T_world_bev)
         T_bev_tcp = np.stack([T_bev_world @ obs["T_world_base"] @ obs["T_base_tcp"][a] for a in self.robot.arm_names])
         g = np.array([obs["gripper"][a] for a in self.robot.arm_names])
         proprio, _ = pack_state(T_bev_tcp[:, :3, 3], matrix_to_quat(T_bev_tcp[:, :3, :3]), g)

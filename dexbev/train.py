@@ -65,10 +65,11 @@ def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
             raise ValueError(f"caches '{first['name']}' and '{idx['name']}' have different cameras "
                              f"({sorted(cameras)} vs {sorted(idx['cameras'])}); a view-token policy needs the same set")
     half = float(grid["extent"]) / 2
+    tasks = tuple(sorted({t for idx in indexes for t in idx["tasks"]}))  # the loader's order (BevCacheDataset.tasks)
     return PolicyConfig(
-        **knobs, n_tasks=len({t for idx in indexes for t in idx["tasks"]}), chunk_steps=int(first["chunk"]["steps"]),
+        **knobs, n_tasks=len(tasks), chunk_steps=int(first["chunk"]["steps"]),
         object_dim=int(fields["object_state"]["shape"][0]) if "object_state" in fields else 0,
-        tasks=tuple(sorted({t for idx in indexes for t in idx["tasks"]})), cameras=tuple(cameras),
+        tasks=tasks, cameras=tuple(cameras),
         depth_cameras=tuple(c for c, spec in cameras.items() if spec["depth"]),
         view_size=tuple(next(iter(cameras.values()))["size"]) if cameras else (128, 128),
         roi_bounds=((-half, half), (-half, half), (float(grid["z_min"]), float(grid["z_max"]))),

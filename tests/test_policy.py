@@ -79,14 +79,14 @@ def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_
 
 
 def test_ray_points_are_the_vertex_spectrum():
-    from dexbev.geometry import look_at, vertex_spectrum
-    from dexbev.policy.encoders import lid_depths_torch, ray_points
+    from dexbev.geometry import lid_depths, look_at, vertex_spectrum
+    from dexbev.policy.encoders import ray_points
 
     K = np.array([[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]])
     T = look_at([0.8, -0.4, 0.9], [0.0, 0.0, 0.0])
     ref = vertex_spectrum(K, T, 48, 64, 0.2, 2.5, 8)  # numba kernel, (H, W, M, 3)
     pixels = torch.tensor([[7.5, 7.5], [39.5, 23.5], [0.0, 47.0]])
-    got = ray_points(torch.tensor(K)[None].float(), torch.tensor(T)[None].float(), pixels, lid_depths_torch(0.2, 2.5, 8))
+    got = ray_points(torch.tensor(K)[None].float(), torch.tensor(T)[None].float(), pixels, torch.from_numpy(lid_depths(0.2, 2.5, 8)).float())
     for k, (u, v) in enumerate([(7.5, 7.5), (39.5, 23.5), (0, 47)]):
         if float(u).is_integer():
             np.testing.assert_allclose(got[0, k].numpy(), ref[int(v), int(u)], atol=1e-4)

@@ -50,12 +50,14 @@ def source_fingerprint(cfg: DictConfig) -> dict:
     return out
 
 
-def fingerprint_digest(cfg: DictConfig) -> str:
-    return hashlib.sha256(json.dumps(source_fingerprint(cfg), sort_keys=True).encode()).hexdigest()[:16]
+def fingerprint_digest(cfg: DictConfig, fingerprint: dict | None = None) -> str:
+    """The hash of ``source_fingerprint(cfg)`` (or of ``fingerprint``, when the caller has it already)."""
+    data = source_fingerprint(cfg) if fingerprint is None else fingerprint
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def dataset_version(cfg: DictConfig) -> str:
+def dataset_version(cfg: DictConfig, fingerprint: dict | None = None) -> str:
     """The identity of a dataset as the graph sees it: its resolved config and its source's fingerprint."""
     from dexbev.config import config_hash
 
-    return config_hash(cfg, fingerprint_digest(cfg))
+    return config_hash(cfg, fingerprint_digest(cfg, fingerprint))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from dexbev.geometry.spectrum import lid_depths
 from dexbev.policy.configuration import PolicyConfig
 
 PATCH = 4
@@ -101,12 +102,6 @@ def task_word_ids(tasks, vocabulary: list[str]) -> torch.Tensor:
 def normalise_to_roi(points: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
     """(..., 3) BEV-frame points -> [0, 1] per axis inside the RoI ``bounds`` (3, 2) = [[lo, hi], ...]."""
     return (points - bounds[:, 0]) / (bounds[:, 1] - bounds[:, 0])
-
-
-def lid_depths_torch(d_min: float, d_max: float, M: int) -> torch.Tensor:
-    """PETR's linear-increasing depth hypotheses (DESIGN.md §3), as ``dexbev.geometry.lid_depths``."""
-    j = torch.arange(M, dtype=torch.float32)
-    return d_min + (d_max - d_min) * j * (j + 1) / (M * (M + 1))
 
 
 def ray_points(K: torch.Tensor, T_bev_cam: torch.Tensor, pixels: torch.Tensor, depths: torch.Tensor) -> torch.Tensor:
@@ -203,7 +198,7 @@ class TokenEncoder(nn.Module):
         self.fusion = nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)
         self.norm = nn.LayerNorm(d)
         self.register_buffer("bounds", torch.tensor(cfg.roi_bounds, dtype=torch.float32))
-        self.register_buffer("depths", lid_depths_torch(*cfg.spectrum_range, cfg.spectrum_depths))
+        self.register_buffer("depths", torch.from_numpy(lid_depths(*cfg.spectrum_range, cfg.spectrum_depths)).float())
 
     @property
     def inputs(self) -> tuple[str, ...]:

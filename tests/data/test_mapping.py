@@ -23,9 +23,8 @@ def test_ur_driver_names_in_alphabetical_order_map_to_the_kinematic_order():
     assert [UR_DRIVER[i] for i in idx] == [j.removeprefix("robot0_") for j in robot.joint_names]
     q_model = np.array([0.1, -1.2, 2.0, -0.5, 1.5, 0.3])  # kinematic order: pan, lift, elbow, wrist 1-3
     q_driver = np.empty(6)
-    q_driver[idx] = q_model
-    np.testing.assert_array_equal(q_driver[idx], q_model)
-    assert q_driver[UR_DRIVER.index("shoulder_pan_joint")] == 0.1
+    q_driver[idx] = q_model  # what the driver publishes, in its own order
+    assert q_driver[UR_DRIVER.index("shoulder_pan_joint")] == 0.1 and q_driver[UR_DRIVER.index("elbow_joint")] == 2.0
 
 
 def test_kinova_names():
@@ -94,3 +93,19 @@ def test_equal_open_and_closed_values_are_an_error():
     robot = load_robot("panda")
     with pytest.raises(ValueError, match=r"open \(0.0\) and closed \(0.0\) must be finite and differ"):
         gripper_sources(_source(gripper={"topic": "/g", "open": 0, "closed": 0}), robot, joint_map(_source(), robot, "c"), "c")
+
+
+@pytest.mark.parametrize("message, values, names", [
+    ({"position": [0.02, 0.02], "name": ["finger_left", "finger_right"]}, [0.02, 0.02], ["finger_left", "finger_right"]),
+    ({"width": 0.085}, 0.085, None),              # a JSON channel with one number
+    ({"data": 128}, 128, None),
+])
+def test_gripper_messages_of_other_shapes(message, values, names):
+    from types import SimpleNamespace
+
+    from dexbev.data.sources.mcap import _vector
+
+    assert _vector(message) == (values, names)
+    assert _vector(SimpleNamespace(data=0.5)) == (0.5, None)  # std_msgs/Float64 as mcap-ros2 decodes it
+    with pytest.raises(ValueError, match="needs one of position, values, value, data or width"):
+        _vector({"effort": [1.0]})

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from dexbev.config import replace_sections
-from dexbev.data.episode import Episode
 from dexbev.data.ingest import ingest
 from dexbev.data.sources.mcap import write_episode_mcap
 from dexbev.data.store import DatasetInfo, StoreWriter
@@ -101,4 +100,3 @@ def test_an_episode_field_the_schema_lacks_is_an_error(tmp_path):
     ep.joint_positions = np.zeros((n, 7))
     with pytest.raises(ValueError, match=r"no column for \['joint_positions'\]"):
         writer.write(ep)
-    assert isinstance(ep, Episode)
