@@ -82,7 +82,7 @@ def bev_view_invariance(context: dg.AssetCheckExecutionContext, hydra: Hydra, st
     from dexbev.geometry import BevGrid, CameraView, bev_consistency, bev_from_views
 
     cfg = hydra.dataset(context.partition_key)
-    grid = BevGrid(float(cfg.bev.extent), int(cfg.bev.resolution), float(cfg.bev.z_min), float(cfg.bev.z_max))
+    grid = BevGrid.from_config(cfg.bev)
     store = EpisodeStore(storage.dataset(context.partition_key).aligned)
     pairs = []
     for i in range(len(store)):

@@ -43,7 +43,7 @@ def _height_picture(shard, cfg) -> np.ndarray:
     from dexbev.viz import height_image
 
     h = np.load(shard / "bev_height.npy", mmap_mode="r")[0].astype(np.float32)
-    grid = BevGrid(float(cfg.bev.extent), int(cfg.bev.resolution), float(cfg.bev.z_min), float(cfg.bev.z_max))
+    grid = BevGrid.from_config(cfg.bev)
     return height_image(BevImage(np.zeros(h.shape + (3,), np.uint8), h, grid))
 
 

@@ -12,8 +12,9 @@ from assets.resources import Hydra, Storage
 @data_stage(None, kinds={"hydra"})
 def dataset_config(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
     """The dataset's resolved Hydra config (with its robot, calibration and BEV settings). Its data
-    version hashes the config and the fingerprint of its source files, so editing a robot's config, or
-    appending episodes to a dataset, changes exactly the datasets concerned."""
+    version chains the hashes of the stages (the config each reads, and the fingerprint of the source
+    files), so editing a robot's config, or appending episodes to a dataset, changes exactly the datasets
+    concerned, and an edit no stage reads changes nothing."""
     name = context.partition_key
     cfg = hydra.dataset(name)
     files = source_fingerprint(cfg)

@@ -1,5 +1,7 @@
 """`training_run/<experiment>`: one asset per `conf/experiment/` file, on exactly the `bev_cache` partitions it lists."""
 
+from pathlib import Path
+
 import dagster as dg
 from omegaconf import DictConfig, OmegaConf
 
@@ -16,7 +18,12 @@ def training_key(experiment: str) -> dg.AssetKey:
 
 
 def automation_for(exp: DictConfig):
-    """`automation: eager` (retrain when a listed cache changes) or `on_demand` (only when asked)."""
+    """`automation: eager` (retrain when a listed cache is rebuilt) or `on_demand` (only when asked).
+
+    Retraining is keyed on data versions upstream: the `dataset_configs` sensor re-materialises a dataset
+    only when one of its stage hashes changes (``dataset_version``), so a config edit that changes no
+    stage's hash retrains nothing. (Dagster's own `data_version_changed` is not used: in Dagster 1.13 it
+    ignores data versions, "temporarily disabled" in `CachingInstanceQueryer`.)"""
     return DATA_STAGE if exp.get("automation", "eager") == "eager" else None
 
 
@@ -24,7 +31,7 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
     name = str(exp.name)
 
     @dg.asset(
-        key=training_key(name), group_name=GROUP, code_version="1", kinds={"pytorch", "wandb"}, automation_condition=automation_for(exp),
+        key=training_key(name), group_name=GROUP, code_version="2", kinds={"pytorch", "wandb"}, automation_condition=automation_for(exp),
         deps=[dg.AssetDep(bev_cache, partition_mapping=dg.SpecificPartitionsPartitionMapping(list(exp.datasets)))],
         description=f"Train the policy of experiment '{name}' on the BEV caches of {list(exp.datasets)}.",
     )
@@ -33,11 +40,13 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
 
         cfg = hydra.experiment(name)
         caches = [storage.dataset(d).cache for d in cfg.datasets]
+        wandb_dir = None
         if int(cfg.train.get("nproc_per_node", 1)) > 1:  # data-parallel: torchrun, rank 0 writes the outputs
             result = train_distributed(name, hydra.experiment_overrides, caches, storage.training(name),
                                        int(cfg.train.nproc_per_node), hydra.conf)
         else:
             run = wandb.init(name, OmegaConf.to_container(cfg, resolve=True))
+            wandb_dir = str(Path(run.dir).parent)
             try:
                 result = train(cfg, caches, storage.training(name), wandb_run=run)
             finally:
@@ -51,6 +60,8 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
             "final_loss": result["final_loss"], "first_loss": result["losses"][0], "steps": len(result["losses"]),
             "samples": result["samples"], "seconds": result["seconds"], "checkpoint": dg.MetadataValue.path(result["checkpoint"]),
             "loss_curve": png_markdown(storage.training(name) / "loss_curve.png", "loss curve"),
+            "reused": bool(result.get("reused", False)), "stopped_early": bool(result.get("stopped_early", False)),
+            **({"wandb": dg.MetadataValue.path(wandb_dir)} if wandb_dir else {}),
         })
 
     return training_run

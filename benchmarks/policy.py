@@ -45,8 +45,8 @@ def model_for(name: str, cache) -> FlowPolicy:
 
 def train_rate(model: FlowPolicy, cache, batch_size: int, repeats: int, threads: int) -> float:
     torch.set_num_threads(threads)
-    fields, vertex = training_fields(model)
-    ds = BevCacheDataset(cache, fields=fields, bev_vertex=vertex)
+    fields, vertex, embodiment = training_fields(model)
+    ds = BevCacheDataset(cache, fields=fields, bev_vertex=vertex, embodiment=embodiment)
     batches = [b for b, _ in zip(make_dataloader(ds, batch_size=batch_size, num_workers=0, seed=0), range(repeats + 1))]
     optimiser = torch.optim.AdamW(model.parameters(), lr=1e-4)
     times = []
@@ -80,7 +80,7 @@ def main(argv=None) -> int:
         obs = env.reset(1000, "camera+layout", render=True)
         T_world_bev = bev_frame(bev)(obs)
         torch.set_num_threads(1)
-        grid_chunks = PolicyChunks(model_for("small", paths.cache).eval(), index["tasks"], bev, env.robot)
+        grid_chunks = PolicyChunks(model_for("small", paths.cache).eval(), index["tasks"], index["grid"], env.robot)
         bev_ms = []
         for _ in range(args.repeats):
             start = time.perf_counter()
@@ -95,7 +95,7 @@ def main(argv=None) -> int:
             one = train_rate(model, paths.cache, args.batch, args.repeats, 1)
             two = train_rate(model_for(name, paths.cache), paths.cache, args.batch, args.repeats, 2)
             torch.set_num_threads(1)
-            chunks = PolicyChunks(model.eval(), index["tasks"], bev, env.robot, index.get("objects", []))
+            chunks = PolicyChunks(model.eval(), index["tasks"], index["grid"], env.robot, index.get("objects", []))
             latency = []
             for _ in range(args.repeats):
                 start = time.perf_counter()

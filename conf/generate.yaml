@@ -13,3 +13,4 @@ repo_id: null                  # null: dexbev/<task>_<robot>_<condition>
 keep_failed: false             # keep only successful demos
 max_attempts_per_episode: 2    # give up after n_episodes * this many seeds
 overwrite: false
+workers: 1                     # episodes generated in this many processes (the dataset does not depend on it)

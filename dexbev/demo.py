@@ -41,7 +41,7 @@ class _Stopwatch:
 def run(cfg: DictConfig) -> dict:
     """Run the demo for a composed ``conf/demo.yaml``; returns the report (also written to disk)."""
     out = Path(cfg.out_dir)
-    grid = BevGrid(extent=cfg.bev.extent, resolution=cfg.bev.resolution, z_min=cfg.bev.z_min, z_max=cfg.bev.z_max)
+    grid = BevGrid.from_config(cfg.bev)
     watch = _Stopwatch()
 
     with watch.stage("build scene"):

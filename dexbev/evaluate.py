@@ -37,10 +37,13 @@ class PolicyChunks:
     """Chunks sampled from a ``FlowPolicy`` on what it reads: the BEV image built from the observation's
     cameras, or (the privileged-state baseline) the simulator's object poses; always the proprioception."""
 
-    def __init__(self, model, tasks: list[str], bev: dict, robot, objects: list[str] = (), seed: int = 0):
+    def __init__(self, model, tasks: list[str], grid: dict | None, robot, objects: list[str] = (), seed: int = 0):
         self.model, self.tasks, self.robot, self.objects = model, tasks, robot, list(objects)
-        self.grid = BevGrid(float(bev["extent"]), int(bev["resolution"]), float(bev["z_min"]), float(bev["z_max"]))
-        self.cell_centers = self.grid.cell_centers()
+        # The grid the policy was trained on (its checkpoint's); a policy that reads no BEV needs none.
+        self.grid = BevGrid.from_config(grid) if grid else None
+        if self.grid is None and set(model.inputs) & {"bev_rgb", "bev_height", "bev_vertex"}:
+            raise ValueError("PolicyChunks: this policy reads the BEV image, so it needs the BEV grid it was trained on")
+        self.cell_centers = self.grid.cell_centers() if self.grid else None
         self.generator = torch.Generator().manual_seed(int(seed))
 
     @property
@@ -61,6 +64,8 @@ class PolicyChunks:
         out = {"proprio": torch.from_numpy(proprio[None]).float(), "task_id": torch.tensor([task]),
                "T_bev_base": torch.from_numpy(T_bev_world @ obs["T_world_base"])[None].float()}
         inputs = set(self.model.inputs)
+        if "embodiment_id" in inputs:
+            out["embodiment_id"] = torch.tensor([self.model.cfg.embodiments.index(self.robot.name)])
         if inputs & {"bev_rgb", "bev_height", "bev_vertex"}:
             views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
                      for c in obs["images"]]
@@ -86,10 +91,11 @@ class PolicyChunks:
 
 
 def policy_controller(model, tasks, bev: dict, env, spacing: float, replan_steps: int, control: dict | None = None,
-                      objects: list[str] = ()):
-    """The evaluation controller: policy chunks through a ``ChunkTracker`` (``control`` overrides its defaults)."""
+                      objects: list[str] = (), grid: dict | None = None):
+    """The evaluation controller: policy chunks through a ``ChunkTracker`` (``control`` overrides its defaults).
+    ``bev`` gives the BEV frame (``frame``, ``roi``); ``grid`` the raster (default: ``bev``'s own keys)."""
     tracker = ChunkTracker(chunk_spacing=spacing, **(control or {}))
-    chunks = PolicyChunks(model, tasks, bev, env.robot, objects)
+    chunks = PolicyChunks(model, tasks, grid or (bev if "extent" in bev else None), env.robot, objects)
     return ChunkController(env.robot, env.arm_order, bev_frame(bev), tracker, replan_steps, plan=chunks)
 
 
@@ -104,7 +110,7 @@ def run_episodes(checkpoint: str, task: str, robot: str, condition: str, seeds: 
     rows = []
     with BenchmarkEnv(task, robot, image_size=image_size) as env:
         controller = policy_controller(model, state["tasks"], bev, env, float(state["chunk_spacing"]), replan_steps, control,
-                                       state.get("objects", []))
+                                       state.get("objects", []), state.get("grid"))
         for seed in seeds:
             start = time.perf_counter()
             result = rollout(controller, task, robot, condition, int(seed), env=env)

@@ -124,7 +124,8 @@ def through_every_stage(cfg, raw, root, steps: int = 1) -> dict:
     index = build_cache(cfg, aligned, root / "cache", workers=1, progress=False)
     ds = BevCacheDataset(root / "cache", views=True)
     batch = next(iter(make_dataloader(ds, batch_size=4, num_workers=0, seed=0)))
-    exp = load_experiment_config("demo", [f"train.steps={steps}", "train.batch_size=4"])
+    exp = load_experiment_config("demo", ["model=small", "train.init_checkpoint=null", f"train.steps={steps}",
+                                                  "train.batch_size=4"])
     trained = train(exp, [root / "cache"], root / "training", progress=False)
     exported = export_lerobot(aligned, root / "export", repo_id=f"dexbev/{cfg.name}_aligned")
     reopened = LeRobotDataset(f"dexbev/{cfg.name}_aligned", root=exported)

@@ -53,3 +53,19 @@ def test_calibration_depth_and_images_round_trip(dataset):
     png = table["observation.images.agentview"][0]["bytes"]
     np.testing.assert_array_equal(np.asarray(Image.open(BytesIO(png))), obs["images"]["agentview"])
     np.testing.assert_array_equal(np.array(table["observation.state"][0], np.float32), obs["joint_positions"].astype(np.float32))
+
+
+def test_generating_in_worker_processes_writes_the_same_dataset(dataset, tmp_path):
+    cfg = load_config("generate", ["task=lift", "robot=panda", "condition=camera", "n_episodes=2", "image_size=[48,48]",
+                                   f"out_dir={tmp_path}", "workers=2"])
+    parallel = generate(cfg)
+    for name in ("dexbev_episodes.jsonl",):
+        assert (parallel / "meta" / name).read_text() == (dataset / "meta" / name).read_text()
+    one = pq.read_table(next((dataset / "data").rglob("*.parquet"))).drop(["observation.images.agentview",
+                                                                            "observation.images.robot0_eye_in_hand"])
+    two = pq.read_table(next((parallel / "data").rglob("*.parquet"))).drop(["observation.images.agentview",
+                                                                             "observation.images.robot0_eye_in_hand"])
+    assert one.num_rows == two.num_rows > 0
+    for column in one.column_names:
+        a, b = one[column].to_pylist(), two[column].to_pylist()
+        assert a == b, column

@@ -69,7 +69,7 @@ def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_
     bev = dict(out["aligned"].info.bev)
     with BenchmarkEnv("lift", "panda") as env:
         obs = env.reset(1000, "official", render=False)
-        chunks = PolicyChunks(model, state["tasks"], bev, env.robot, state["objects"])
+        chunks = PolicyChunks(model, state["tasks"], state["grid"], env.robot, state["objects"])
         assert not chunks.needs_images
         T_world_bev = bev_frame(bev)(obs)
         x = chunks.observation(obs, T_world_bev)
@@ -169,3 +169,26 @@ def test_a_base_frame_policy_moves_with_its_robot():
     a = model.sample(obs, generator=torch.Generator().manual_seed(5))
     b = model.sample(moved, generator=torch.Generator().manual_seed(5))
     np.testing.assert_allclose(b[0, :, :10].numpy(), change_frame(a, G)[0, :, :10].numpy(), atol=1e-4)
+
+
+@pytest.mark.parametrize("experiment", ["result_dexbev", "result_dexbev_bev", "result_ablation_2d"])
+def test_the_result_models_train_save_load_and_act_in_the_simulator(experiment, sim_storage, tmp_path):
+    from dexbev.config import load_experiment_config
+    from dexbev.evaluate import PolicyChunks, bev_frame
+    from dexbev.sim.benchmark import BenchmarkEnv
+    from dexbev.train import load_policy, train
+
+    storage, out = sim_storage
+    exp = load_experiment_config(experiment, ["train.steps=3", "train.batch_size=4", "train.warmup_steps=1"])
+    result = train(exp, [storage / "cache" / "sim_lift_panda"], tmp_path, progress=False)
+    model, state = load_policy(result["checkpoint"])
+    assert state["weights"] == "ema" and state["steps"] == 3 and state["grid"] == out["cache"]["grid"]
+    assert (model.cfg.frame == "base") == (experiment == "result_ablation_2d")
+    assert ("bev_rgb" in model.inputs) == (experiment != "result_ablation_2d")
+    bev = dict(out["aligned"].info.bev)
+    with BenchmarkEnv("lift", "panda") as env:
+        obs = env.reset(1000, "camera+layout")
+        chunks = PolicyChunks(model, state["tasks"], state["grid"], env.robot, state["objects"])
+        assert chunks.needs_images
+        chunk = chunks(obs, bev_frame(bev)(obs))
+    assert chunk.shape == (out["cache"]["chunk"]["steps"], 20) and np.isfinite(chunk).all()

@@ -14,8 +14,8 @@ from assets.real_robot_results import real_robot_results
 
 
 def dataset_hashes(hydra) -> dict[str, str]:
-    """Version of every dataset in the config directory: its resolved config and its source files' fingerprint
-    (a bad config is reported, not fatal)."""
+    """Version of every dataset in the config directory: the chained hash of its stages (the config sections
+    each stage reads, and its source files' fingerprint); a bad config is reported, not fatal."""
     from dexbev.config import dataset_names
     from dexbev.data.fingerprint import dataset_version
 
@@ -32,8 +32,9 @@ def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.Se
     @dg.sensor(name="dataset_configs", minimum_interval_seconds=30, default_status=status,
                asset_selection=[dataset_config],
                description="Adds and removes `dataset` partitions as files appear in conf/dataset/, and re-materialises "
-                           "`dataset_config` for datasets whose resolved config (robot, calibration, BEV...) or source "
-                           "files (episodes appended, logs replaced, calibration files edited) changed.")
+                           "`dataset_config` for datasets whose stage hashes changed: the config a stage reads (robot, "
+                           "calibration, BEV...) or the source files (episodes appended, logs replaced, calibration "
+                           "files edited). An edit that changes no stage's hash triggers nothing.")
     def dataset_configs(context: dg.SensorEvaluationContext) -> dg.SensorResult:
         before = json.loads(context.cursor) if context.cursor else {}
         now = dataset_hashes(hydra)

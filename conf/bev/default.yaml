@@ -10,3 +10,4 @@ z_max: 1.0
 # face centre is the BEV origin for roi_bottom_center. `suggest` fits it from the data (RANSAC table
 # plane, then the extent of what stands on it).
 roi: suggest
+fill: 0                     # hole filling: empty cells within this many cells of a point take the highest one

@@ -17,7 +17,6 @@ source:
   seed: 100
   image_size: [128, 128]
 bev:
-  frame: robot_base        # the table top lies below the base, so the height range starts lower
-  z_min: -0.3
-  z_max: 0.8
+  frame: roi_bottom_center  # the table's frame, as sim_lift_panda: one policy serves both robots in one frame
+  roi: {center: [0.0, 0.0, 0.95], size: [0.8, 0.8, 0.3]}   # world frame; its bottom face is the table top (z = 0.8)
 cameras: {}

@@ -1,9 +1,13 @@
 # @package _global_
 # The demo experiment: one policy on both sim datasets (two robots), evaluated in simulation under
-# the four benchmark conditions. `make demo` runs it end to end.
+# the four benchmark conditions. `make demo` runs it end to end within 10 minutes on 2 cores. Its policy
+# is the privileged-state one (object pose + proprio; the same flow-matching head and controller as the
+# vision policies), fine-tuned on the demo's own demos from checkpoints/result_state.pt: that checkpoint
+# is `python -m dexbev.train result_state` on the result's 100 demos per robot (checkpoints/README.md).
+# A vision policy needs about an hour of CPU to train (conf/experiment/result_*.yaml, docs/results.md).
 defaults:
-  - /model@model: small
-  - /train@train: short
+  - /model@model: state
+  - /train@train: demo
   - _self_
 
 name: demo
@@ -11,7 +15,7 @@ datasets: [sim_lift_panda, sim_lift_ur5e]    # the bev_cache partitions this exp
 automation: eager                            # eager: retrain when a listed cache changes; on_demand: only when asked
 eval:
   task: lift
-  episodes: 2                                # per robot and condition
+  episodes: 10                               # per robot and condition
   seed: 1000                                 # evaluation seeds start here (the demos used 0..)
   replan_steps: 8                            # control steps executed from each predicted chunk before replanning
   workers: 2                                 # episodes run in this many processes (one per core)

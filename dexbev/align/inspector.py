@@ -23,7 +23,7 @@ from dexbev.io import atomic_path
 
 
 def _grid(cfg: DictConfig) -> BevGrid:
-    return BevGrid(float(cfg.bev.extent), int(cfg.bev.resolution), float(cfg.bev.z_min), float(cfg.bev.z_max))
+    return BevGrid.from_config(cfg.bev)
 
 
 def _views(ep, f: int) -> list[CameraView]:

@@ -26,6 +26,7 @@ from tqdm import tqdm
 from dexbev.align.frames import bev_square_box, heading_frame, roi_box_in_bev, roi_frame, suggest_roi
 from dexbev.align.icp import cloud_in_bev, refine_extrinsics
 from dexbev.align.timeline import align_timeline, coefficient_of_variation
+from dexbev.config import config_hash
 from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import CameraFrames, Episode
 from dexbev.data.ingest import camera_settings, stage_hash
@@ -33,14 +34,25 @@ from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_
 from dexbev.geometry.se3 import invert_transform, poses_to_transforms, transforms_to_poses
 from dexbev.robots import Robot, robot_from_config
 
-#: The parts of a dataset config the aligned stage depends on (plus the raw store's hash).
-ALIGNED_KEYS = ("robot", "bev", "alignment", "temporal", "cameras")
+#: The parts of a dataset config the aligned stage depends on (plus the raw store's hash and ``aligned_bev``).
+ALIGNED_KEYS = ("robot", "alignment", "temporal", "cameras")
+
+
+def aligned_bev(cfg: DictConfig) -> dict:
+    """The BEV settings the aligned stage reads: the frame and the RoI, and the BEV volume only where it
+    crops ICP (no RoI). The raster's resolution and hole filling belong to the BEV cache alone, so
+    changing them rebuilds the cache but not this stage."""
+    bev = OmegaConf.to_container(cfg.bev, resolve=True)
+    used = {"frame": bev.get("frame"), "roi": bev.get("roi")}
+    if bev.get("roi") is None:
+        used.update({k: bev.get(k) for k in ("extent", "z_min", "z_max")})
+    return used
 
 
 def aligned_hash(cfg: DictConfig, raw_hash: str) -> str:
     # The chunk settings enter through the chunk statistics recorded here; the rest of `cache` does not.
     chunk = f"chunk={int(cfg.cache.chunk_steps)}x{float(cfg.cache.chunk_spacing_s)}"
-    return stage_hash(cfg, ALIGNED_KEYS, raw_hash, chunk)
+    return stage_hash(cfg, ALIGNED_KEYS, raw_hash, chunk, config_hash(aligned_bev(cfg)))
 
 
 def episode_bev_frame(cfg: DictConfig, ep: Episode, roi: dict | None) -> np.ndarray:
@@ -154,8 +166,7 @@ def align(cfg: DictConfig, raw: EpisodeStore, out_root: str | Path, progress: bo
     info = DatasetInfo(**{**raw.info.to_dict(), "stage": "aligned", "cameras": cameras, "episodes": [],
                           "config_hash": aligned_hash(cfg, raw.info.config_hash), "provenance": {},
                           "has_tcp_pose": True, "has_base": True})
-    info.bev = {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin,
-                **{k: cfg.bev[k] for k in ("extent", "resolution", "z_min", "z_max")}}
+    info.bev = {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin}
     writer = StoreWriter(out_root, info)
     for i in tqdm(range(len(raw)), desc=f"align {cfg.name}", unit="episode", disable=not progress):
         index = raw.info.episodes[i]["index"]

@@ -63,6 +63,7 @@ class CacheSpec:
     resolution: int
     z_min: float
     z_max: float
+    fill: int
     chunk_steps: int
     chunk_spacing: float
     sample_spacing: float | None
@@ -99,7 +100,7 @@ def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
     c = cfg.cache
     return CacheSpec(
         aligned_root=str(aligned.root), extent=float(cfg.bev.extent), resolution=int(cfg.bev.resolution),
-        z_min=float(cfg.bev.z_min), z_max=float(cfg.bev.z_max), chunk_steps=int(c.chunk_steps),
+        z_min=float(cfg.bev.z_min), z_max=float(cfg.bev.z_max), fill=int(cfg.bev.get("fill", 0) or 0), chunk_steps=int(c.chunk_steps),
         chunk_spacing=float(c.chunk_spacing_s), sample_spacing=None if c.sample_spacing_s is None else float(c.sample_spacing_s),
         view_size=tuple(int(x) for x in c.view_size), views=bool(c.views), cameras=tuple(aligned.info.cameras),
         depth_cameras=tuple(k for k, v in aligned.info.cameras.items() if v["depth"]),
@@ -153,7 +154,8 @@ def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, wo
     index = {
         "format": CACHE_FORMAT, "name": cfg.name, "config_hash": key, "aligned_hash": aligned.info.config_hash,
         "robot": aligned.info.robot, "arms": aligned.info.arms, "tasks": list(tasks), "objects": list(aligned.info.objects),
-        "grid": {"extent": spec.extent, "resolution": spec.resolution, "z_min": spec.z_min, "z_max": spec.z_max},
+        "grid": {"extent": spec.extent, "resolution": spec.resolution, "z_min": spec.z_min, "z_max": spec.z_max,
+                 "fill": spec.fill},
         "chunk": {"steps": spec.chunk_steps, "spacing_s": spec.chunk_spacing},
         "cameras": {cam: {"depth": cam in spec.depth_cameras, "size": list(spec.view_size)} for cam in spec.cameras},
         "fields": {k: {"dtype": d, "shape": list(s)} for k, (d, s) in spec.fields().items()},
@@ -184,7 +186,7 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     n = len(frames)
     fields = spec.fields()
     out = {k: np.zeros((n, *shape), dtype=dtype) for k, (dtype, shape) in fields.items()}
-    grid = BevGrid(spec.extent, spec.resolution, spec.z_min, spec.z_max)
+    grid = BevGrid(spec.extent, spec.resolution, spec.z_min, spec.z_max, spec.fill)
     h, w = spec.view_size
     for j, f in enumerate(frames):
         views = [CameraView(cam.rgb[f], cam.depth[f], cam.K[f], cam.T_ref_cam[f], name)

@@ -54,6 +54,8 @@ def check_dataset_config(cfg: DictConfig, where: str | None = None) -> DictConfi
     if bev:
         _number(where, "bev.extent", bev.get("extent"), positive=True)
         _number(where, "bev.resolution", bev.get("resolution"), minimum=1, integer=True)
+        if _number(where, "bev.fill", bev.get("fill", 0), minimum=0, integer=True) > 8:
+            raise ConfigError(f"{where}: bev.fill is a hole-filling radius in cells, at most 8, got {bev['fill']}")
         lo, hi = _number(where, "bev.z_min", bev.get("z_min")), _number(where, "bev.z_max", bev.get("z_max"))
         if lo >= hi:
             raise ConfigError(f"{where}: bev.z_min ({lo}) must be below bev.z_max ({hi})")

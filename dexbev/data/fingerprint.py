@@ -57,7 +57,12 @@ def fingerprint_digest(cfg: DictConfig, fingerprint: dict | None = None) -> str:
 
 
 def dataset_version(cfg: DictConfig, fingerprint: dict | None = None) -> str:
-    """The identity of a dataset as the graph sees it: its resolved config and its source's fingerprint."""
-    from dexbev.config import config_hash
+    """The identity of a dataset as the graph sees it: the hash of its last stage (the BEV cache), which
+    chains the aligned and raw stages' hashes and the source's fingerprint. A config edit that changes no
+    stage's hash (a comment, the number of workers) leaves it, and so the graph, alone."""
+    from dexbev.align.stage import aligned_hash
+    from dexbev.data.cache import cache_hash
+    from dexbev.data.ingest import RAW_KEYS, stage_hash
 
-    return config_hash(cfg, fingerprint_digest(cfg, fingerprint))
+    raw = stage_hash(cfg, RAW_KEYS, fingerprint_digest(cfg, fingerprint))
+    return cache_hash(cfg, aligned_hash(cfg, raw))

@@ -28,9 +28,15 @@ RAW_KEYS = ("name", "source", "robot", "cameras")
 MAX_DEPTH_M = 1000.0
 
 
+#: Source settings that change how the raw stage runs, not what it writes (left out of its hash).
+SOURCE_EXECUTION_KEYS = ("workers",)
+
+
 def stage_hash(cfg: DictConfig, keys, *upstream: str) -> str:
     """The hash of the config sections a stage reads (and of its upstream stage's hash)."""
     data = OmegaConf.to_container(cfg, resolve=True)
+    if isinstance(data.get("source"), dict):
+        data["source"] = {k: v for k, v in data["source"].items() if k not in SOURCE_EXECUTION_KEYS}
     return config_hash({k: data.get(k) for k in keys}, *upstream)
 
 

@@ -26,15 +26,19 @@ BEV_FIELDS = ("bev_rgb", "bev_height", "proprio", "arm_mask", "actions", "task_i
 
 class BevCacheDataset(torch.utils.data.Dataset):
     """Samples of BEV caches. ``views=True`` adds every camera's fields; ``bev_vertex=True`` adds
-    the (R, R, 3) BEV vertex map built from the height map and the grid."""
+    the (R, R, 3) BEV vertex map built from the height map and the grid; ``embodiment=True`` adds
+    ``embodiment_id``, the index of the cache's robot in ``robots`` (the sorted union over the caches)."""
 
     def __init__(self, roots: Sequence[str | Path] | str | Path, views: bool = False, bev_vertex: bool = False,
-                 fields: Sequence[str] | None = None):
+                 fields: Sequence[str] | None = None, embodiment: bool = False):
         roots = [roots] if isinstance(roots, (str, Path)) else list(roots)
         if not roots:
             raise ValueError("BevCacheDataset: no cache roots given")
         self.indexes = [load_cache_index(r) for r in roots]
         self.tasks = sorted({t for idx in self.indexes for t in idx["tasks"]})
+        self.robots = sorted({idx["robot"] for idx in self.indexes})
+        self._embodiment = bool(embodiment)
+        self._robot_id: list[int] = []
         self._shards: list[dict[str, np.ndarray]] = []
         self._task_map: list[np.ndarray] = []
         counts = []
@@ -51,12 +55,13 @@ class BevCacheDataset(torch.utils.data.Dataset):
                 # Plain ndarray views of the maps: indexing a np.memmap subclass costs more than the copy.
                 self._shards.append({k: np.load(folder / f"{k}.npy", mmap_mode="r").view(np.ndarray) for k in wanted})
                 self._task_map.append(remap)
+                self._robot_id.append(self.robots.index(idx["robot"]))
                 counts.append(shard["samples"])
         self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self._cell_centers = None
         if bev_vertex:
             g = self.indexes[0]["grid"]
-            self._cell_centers = BevGrid(g["extent"], g["resolution"], g["z_min"], g["z_max"]).cell_centers()
+            self._cell_centers = BevGrid.from_config(g).cell_centers()
 
     def __len__(self) -> int:
         return int(self._offsets[-1])
@@ -74,6 +79,8 @@ class BevCacheDataset(torch.utils.data.Dataset):
         out = {k: torch.from_numpy(np.array(v[row])) for k, v in shard.items()}
         if "task_id" in out:
             out["task_id"] = torch.tensor(int(self._task_map[s][int(out["task_id"])]), dtype=torch.int32)
+        if self._embodiment:
+            out["embodiment_id"] = torch.tensor(self._robot_id[s], dtype=torch.int32)
         if self._cell_centers is not None:
             out["bev_vertex"] = torch.from_numpy(bev_vertex_map(shard["bev_height"][row], self._cell_centers))
         return out

@@ -100,6 +100,25 @@ def decode_keys(keys, z_min, q_step, out_rgb, out_height):
             out_height[cell] = z_min + (np.float64(k >> 32) + 0.5) * q_step
 
 
+@nb.njit(**_JIT)
+def fill_holes(keys, res, radius):
+    """A copy of the z-buffer in which each empty cell holds the largest key within ``radius`` cells
+    (square window) of it in ``keys``; occupied cells are unchanged."""
+    out = keys.copy()
+    for r in range(res):
+        r0, r1 = max(0, r - radius), min(res, r + radius + 1)
+        for c in range(res):
+            if keys[r * res + c] != 0:
+                continue
+            c0, c1 = max(0, c - radius), min(res, c + radius + 1)
+            best = np.int64(0)
+            for rr in range(r0, r1):
+                for cc in range(c0, c1):
+                    best = max(best, keys[rr * res + cc])
+            out[r * res + c] = best
+    return out
+
+
 @nb.njit(**_JIT_ROW)
 def fill_spectrum(row_dirs, col_dir, t, depths, out):
     """``out[v, u, j] = t + depths[j] * (row_dirs[v] + u * col_dir)``: the vertex spectrum, in float32."""

@@ -9,6 +9,11 @@ so the result does not depend on the order of the points. Empty cells hold RGB 0
 NaN. The vertex map is ``(x_c, y_c, height)`` with the cell centre
 ``x_c = -E/2 + (col + 0.5) s``, ``y_c = E/2 - (row + 0.5) s``, NaN where empty.
 
+Hole filling (``fill``, in cells, 0 by default): after rasterising, each empty cell takes the highest
+point among the cells within ``fill`` of it (a square window). Occupied cells keep their own point,
+so edges stay where the cameras saw them; only the gaps between sparse samples (a 128² camera seen
+from 1 m puts about one point in each 3.6 mm cell) and thin shadows are closed.
+
 (The mapping is computed as ``(x + E/2) * (R / E)``; it equals ``floor((x + E/2) / s)`` everywhere
 except within one rounding step of a cell edge.)
 """
@@ -29,12 +34,20 @@ _Q_MAX = float(2**31 - 1)  # heights are quantised to 31 bits over [z_min, z_max
 
 @dataclass(frozen=True)
 class BevGrid:
-    """The BEV raster: ``extent`` metres square, ``resolution`` cells a side, heights in ``[z_min, z_max)``."""
+    """The BEV raster: ``extent`` metres square, ``resolution`` cells a side, heights in ``[z_min, z_max)``;
+    empty cells within ``fill`` cells of a point take the highest such point (0: no filling)."""
 
     extent: float = 1.5
     resolution: int = 224
     z_min: float = -0.05
     z_max: float = 1.0
+    fill: int = 0
+
+    @classmethod
+    def from_config(cls, bev) -> "BevGrid":
+        """The grid of a ``bev`` config section (a mapping with extent, resolution, z_min, z_max, fill)."""
+        return cls(float(bev["extent"]), int(bev["resolution"]), float(bev["z_min"]), float(bev["z_max"]),
+                   int(bev.get("fill", 0) or 0))
 
     def __post_init__(self):
         if not (np.isfinite(self.extent) and self.extent > 0):
@@ -43,7 +56,10 @@ class BevGrid:
             raise ValueError(f"BevGrid: resolution must be a positive integer, got {self.resolution}")
         if not (np.isfinite(self.z_min) and np.isfinite(self.z_max) and self.z_min < self.z_max):
             raise ValueError(f"BevGrid: need finite z_min < z_max, got [{self.z_min}, {self.z_max})")
+        if int(self.fill) != self.fill or not 0 <= self.fill <= 8:
+            raise ValueError(f"BevGrid: fill must be an integer number of cells in [0, 8], got {self.fill}")
         object.__setattr__(self, "resolution", int(self.resolution))
+        object.__setattr__(self, "fill", int(self.fill))
 
     @property
     def cell_size(self) -> float:
@@ -106,6 +122,8 @@ def _rasterise(grid: BevGrid, scatter) -> BevImage:
     r = grid.resolution
     keys = np.zeros(r * r, dtype=np.int64)
     scatter(keys)
+    if grid.fill:
+        keys = _kernels.fill_holes(keys, r, grid.fill)
     rgb = np.zeros((r * r, 3), dtype=np.uint8)
     height = np.full(r * r, np.nan, dtype=np.float32)
     _kernels.decode_keys(keys, grid.z_min, 1.0 / grid._q_scale, rgb, height)

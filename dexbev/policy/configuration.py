@@ -50,6 +50,16 @@ class PolicyConfig:
     patch: int = 16
     bev_patch: int = 16
     view_size: tuple[int, int] = (128, 128)
+    #: The per-view image backbone: ``cnn`` (a small CNN from scratch, the CPU default, ``channels``) or
+    #: ``resnet18`` (torchvision's, cut after the stage whose stride is ``patch``: 8 -> layer2, 16 -> layer3).
+    #: ``backbone_weights`` is a local file holding a torchvision ResNet-18 ``state_dict`` (nothing downloads);
+    #: null trains it from scratch.
+    backbone: str = "cnn"
+    backbone_weights: str | None = None
+    #: Learned soft-prompt tokens per embodiment (X-VLA): ``embodiments`` names them (filled in from the data's
+    #: robots); 0 tokens turns them off.
+    soft_prompts: int = 0
+    embodiments: tuple[str, ...] = ()
     #: The fusion transformer.
     heads: int = 4
     layers: int = 2
@@ -73,6 +83,11 @@ class PolicyConfig:
             raise ValueError(f"frame must be bev or base, got {self.frame!r}")
         if self.positional not in ("3d", "2d"):
             raise ValueError(f"positional must be 3d or 2d, got {self.positional!r}")
+        if self.backbone not in ("cnn", "resnet18"):
+            raise ValueError(f"backbone must be cnn or resnet18, got {self.backbone!r}")
+        if self.backbone == "resnet18" and (self.patch not in (8, 16) or self.bev_patch not in (8, 16)):
+            raise ValueError(f"the resnet18 backbone gives tokens at stride 8 or 16; patch and bev_patch must be 8 or 16, "
+                             f"got {self.patch} and {self.bev_patch}")
         if self.encoder == "state" and self.object_dim <= 0:
             raise ValueError("the state encoder needs the privileged object state (object_dim > 0): a dataset recorded "
                              "with the simulator's object poses (observation.object_pose)")
@@ -94,7 +109,7 @@ class PolicyConfig:
 
 #: Fields stored as lists in checkpoints and configs, tuples in the dataclass.
 TUPLE_KEYS = ("channels", "height_range", "time_beta", "cameras", "depth_cameras", "view_size", "tasks", "roi_bounds",
-              "spectrum_range")
+              "spectrum_range", "embodiments")
 
 
 def _lists(x):

@@ -161,6 +161,33 @@ def _image_backbone(channels: tuple[int, ...], patch: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def _resnet18_backbone(stride: int, weights: str | None) -> tuple[nn.Sequential, int]:
+    """torchvision's ResNet-18 up to the stage of the given stride (8: layer2, 16: layer3), its weights from the
+    local file ``weights`` (a ``state_dict``, loaded with ``weights_only=True``) when given; and its channels."""
+    from pathlib import Path
+
+    import torchvision
+
+    net = torchvision.models.resnet18(weights=None)
+    if weights:
+        path = Path(weights).expanduser()
+        if not path.is_file():
+            raise FileNotFoundError(f"model.backbone_weights: {path} does not exist (a local ResNet-18 state_dict; "
+                                    f"nothing is downloaded)")
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = state.get("state_dict", state)
+        missing, unexpected = net.load_state_dict(state, strict=False)
+        if [k for k in missing if not k.startswith("fc.")] or unexpected:
+            raise ValueError(f"model.backbone_weights: {path} is not a ResNet-18 state_dict (missing {missing[:4]}, "
+                             f"unexpected {unexpected[:4]})")
+    stages = [net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2] + ([net.layer3] if stride == 16 else [])
+    return nn.Sequential(*stages), 128 if stride == 8 else 256
+
+
+#: ImageNet statistics, which a pretrained torchvision backbone expects its input in.
+_IMAGENET = (torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1), torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1))
+
+
 class TokenEncoder(nn.Module):
     """Camera-view tokens and/or BEV tokens (each with its 3D positional embedding, or a learned 2D one for
     the 2D ablation), a language token and a proprioception token, fused by a transformer; the output is
@@ -180,9 +207,20 @@ class TokenEncoder(nn.Module):
         self.use_views, self.use_bev = bool(cfg.cameras) and cfg.views, cfg.bev
         if not (self.use_views or self.use_bev):
             raise ValueError("the token encoder needs camera views (cameras + views: true) or the BEV branch (bev: true)")
-        self.backbone = _image_backbone(tuple(cfg.channels), cfg.patch)
-        self.bev_backbone = _image_backbone(tuple(cfg.channels), cfg.bev_patch) if self.use_bev else None
-        self.to_token = nn.Conv2d(cfg.channels[-1], d, 1)
+        if cfg.backbone == "resnet18":
+            self.backbone, channels = _resnet18_backbone(cfg.patch, cfg.backbone_weights)
+            self.bev_backbone = _resnet18_backbone(cfg.bev_patch, cfg.backbone_weights)[0] if self.use_bev else None
+            self.register_buffer("rgb_mean", _IMAGENET[0].clone())
+            self.register_buffer("rgb_std", _IMAGENET[1].clone())
+        else:
+            self.backbone = _image_backbone(tuple(cfg.channels), cfg.patch)
+            self.bev_backbone = _image_backbone(tuple(cfg.channels), cfg.bev_patch) if self.use_bev else None
+            channels = cfg.channels[-1]
+            self.rgb_mean = self.rgb_std = None
+        self.to_token = nn.Conv2d(channels, d, 1)
+        # Per-embodiment soft prompts (X-VLA): learned tokens chosen by the sample's robot.
+        self.prompts = nn.Parameter(0.02 * torch.randn(len(cfg.embodiments), cfg.soft_prompts, d)) \
+            if cfg.soft_prompts and cfg.embodiments else None
         self.pe = PositionalEmbedding3D(d, cfg.spectrum_depths) if cfg.positional == "3d" else None
         h, w = cfg.view_size
         self.view_pe_2d = nn.Parameter(torch.zeros(len(cfg.cameras), d, h // cfg.patch, w // cfg.patch)) \
@@ -202,7 +240,7 @@ class TokenEncoder(nn.Module):
 
     @property
     def inputs(self) -> tuple[str, ...]:
-        out = ["proprio"]
+        out = ["proprio"] + (["embodiment_id"] if self.prompts is not None else [])
         if self.use_bev:
             out += ["bev_rgb", "bev_vertex"]
         if self.use_views:
@@ -212,6 +250,11 @@ class TokenEncoder(nn.Module):
                     out += [f"{cam}.vertex"] if cam in self.cfg.depth_cameras else [f"{cam}.K", f"{cam}.T_bev_cam"]
         return tuple(out)
 
+    def _rgb(self, image: torch.Tensor) -> torch.Tensor:
+        """(B, H, W, 3) uint8 -> (B, 3, H, W) float in the backbone's input range."""
+        x = image.permute(0, 3, 1, 2).float() / 255.0
+        return x if self.rgb_mean is None else (x - self.rgb_mean) / self.rgb_std
+
     def _tokens(self, f: torch.Tensor) -> torch.Tensor:
         return f.flatten(2).transpose(1, 2)  # (B, d, h, w) -> (B, h*w, d)
 
@@ -220,9 +263,11 @@ class TokenEncoder(nn.Module):
         B = obs["proprio"].shape[0]
         tokens = [self.readout.expand(B, -1, -1), self.proprio(obs["proprio"].float())[:, None],
                   self.words(self.task_words[obs["task_id"].long()])[:, None]]
+        if self.prompts is not None:
+            tokens.append(self.prompts[obs["embodiment_id"].long()])
         if self.use_views:
             for i, cam in enumerate(cfg.cameras):
-                rgb = obs[f"{cam}.rgb"].permute(0, 3, 1, 2).float() / 255.0
+                rgb = self._rgb(obs[f"{cam}.rgb"])
                 f = self.to_token(self.backbone(rgb))
                 if self.pe is not None:
                     if cam in cfg.depth_cameras:
@@ -234,8 +279,7 @@ class TokenEncoder(nn.Module):
                     f = f + self.view_pe_2d[i]
                 tokens.append(self._tokens(f) + self.camera_embed[i])
         if self.use_bev:
-            rgb = obs["bev_rgb"].permute(0, 3, 1, 2).float() / 255.0
-            f = self.to_token(self.bev_backbone(rgb))
+            f = self.to_token(self.bev_backbone(self._rgb(obs["bev_rgb"])))
             if self.pe is not None:
                 f = f + self.pe.from_vertex(obs["bev_vertex"], self.bounds, cfg.bev_patch)
             tokens.append(self._tokens(f) + self.bev_embed)

@@ -12,6 +12,10 @@ so the dataset alone carries everything later stages need (a replay rebuilds eac
 
 The dataset is written under a temporary folder and renamed into place when finalised, so an
 interrupted run never leaves a half-written dataset under the final name; rerunning starts over.
+
+``workers`` > 1 runs episodes in that many processes (rendering dominates the cost): seeds go out in
+rounds of ``workers``, and episodes are written in seed order, so the dataset is the one a single
+process writes.
 """
 
 from __future__ import annotations
@@ -88,6 +92,33 @@ def frame_from(env: BenchmarkEnv, obs: dict, action: np.ndarray, success: bool) 
     return frame
 
 
+def run_episode(env: BenchmarkEnv, expert: ScriptedExpert, seed: int, condition: str) -> dict:
+    """One scripted episode from ``seed``: its frames, outcome, speed factor and perturbation."""
+    obs = env.reset(seed, condition)
+    expert.reset(seed)
+    frames, success = [], False
+    while env.steps < env.spec.horizon and not success:
+        action = expert.act(obs)[0]
+        next_obs, success = env.step(action)
+        frames.append(frame_from(env, obs, action, success))
+        obs = next_obs
+    return {"frames": frames, "success": bool(success), "steps": env.steps, "speed_factor": expert.speed,
+            "perturbation": env.perturbation.to_dict()}
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(task: str, robot: str, image_size):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    env = BenchmarkEnv(task, robot, image_size=image_size)
+    _WORKER.update(env=env, expert=ScriptedExpert(task, env.arm_order))
+
+
+def _worker_episode(seed: int, condition: str) -> dict:
+    return run_episode(_WORKER["env"], _WORKER["expert"], seed, condition)
+
+
 def generate(cfg: DictConfig) -> Path:
     """Write the dataset for a composed ``conf/generate.yaml``; returns its root folder."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -105,36 +136,46 @@ def generate(cfg: DictConfig) -> Path:
     tmp.parent.mkdir(parents=True, exist_ok=True)
 
     episodes = []
-    with BenchmarkEnv(cfg.task, robot, image_size=tuple(cfg.image_size) if cfg.image_size else None) as env:
+    image_size = tuple(cfg.image_size) if cfg.image_size else None
+    workers = max(1, int(cfg.get("workers", 1) or 1))
+    with BenchmarkEnv(cfg.task, robot, image_size=image_size) as env:
         dataset = LeRobotDataset.create(
             repo_id, fps=int(env.spec.control_freq), features=dataset_features(env), root=tmp,
             robot_type=robot, use_videos=False,
         )
         expert = ScriptedExpert(cfg.task, env.arm_order)
-        seeds = range(cfg.seed, cfg.seed + cfg.n_episodes * cfg.max_attempts_per_episode)
+        seeds = list(range(cfg.seed, cfg.seed + cfg.n_episodes * cfg.max_attempts_per_episode))
         bar = tqdm(total=cfg.n_episodes, desc=f"{repo_id}", unit="episode")
-        for seed in seeds:
-            if len([e for e in episodes if e["kept"]]) >= cfg.n_episodes:
-                break
-            obs = env.reset(seed, cfg.condition)
-            expert.reset(seed)
-            frames, success = [], False
-            while env.steps < env.spec.horizon and not success:
-                action = expert.act(obs)[0]
-                next_obs, success = env.step(action)
-                frames.append(frame_from(env, obs, action, success))
-                obs = next_obs
-            kept = bool(success) or bool(cfg.keep_failed)
-            if kept:
-                for frame in frames:
-                    dataset.add_frame(frame)
-                dataset.save_episode()
-                bar.update(1)
-            episodes.append({
-                "episode_index": int(dataset.meta.total_episodes - 1) if kept else None,
-                "seed": seed, "kept": kept, "success": bool(success), "steps": env.steps,
-                "speed_factor": expert.speed, "perturbation": env.perturbation.to_dict(),
-            })
+        pool = None
+        if workers > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_worker_init,
+                                       initargs=(cfg.task, robot, image_size))
+        try:
+            while seeds and len([e for e in episodes if e["kept"]]) < cfg.n_episodes:
+                round_seeds, seeds = seeds[:workers], seeds[workers:]
+                if pool is None:
+                    results = [run_episode(env, expert, s, cfg.condition) for s in round_seeds]
+                else:
+                    results = list(pool.map(_worker_episode, round_seeds, [cfg.condition] * len(round_seeds)))
+                for seed, result in zip(round_seeds, results):
+                    if len([e for e in episodes if e["kept"]]) >= cfg.n_episodes:
+                        break
+                    kept = result["success"] or bool(cfg.keep_failed)
+                    if kept:
+                        for frame in result["frames"]:
+                            dataset.add_frame(frame)
+                        dataset.save_episode()
+                        bar.update(1)
+                    episodes.append({
+                        "episode_index": int(dataset.meta.total_episodes - 1) if kept else None, "seed": seed, "kept": kept,
+                        **{k: result[k] for k in ("success", "steps", "speed_factor", "perturbation")},
+                    })
+        finally:
+            if pool is not None:
+                pool.shutdown(cancel_futures=True)
         bar.close()
         dataset.finalize()
     images = tmp / "images"  # lerobot's staging folder for PNGs; empty once they are in the parquet files

@@ -10,6 +10,8 @@ import dagster as dg
 import pytest
 import yaml
 
+from dagster._core.definitions.data_version import DATA_VERSION_TAG
+
 from dexbev.config import conf_dir
 from workflows.definitions import build_definitions
 from assets.resources import Hydra
@@ -50,6 +52,18 @@ def _requested(result, defs) -> dict[str, set]:
     return out
 
 
+def _report(instance, key: str | dg.AssetKey, partition=None, version: str | None = None):
+    """A runless materialisation, as a stage run reports it, with its data version (a fresh one by default:
+    the stage produced new data)."""
+    key = dg.AssetKey.from_user_string(key) if isinstance(key, str) else key
+    _report.count += 1
+    version = version or f"v{_report.count}"
+    instance.report_runless_asset_event(dg.AssetMaterialization(key, partition=partition, tags={DATA_VERSION_TAG: version}))
+
+
+_report.count = 0
+
+
 def _materialise_all(instance, defs, datasets):
     graph = defs.get_repository_def().asset_graph
     for key in graph.get_all_asset_keys():
@@ -61,7 +75,7 @@ def _materialise_all(instance, defs, datasets):
         else:
             parts = node.partitions_def.get_partition_keys()
         for p in parts:
-            instance.report_runless_asset_event(dg.AssetMaterialization(key, partition=p))
+            _report(instance, key, p)
 
 
 def _sync_partitions(instance, defs, cursor=None):
@@ -92,7 +106,7 @@ def _until_quiet(defs, instance, cursor, max_ticks=8) -> tuple[dict[str, set], i
             assert key == "results_db" or not (union.get(key, set()) & parts), f"{key} {parts} requested twice"
             union.setdefault(key, set()).update(parts)
             for p in parts:
-                instance.report_runless_asset_event(dg.AssetMaterialization(dg.AssetKey.from_user_string(key), partition=p))
+                _report(instance, key, p)
     raise AssertionError(f"automation still requesting after {max_ticks} ticks: {requested}")
 
 
@@ -151,7 +165,7 @@ def _assert_exactly_the_chain_reruns(defs, instance, cursor, sensor_cursor, data
     assert [(r.partition_key, [k.to_user_string() for k in r.asset_selection]) for r in sync.run_requests] == [
         (dataset, ["dataset_config"])]
     # The sensor's run re-materialises that config; automation then takes its chain and its experiments.
-    instance.report_runless_asset_event(dg.AssetMaterialization(dg.AssetKey("dataset_config"), partition=dataset))
+    _report(instance, "dataset_config", dataset)
     requested, _ = _until_quiet(defs, instance, cursor)
     conditions = {"official", "camera", "layout", "camera+layout"}
     assert requested == {
@@ -159,6 +173,21 @@ def _assert_exactly_the_chain_reruns(defs, instance, cursor, sensor_cursor, data
         f"training_run/{experiment}": {None}, f"sim_evaluation/{experiment}": conditions, "results_db": {None},
     }
     return sync.cursor
+
+
+def test_a_config_edit_that_changes_no_stage_hash_triggers_nothing(settled, conf):
+    defs, instance, cursor, sensor_cursor = settled
+    path = conf / "dataset" / "sim_lift_panda.yaml"
+    text = path.read_text()
+    path.write_text("# a comment\n" + text.replace("cameras: {}", "cameras: {}\ncache:\n  workers: 1"))
+    sync = _sync_partitions(instance, defs, sensor_cursor)
+    assert not sync.run_requests  # the number of workers changes how the cache is built, not what it holds
+    assert _requested(dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=cursor), defs) == {}
+    # the BEV raster's hole filling is read by the cache alone: the chain from the cache down reruns
+    assert "\nbev:\n" in text
+    path.write_text(text.replace("\nbev:\n", "\nbev:\n  fill: 1\n", 1))
+    sync = _sync_partitions(instance, defs, sync.cursor)
+    assert [r.partition_key for r in sync.run_requests] == ["sim_lift_panda"]
 
 
 def test_removing_a_dataset_file_removes_its_partition(settled, conf):

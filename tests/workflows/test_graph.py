@@ -10,6 +10,7 @@ import duckdb
 from workflows.definitions import build_definitions
 from assets.resources import Hydra, Storage
 
+RESULT_MODELS = ("dexbev", "dexbev_bev", "ablation_2d", "state")
 EXPECTED_DEPS = {
     "dataset_config": set(),
     "raw_episodes": {"dataset_config"},
@@ -19,9 +20,12 @@ EXPECTED_DEPS = {
     "sim_evaluation/demo": {"training_run/demo"},
     "training_run/ladder_state": {"bev_cache"},
     "sim_evaluation/ladder_state": {"training_run/ladder_state"},
+    **{f"training_run/result_{m}": {"bev_cache"} for m in RESULT_MODELS},
+    **{f"sim_evaluation/result_{m}": {f"training_run/result_{m}"} for m in RESULT_MODELS},
     "real_robot_results": set(),
     "results_db": {"aligned_episodes", "bev_cache", "real_robot_results", "training_run/demo", "sim_evaluation/demo",
-                   "training_run/ladder_state", "sim_evaluation/ladder_state"},
+                   "training_run/ladder_state", "sim_evaluation/ladder_state",
+                   *(f"{stage}/result_{m}" for m in RESULT_MODELS for stage in ("training_run", "sim_evaluation"))},
     "tabletop_demo_bev": set(),
 }
 
@@ -52,7 +56,9 @@ def test_select_syntax_names_the_chain(tmp_path):
     assert {k.to_user_string() for k in one_layer} == {"raw_episodes", "aligned_episodes"}
     downstream = dg.AssetSelection.from_string("key:bev_cache+").resolve(graph)
     assert {k.to_user_string() for k in downstream} == {"bev_cache", "training_run/demo", "sim_evaluation/demo", "results_db",
-                                                        "training_run/ladder_state", "sim_evaluation/ladder_state"}
+                                                        "training_run/ladder_state", "sim_evaluation/ladder_state",
+                                                        *(f"{s}/result_{m}" for m in RESULT_MODELS
+                                                          for s in ("training_run", "sim_evaluation"))}
 
 
 def test_nightly_schedule_yields_one_request_per_partition(tmp_path):

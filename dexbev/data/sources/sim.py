@@ -37,6 +37,7 @@ def generator_config(source: DictConfig, robot: str, out_dir: Path, name: str) -
         "seed": int(source.get("seed", 0)),
         "out_dir": str(out_dir),
         "repo_id": f"dexbev/{check_name(name, 'dataset')}",
+        "workers": int(source.get("workers", 1) or 1),
     }
     if source.get("image_size"):
         h, w = source.image_size
@@ -59,7 +60,8 @@ def sim_dataset(source: DictConfig, robot: str, work_dir: Path, name: str) -> Pa
     root = Path(work_dir) / "dexbev" / name
     stamp = root / "meta" / "dexbev_generate.json"
     wanted = OmegaConf.to_container(cfg, resolve=True)
-    if stamp.exists() and {**json.loads(stamp.read_text()), "overwrite": wanted["overwrite"]} == wanted:
+    execution = {k: wanted[k] for k in ("overwrite", "workers")}  # how it was written, not what it holds
+    if stamp.exists() and {**json.loads(stamp.read_text()), **execution} == wanted:
         return root
     return generate(OmegaConf.merge(cfg, {"overwrite": True}))
 

@@ -1,0 +1,29 @@
+# @package _global_
+# Simulated Lift demos on a UR5e (Robotiq 2F-85) under camera+layout: 100 episodes, the training data of the result
+# experiments (conf/experiment/result_*.yaml). Demo seeds start at 100; evaluation seeds start at 1000.
+defaults:
+  - /robot@robot: ur5e
+  - /bev@bev: default
+  - /temporal@temporal: default
+  - /alignment@alignment: default
+  - /cache@cache: default
+  - _self_
+
+name: sim_lift_ur5e_100
+source:
+  type: sim
+  task: lift
+  condition: camera+layout
+  n_episodes: 100
+  seed: 100
+  image_size: [128, 128]
+bev:
+  frame: roi_bottom_center  # both robots in the table's frame
+  roi: {center: [0.0, 0.0, 0.95], size: [0.8, 0.8, 0.3]}   # world frame; its bottom face is the table top (z = 0.8)
+  # Fitted to Lift (benchmarks/bev_quality.py, docs/policy.md): 0.6 m covers the cube under every layout
+  # mutation, 128 cells make 4.7 mm cells (the cube ~9 px wide), and a one-cell fill closes the gaps
+  # between a 128² camera's samples.
+  extent: 0.6
+  resolution: 128
+  fill: 1
+cameras: {}

@@ -1,0 +1,17 @@
+# @package _global_
+# The result (issue 10, docs/results.md): The Dex-BEV policy: camera-view tokens and BEV tokens with 3D positional embeddings, proprio and actions in the BEV frame.
+# Trained on 100 camera+layout demos per robot (Panda, UR5e), evaluated under the four conditions.
+#   .venv/bin/python -m workflows.demo --experiment result_dexbev --storage outputs/result
+defaults:
+  - /model@model: dexbev
+  - /train@train: result
+  - /eval@eval: result
+  - _self_
+
+name: result_dexbev
+datasets: [sim_lift_panda_100, sim_lift_ur5e_100]
+automation: on_demand                        # an hour of CPU: trained when asked, not on every data change
+model:
+  bev_patch: 8                               # 128² BEV over 0.6 m -> 16x16 tokens of 3.75 cm
+train:
+  steps: 2000                               # what 45 minutes of one core fit (benchmarks/policy.py)

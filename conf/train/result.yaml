@@ -1,0 +1,18 @@
+# Training of the result experiments (conf/experiment/result_*.yaml) on one CPU core, within the issue's
+# budget of one hour of CPU per model: `max_minutes` caps the run and, if `steps` would not fit, the
+# cosine schedule is shortened to the budget after timing the first steps (dexbev/train.py).
+steps: 6000
+batch_size: 32
+lr: 3.0e-4
+weight_decay: 1.0e-4
+warmup_steps: 300          # linear warmup, then cosine decay to 0
+ema_decay: 0.999           # the checkpoint holds the exponential moving average of the weights
+augment:
+  bev_shift_m: 0.03        # the scene moved in the BEV plane by whole cells, with proprio, actions and poses
+  view_shift_px: 4         # camera images shifted (edge-padded), their vertex maps and principal points with them
+max_minutes: 45
+checkpoint_every: 500      # steps between resume states (<out>/resume.pt)
+log_images_every: 1000     # steps between BEV inputs logged to wandb
+workers: 0
+seed: 0
+nproc_per_node: 1

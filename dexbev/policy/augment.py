@@ -1,0 +1,98 @@
+"""Training-time augmentation of a batch, only in forms that keep the inputs' metric meaning.
+
+* ``bev_shift_m``: a random planar translation of the whole scene in the BEV frame, by a whole number
+  of BEV cells (at most this many metres along x and y). The BEV image, height and vertex map move by
+  those cells (cells shifted in from outside are empty), and every metric quantity moves with them: the
+  proprioception and action positions, the base pose, the objects' positions, and each camera's vertex
+  map and pose. The scene stays physically the same scene, only placed elsewhere, so a base-frame policy
+  (``frame: base``) sees its proprio and actions unchanged.
+* ``view_shift_px``: a random shift of each camera image by up to this many pixels (DrQ-style: edge
+  pixels fill the border), with its vertex map shifted alike and its principal point moved with it, so
+  the 3D positional embedding stays pixel-aligned.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from dexbev.layout import ARM_DIM, STATE_DIM
+
+
+def _shift(image: torch.Tensor, dy: int, dx: int, fill) -> torch.Tensor:
+    """``image`` (H, W, ...) moved down by ``dy`` and right by ``dx``; uncovered cells get ``fill``
+    ("edge" repeats the nearest edge row/column instead)."""
+    h, w = image.shape[:2]
+    if fill == "edge":
+        rows = (torch.arange(h) - dy).clamp(0, h - 1)
+        cols = (torch.arange(w) - dx).clamp(0, w - 1)
+        return image[rows][:, cols]
+    out = torch.full_like(image, fill)
+    ys, yd = (slice(0, h - dy), slice(dy, h)) if dy >= 0 else (slice(-dy, h), slice(0, h + dy))
+    xs, xd = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+    out[yd, xd] = image[ys, xs]
+    return out
+
+
+def _translate_state(x: torch.Tensor, delta: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """Add ``delta`` (B, 3) to each arm slot's position in (B, [M,] 20) states; empty slots stay zero."""
+    x = x.clone()
+    for s in range(0, STATE_DIM, ARM_DIM):
+        d = delta if mask is None else delta * mask[:, s // ARM_DIM, None]
+        x[..., s:s + 3] += d[:, None] if x.dim() == 3 else d
+    return x
+
+
+def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torch.Generator) -> dict:
+    """A new batch with the augmentations of ``settings`` (``bev_shift_m``, ``view_shift_px``) applied."""
+    out = dict(batch)
+    b = batch["proprio"].shape[0]
+    max_cells = int(round(float(settings.get("bev_shift_m", 0.0) or 0.0) / cell_size))
+    if max_cells > 0:
+        cells = torch.randint(-max_cells, max_cells + 1, (b, 2), generator=generator)  # (down rows, right cols)
+        delta = torch.zeros(b, 3)
+        delta[:, 0] = cells[:, 1] * cell_size
+        delta[:, 1] = -cells[:, 0] * cell_size
+        mask = batch["arm_mask"].float() if "arm_mask" in batch else None
+        out["proprio"] = _translate_state(batch["proprio"].float(), delta, mask)
+        if "actions" in batch:
+            out["actions"] = _translate_state(batch["actions"].float(), delta, mask)
+        if "T_bev_base" in batch:
+            T = batch["T_bev_base"].clone()
+            T[:, :3, 3] += delta
+            out["T_bev_base"] = T
+        if "object_state" in batch:
+            obj = batch["object_state"].clone()
+            for k in range(0, obj.shape[-1], 9):
+                obj[:, k:k + 3] += delta
+            out["object_state"] = obj
+        for key, fill in (("bev_rgb", 0), ("bev_height", float("nan")), ("bev_vertex", float("nan"))):
+            if key in batch:
+                moved = [_shift(batch[key][i], int(cells[i, 0]), int(cells[i, 1]), fill) for i in range(b)]
+                out[key] = torch.stack(moved)
+        if "bev_vertex" in batch:
+            v = out["bev_vertex"].float()
+            v[..., :2] += delta[:, None, None, :2]
+            out["bev_vertex"] = v.to(batch["bev_vertex"].dtype)
+        for key in batch:
+            if key.endswith(".vertex"):
+                v = batch[key].float() + delta[:, None, None]
+                out[key] = v.to(batch[key].dtype)
+            elif key.endswith(".T_bev_cam"):
+                T = batch[key].clone()
+                T[:, :3, 3] += delta.to(T.dtype)
+                out[key] = T
+    max_px = int(settings.get("view_shift_px", 0) or 0)
+    if max_px > 0:
+        for cam in sorted({k[:-4] for k in batch if k.endswith(".rgb")}):
+            shifts = torch.randint(-max_px, max_px + 1, (b, 2), generator=generator)  # (down, right) pixels
+            out[f"{cam}.rgb"] = torch.stack([_shift(out[f"{cam}.rgb"][i], int(dy), int(dx), "edge")
+                                             for i, (dy, dx) in enumerate(shifts.tolist())])
+            if f"{cam}.vertex" in out:
+                out[f"{cam}.vertex"] = torch.stack([_shift(out[f"{cam}.vertex"][i], int(dy), int(dx), float("nan"))
+                                                    for i, (dy, dx) in enumerate(shifts.tolist())])
+            if f"{cam}.K" in out:
+                K = out[f"{cam}.K"].clone()
+                K[:, 0, 2] += shifts[:, 1].to(K.dtype)
+                K[:, 1, 2] += shifts[:, 0].to(K.dtype)
+                out[f"{cam}.K"] = K
+    return out
