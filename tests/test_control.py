@@ -84,3 +84,20 @@ def test_the_controller_asks_for_images_only_when_it_replans():
         asked.append(controller.needs_images)
         controller.act(obs)
     assert asked == [True, False, False, False] * 3 and len(plans) == 3
+
+
+def test_evaluation_builds_the_inputs_the_policy_trained_on(sim_storage):
+    """Diagnostic ladder step 3: the inputs built live from the simulator at a demo's reset (BEV image and vertex
+    map, camera images and vertex maps, proprioception) equal the cache's first sample of that demo, which went
+    through ingestion, alignment and the cache build (float16 storage is the only difference)."""
+    from dexbev.input_check import check_inputs
+
+    storage, _ = sim_storage
+    rows = check_inputs(storage / "aligned" / "sim_lift_panda", storage / "cache" / "sim_lift_panda", episodes=2, progress=False)
+    names = {r["input"] for r in rows}
+    assert {"bev_rgb", "bev_vertex", "bev_height", "proprio"} <= names and any(n.endswith(".vertex") for n in names), names
+    for row in rows:
+        assert "max_abs" in row, row  # same shapes
+        assert row["nan_mismatch"] == 0.0, row
+        tolerance = 1.0 if row["input"].endswith("rgb") else 2e-3  # one grey level; float16 at ~1 m
+        assert row["max_abs"] <= tolerance, row

@@ -99,20 +99,20 @@ def test_the_vertex_embedding_input_is_the_patch_mean_of_valid_vertices():
     from dexbev.policy.encoders import _patch_mean
 
     rng = np.random.default_rng(0)
-    v = rng.normal(size=(1, 3, 8, 8)).astype(np.float32)
-    v[0, :, :3, :2] = np.nan
-    valid = torch.isfinite(torch.from_numpy(v))
-    mean, frac = _patch_mean(torch.nan_to_num(torch.from_numpy(v)), valid, 4)
-    expected = np.nanmean(v[0].reshape(3, 2, 4, 2, 4), axis=(2, 4))
+    v = rng.normal(size=(1, 8, 8, 3)).astype(np.float32)  # (B, H, W, 3), NaN where empty
+    v[0, :3, :2] = np.nan
+    mean, frac = _patch_mean(torch.from_numpy(v), 4)
+    expected = np.nanmean(v[0].transpose(2, 0, 1).reshape(3, 2, 4, 2, 4), axis=(2, 4))
     np.testing.assert_allclose(mean[0].numpy(), expected, atol=1e-6)
     assert float(frac[0, 0, 0, 0]) == pytest.approx(1 - 6 / 16)
 
 
-@pytest.mark.parametrize("views, bev, positional", [(True, True, "3d"), (False, True, "3d"), (True, False, "2d")])
-def test_the_token_encoder_variants(views, bev, positional):
+@pytest.mark.parametrize("views, bev, positional, latents",
+                         [(True, True, "3d", 0), (True, True, "3d", 4), (False, True, "3d", 4), (True, False, "2d", 4)])
+def test_the_token_encoder_variants(views, bev, positional, latents):
     cfg = PolicyConfig(encoder="dexbev", views=views, bev=bev, positional=positional, cameras=("front", "wrist"),
                        depth_cameras=("front",), view_size=(32, 32), patch=8, bev_patch=8, channels=(8, 16), width=32,
-                       heads=2, layers=1, chunk_steps=4, tasks=("lift the red cube", "stack the cubes"))
+                       heads=2, layers=1, chunk_steps=4, tasks=("lift the red cube", "stack the cubes"), fusion_latents=latents)
     model = FlowPolicy(cfg)
     n = 3
     batch = _batch(n, R=32)
@@ -130,6 +130,30 @@ def test_the_token_encoder_variants(views, bev, positional):
     assert ("bev_vertex" in used) == bev and ("front.rgb" in used) == views
     assert ("wrist.K" in used) == (views and positional == "3d")
     assert model.sample(batch).shape == (n, 4, 20)
+
+
+def test_the_patch_stem_is_the_strided_convolution():
+    from dexbev.policy.encoders import PatchStem
+
+    stem = PatchStem(3, 8, 4)
+    x = torch.randn(2, 3, 16, 12)
+    expected = torch.nn.functional.conv2d(x, stem.weight, stem.bias, stride=4)
+    torch.testing.assert_close(stem(x), expected, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("latents", [0, 3])
+def test_the_fusion_reads_image_tokens_as_a_set(latents):
+    """Image tokens carry their position only in their (3D) embedding: the fused readout does not depend on
+    their order, and does depend on their content, with full self-attention and with latent cross-attention."""
+    from dexbev.policy.encoders import Fusion
+
+    torch.manual_seed(0)
+    fusion = Fusion(16, 2, 2, latents).eval()
+    queries, images = torch.randn(2, 3, 16), torch.randn(2, 10, 16)
+    out = fusion(queries, images)
+    torch.testing.assert_close(fusion(queries, images[:, torch.randperm(10)]), out, atol=1e-5, rtol=1e-5)
+    assert (fusion(queries, images + torch.randn(2, 10, 16)) - out).abs().max() > 1e-3
+    assert out.shape == (2, 16)
 
 
 def test_change_frame_is_the_pose_composition():

@@ -11,5 +11,3 @@ defaults:
 name: result_ablation_2d
 datasets: [sim_lift_panda_100, sim_lift_ur5e_100]
 automation: on_demand                        # an hour of CPU: trained when asked, not on every data change
-train:
-  steps: 6000                               # what 45 minutes of one core fit (benchmarks/policy.py)

@@ -13,5 +13,3 @@ datasets: [sim_lift_panda_100, sim_lift_ur5e_100]
 automation: on_demand                        # an hour of CPU: trained when asked, not on every data change
 model:
   bev_patch: 8                               # 128² BEV over 0.6 m -> 16x16 tokens of 3.75 cm
-train:
-  steps: 3200                               # what 45 minutes of one core fit (benchmarks/policy.py)

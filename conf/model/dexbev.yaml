@@ -13,6 +13,9 @@ bev_patch: 16              # 224² BEV -> 14x14 tokens
 width: 128
 heads: 4
 layers: 2
+# 16 latent tokens read the ~400 view and BEV tokens by cross-attention, then self-attention among them:
+# 3.5x faster per training step on one core than self-attention over all tokens (docs/policy.md).
+fusion_latents: 16
 spectrum_depths: 16
 spectrum_range: [0.2, 2.5]
 flow_steps: 10

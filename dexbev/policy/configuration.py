@@ -63,6 +63,11 @@ class PolicyConfig:
     #: The fusion transformer.
     heads: int = 4
     layers: int = 2
+    #: 0: every layer is self-attention over all tokens (cost grows with the square of the ~400 view and BEV
+    #: tokens); N > 0: N learned latent tokens join the readout, proprioception, language and prompt tokens, read
+    #: the view and BEV tokens by one cross-attention, then pass the ``layers`` of self-attention among themselves
+    #: (Perceiver-style; linear in the image tokens).
+    fusion_latents: int = 0
     #: The instructions of the training set (their words are the language token's vocabulary).
     tasks: tuple[str, ...] = ()
     #: The RoI the 3D coordinates are normalised to, [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]] in the BEV frame

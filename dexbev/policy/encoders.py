@@ -113,12 +113,14 @@ def ray_points(K: torch.Tensor, T_bev_cam: torch.Tensor, pixels: torch.Tensor, d
     return T_bev_cam[:, None, None, :3, 3] + rays[:, :, None, :] * depths[None, None, :, None]
 
 
-def _patch_mean(x: torch.Tensor, valid: torch.Tensor, patch: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean of (B, C, H, W) ``x`` over its valid pixels in each patch, and the valid fraction (B, 1, h, w)."""
-    w = valid.float()
-    total = nn.functional.avg_pool2d(torch.where(valid, x, torch.zeros_like(x)), patch) * patch * patch
-    count = nn.functional.avg_pool2d(w, patch) * patch * patch
-    return total / count.clamp_min(1.0), count / (patch * patch)
+def _patch_mean(vertex: torch.Tensor, patch: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean of a (B, H, W, 3) vertex map (NaN where empty) over the valid pixels of each patch, (B, 3, h, w),
+    and the valid fraction (B, 1, h, w). A pixel is empty in all three coordinates or in none."""
+    v = vertex.float().permute(0, 3, 1, 2)
+    valid = torch.isfinite(v[:, :1])
+    total = nn.functional.avg_pool2d(torch.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0), patch)
+    frac = nn.functional.avg_pool2d(valid.to(v.dtype), patch)
+    return total / frac.clamp_min(0.5 / (patch * patch)), frac
 
 
 class PositionalEmbedding3D(nn.Module):
@@ -136,9 +138,7 @@ class PositionalEmbedding3D(nn.Module):
 
     def from_vertex(self, vertex: torch.Tensor, bounds: torch.Tensor, patch: int) -> torch.Tensor:
         """(B, H, W, 3) BEV-frame vertex map (NaN where empty) -> (B, d, H/patch, W/patch)."""
-        v = vertex.float().permute(0, 3, 1, 2)
-        valid = torch.isfinite(v).all(dim=1, keepdim=True)
-        mean, frac = _patch_mean(torch.nan_to_num(v), valid.expand_as(v), patch)
+        mean, frac = _patch_mean(vertex, patch)
         norm = normalise_to_roi(mean.permute(0, 2, 3, 1), bounds).permute(0, 3, 1, 2)
         return self.vertex_mlp(torch.cat([norm * (frac > 0), frac[:, :1]], dim=1))
 
@@ -153,9 +153,25 @@ class PositionalEmbedding3D(nn.Module):
         return self.spectrum_mlp(x.reshape(B, h, w, -1).permute(0, 3, 1, 2))
 
 
+class PatchStem(nn.Conv2d):
+    """A patch embedding: a convolution whose kernel is its stride, computed as one matrix product over the
+    non-overlapping patches (the same result; oneDNN's large-kernel convolution backward is several times slower)."""
+
+    def __init__(self, c_in: int, c_out: int, patch: int):
+        super().__init__(c_in, c_out, patch, stride=patch)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        B, C, H, W = x.shape
+        p = self.kernel_size[0]
+        h, w = H // p, W // p
+        patches = x[:, :, :h * p, :w * p].reshape(B, C, h, p, w, p).permute(0, 2, 4, 1, 3, 5).reshape(B, h, w, C * p * p)
+        out = nn.functional.linear(patches, self.weight.reshape(self.out_channels, -1), self.bias)
+        return out.permute(0, 3, 1, 2)
+
+
 def _image_backbone(channels: tuple[int, ...], patch: int) -> nn.Sequential:
     """A small CNN from scratch: a patch stem, then stride-1 residual-free conv blocks (CPU-sized)."""
-    layers = [nn.Conv2d(3, channels[0], patch, stride=patch), nn.GroupNorm(4, channels[0]), nn.SiLU()]
+    layers = [PatchStem(3, channels[0], patch), nn.GroupNorm(4, channels[0]), nn.SiLU()]
     for c_in, c_out in zip(channels[:-1], channels[1:]):
         layers += [nn.Conv2d(c_in, c_out, 3, padding=1), nn.GroupNorm(4, c_out), nn.SiLU()]
     return nn.Sequential(*layers)
@@ -182,6 +198,48 @@ def _resnet18_backbone(stride: int, weights: str | None) -> tuple[nn.Sequential,
                              f"unexpected {unexpected[:4]})")
     stages = [net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2] + ([net.layer3] if stride == 16 else [])
     return nn.Sequential(*stages), 128 if stride == 8 else 256
+
+
+class CrossAttention(nn.Module):
+    """Pre-norm cross-attention with a residual: query tokens read from context tokens."""
+
+    def __init__(self, d: int, heads: int):
+        super().__init__()
+        self.norm_query, self.norm_context = nn.LayerNorm(d), nn.LayerNorm(d)
+        self.attention = nn.MultiheadAttention(d, heads, batch_first=True)
+
+    def forward(self, query: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        c = self.norm_context(context)
+        return query + self.attention(self.norm_query(query), c, c, need_weights=False)[0]
+
+
+class Fusion(nn.Module):
+    """The fusion transformer over the query tokens (readout first) and the image tokens -> the fused readout.
+
+    With ``latents`` = 0 each layer is self-attention over all tokens together. With ``latents`` > 0 that many
+    learned tokens join the queries, which read the image tokens by cross-attention once, then pass through the
+    self-attention layers among themselves (Perceiver-style), so the cost is linear in the image tokens.
+    """
+
+    def __init__(self, d: int, heads: int, layers: int, latents: int):
+        super().__init__()
+        def block():
+            return nn.TransformerEncoderLayer(d, heads, 2 * d, dropout=0.0, batch_first=True, norm_first=True)
+        self.latents = nn.Parameter(0.02 * torch.randn(1, latents, d)) if latents else None
+        self.cross = CrossAttention(d, heads) if latents else None
+        self.layers = nn.ModuleList(block() for _ in range(layers))
+        self.norm = nn.LayerNorm(d)
+
+    def forward(self, queries: torch.Tensor, images: torch.Tensor) -> torch.Tensor:
+        if self.latents is None:
+            x = torch.cat([queries, images], dim=1)
+            for layer in self.layers:
+                x = layer(x)
+        else:
+            x = self.cross(torch.cat([queries, self.latents.expand(queries.shape[0], -1, -1)], dim=1), images)
+            for layer in self.layers:
+                x = layer(x)
+        return self.norm(x[:, 0])
 
 
 #: ImageNet statistics, which a pretrained torchvision backbone expects its input in.
@@ -232,9 +290,7 @@ class TokenEncoder(nn.Module):
         self.words = nn.EmbeddingBag(len(vocabulary) + 1, d, mode="mean", padding_idx=0)
         self.register_buffer("task_words", task_word_ids(cfg.tasks, vocabulary))
         self.readout = nn.Parameter(torch.zeros(1, 1, d))
-        layer = nn.TransformerEncoderLayer(d, cfg.heads, 2 * d, dropout=0.0, batch_first=True, norm_first=True)
-        self.fusion = nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)
-        self.norm = nn.LayerNorm(d)
+        self.fusion = Fusion(d, cfg.heads, cfg.layers, cfg.fusion_latents)
         self.register_buffer("bounds", torch.tensor(cfg.roi_bounds, dtype=torch.float32))
         self.register_buffer("depths", torch.from_numpy(lid_depths(*cfg.spectrum_range, cfg.spectrum_depths)).float())
 
@@ -261,10 +317,11 @@ class TokenEncoder(nn.Module):
     def forward(self, obs: dict) -> torch.Tensor:
         cfg = self.cfg
         B = obs["proprio"].shape[0]
-        tokens = [self.readout.expand(B, -1, -1), self.proprio(obs["proprio"].float())[:, None],
-                  self.words(self.task_words[obs["task_id"].long()])[:, None]]
+        queries = [self.readout.expand(B, -1, -1), self.proprio(obs["proprio"].float())[:, None],
+                   self.words(self.task_words[obs["task_id"].long()])[:, None]]
         if self.prompts is not None:
-            tokens.append(self.prompts[obs["embodiment_id"].long()])
+            queries.append(self.prompts[obs["embodiment_id"].long()])
+        tokens = []
         if self.use_views:
             for i, cam in enumerate(cfg.cameras):
                 rgb = self._rgb(obs[f"{cam}.rgb"])
@@ -283,8 +340,7 @@ class TokenEncoder(nn.Module):
             if self.pe is not None:
                 f = f + self.pe.from_vertex(obs["bev_vertex"], self.bounds, cfg.bev_patch)
             tokens.append(self._tokens(f) + self.bev_embed)
-        x = self.fusion(torch.cat(tokens, dim=1))
-        return self.norm(x[:, 0])
+        return self.fusion(torch.cat(queries, dim=1), torch.cat(tokens, dim=1))
 
 
 ENCODER_CLASSES = {"bev": BevEncoder, "state": StateEncoder, "dexbev": TokenEncoder}
