@@ -1,7 +1,7 @@
 # Training of the result experiments (conf/experiment/result_*.yaml) on one CPU core, within the issue's
 # budget of one hour of CPU per model: `max_minutes` caps the run and, if `steps` would not fit, the
 # cosine schedule is shortened to the budget after timing the first steps (dexbev/train.py).
-steps: 6000               # the same for every result model; each fits 45 minutes of one core (benchmarks/policy.py)
+steps: 6000               # the same for every result model (benchmarks/policy.py: about 0.2-0.45 s a step on one core)
 batch_size: 32
 lr: 3.0e-4
 weight_decay: 1.0e-4
