@@ -233,12 +233,10 @@ class Fusion(nn.Module):
     def forward(self, queries: torch.Tensor, images: torch.Tensor) -> torch.Tensor:
         if self.latents is None:
             x = torch.cat([queries, images], dim=1)
-            for layer in self.layers:
-                x = layer(x)
         else:
             x = self.cross(torch.cat([queries, self.latents.expand(queries.shape[0], -1, -1)], dim=1), images)
-            for layer in self.layers:
-                x = layer(x)
+        for layer in self.layers:
+            x = layer(x)
         return self.norm(x[:, 0])
 
 
