@@ -36,16 +36,14 @@ def _difference(name: str, live: np.ndarray, cached: np.ndarray) -> dict:
             "max_abs": float(diff.max()) if diff.size else 0.0, "mean_abs": float(diff.mean()) if diff.size else 0.0}
 
 
-def probe_model(index: dict, tasks: list[str]):
+def probe_model(index: dict):
     """An untrained token policy that reads every input the cache has (its weights are never used)."""
-    from dexbev.policy import FlowPolicy, PolicyConfig
+    from omegaconf import OmegaConf
 
-    cameras = index["cameras"]
-    half = float(index["grid"]["extent"]) / 2
-    cfg = PolicyConfig(encoder="dexbev", cameras=tuple(cameras), depth_cameras=tuple(c for c, s in cameras.items() if s["depth"]),
-                       view_size=tuple(next(iter(cameras.values()))["size"]), tasks=tuple(tasks), n_tasks=len(tasks),
-                       roi_bounds=((-half, half), (-half, half), (float(index["grid"]["z_min"]), float(index["grid"]["z_max"]))))
-    return FlowPolicy(cfg).eval()
+    from dexbev.policy import FlowPolicy
+    from dexbev.train import policy_config
+
+    return FlowPolicy(policy_config(OmegaConf.create({"model": {"encoder": "dexbev"}}), [index])).eval()
 
 
 def check_inputs(aligned_root: str | Path, cache_root: str | Path, episodes: int = 5, checkpoint: str | Path | None = None,
@@ -66,7 +64,8 @@ def check_inputs(aligned_root: str | Path, cache_root: str | Path, episodes: int
         model, state = load_policy(checkpoint)
         tasks, grid = state["tasks"], state["grid"]
     else:
-        model, tasks, grid = probe_model(index, index["tasks"]), index["tasks"], index["grid"]
+        model = probe_model(index)
+        tasks, grid = list(model.cfg.tasks), index["grid"]
     fields, bev_vertex, embodiment = training_fields(model)
     dataset = BevCacheDataset([cache_root], fields=fields, bev_vertex=bev_vertex, embodiment=embodiment)
     starts = np.concatenate([[0], np.cumsum([s["samples"] for s in index["shards"]])])
