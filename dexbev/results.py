@@ -9,6 +9,7 @@ single writer; only ``refresh_views`` opens the database for writing. Query it f
 
     duckdb outputs/store/results/results.duckdb "SELECT * FROM sim_evaluation"
     python -c "import duckdb; print(duckdb.connect('outputs/store/results/results.duckdb', read_only=True).sql('FROM datasets'))"
+    python -m dexbev.results outputs/result/results/results.duckdb [--like 'result_%']    # the success grid, markdown
 """
 
 from __future__ import annotations
@@ -109,3 +110,36 @@ def format_table(columns: list[str], rows: list[tuple]) -> str:
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def success_grid(db_file: str | Path, like: str = "%", conditions=("official", "camera", "layout", "camera+layout")) -> str:
+    """The markdown table of ``sim_success``: one row per experiment x robot (experiments matching the SQL
+    pattern ``like``), one column per condition, each cell "k/n = p% [lo, hi]" (Wilson 95%), "–" if not run."""
+    cells = ", ".join(
+        f"max(CASE WHEN condition = ? THEN successes || '/' || episodes || ' = ' || round(success_pct)::INT || '% [' "
+        f"|| (wilson_lo_pct + 0.0) || ', ' || wilson_hi_pct || ']' END)" for _ in conditions)  # + 0.0: no "-0.0"
+    import duckdb
+
+    with duckdb.connect(str(db_file), read_only=True) as con:
+        rows = con.execute(f"SELECT experiment, robot, {cells} FROM sim_success WHERE experiment LIKE ? GROUP BY ALL ORDER BY ALL",
+                           [*conditions, like]).fetchall()
+    lines = ["| experiment | robot | " + " | ".join(conditions) + " |", "|---|---|" + "---:|" * len(conditions)]
+    lines += ["| " + " | ".join("–" if v is None else str(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Print the success grid (experiment x robot x condition) of a results file.")
+    parser.add_argument("db_file", type=Path)
+    parser.add_argument("--like", default="%", help="SQL LIKE pattern on the experiment name, e.g. 'result_%%'")
+    args = parser.parse_args(argv)
+    if not args.db_file.is_file():
+        parser.error(f"{args.db_file}: no such results file (materialise results_db, or run an evaluation first)")
+    print(success_grid(args.db_file, args.like))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

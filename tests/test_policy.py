@@ -55,6 +55,7 @@ def test_the_state_encoder_needs_object_state():
 
 
 def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_storage, tmp_path):
+    from dexbev.chunk_fit import fit_by_phase
     from dexbev.config import load_experiment_config
     from dexbev.evaluate import PolicyChunks, bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
@@ -66,6 +67,10 @@ def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_
     result = train(exp, [storage / "cache" / "sim_lift_panda"], tmp_path, progress=False)
     model, state = load_policy(result["checkpoint"])
     assert state["weights"] == "ema" and state["objects"] == ["cube"] and np.isfinite(result["final_loss"])
+    # the chunk-fit diagnostic on the same checkpoint: all samples, then the distance bins
+    rows = fit_by_phase(result["checkpoint"], storage / "cache" / "sim_lift_panda", samples=24, batch_size=8)
+    assert rows[0]["tcp_to_object"] == "all" and rows[0]["samples"] == 24 == sum(r["samples"] for r in rows[1:])
+    np.testing.assert_allclose(rows[0]["position_m"], sum(r["position_m"] * r["samples"] for r in rows[1:] if r["samples"]) / 24)
     bev = dict(out["aligned"].info.bev)
     with BenchmarkEnv("lift", "panda") as env:
         obs = env.reset(1000, "official", render=False)
@@ -107,10 +112,11 @@ def test_the_vertex_embedding_input_is_the_patch_mean_of_valid_vertices():
     assert float(frac[0, 0, 0, 0]) == pytest.approx(1 - 6 / 16)
 
 
-@pytest.mark.parametrize("views, bev, positional, latents",
-                         [(True, True, "3d", 0), (True, True, "3d", 4), (False, True, "3d", 4), (True, False, "2d", 4)])
-def test_the_token_encoder_variants(views, bev, positional, latents):
-    cfg = PolicyConfig(encoder="dexbev", views=views, bev=bev, positional=positional, cameras=("front", "wrist"),
+@pytest.mark.parametrize("views, bev, positional, latents, per_branch",
+                         [(True, True, "3d", 0, False), (True, True, "3d", 4, False), (True, True, "3d", 4, True),
+                          (False, True, "3d", 4, True), (True, False, "2d", 4, True)])
+def test_the_token_encoder_variants(views, bev, positional, latents, per_branch):
+    cfg = PolicyConfig(encoder="dexbev", views=views, bev=bev, positional=positional, cameras=("front", "wrist"), fusion_per_branch=per_branch,
                        depth_cameras=("front",), view_size=(32, 32), patch=8, bev_patch=8, channels=(8, 16), width=32,
                        heads=2, layers=1, chunk_steps=4, tasks=("lift the red cube", "stack the cubes"), fusion_latents=latents)
     model = FlowPolicy(cfg)
@@ -129,6 +135,8 @@ def test_the_token_encoder_variants(views, bev, positional, latents):
     used = {k for k in model.inputs}
     assert ("bev_vertex" in used) == bev and ("front.rgb" in used) == views
     assert ("wrist.K" in used) == (views and positional == "3d")
+    assert (model.encoder.view_pe_2d is not None) == (views and positional == "2d")
+    assert (model.encoder.fusion.cross_rest is not None) == (views and bev and latents > 0 and per_branch)
     assert model.sample(batch).shape == (n, 4, 20)
 
 
@@ -141,19 +149,27 @@ def test_the_patch_stem_is_the_strided_convolution():
     torch.testing.assert_close(stem(x), expected, atol=1e-5, rtol=1e-5)
 
 
-@pytest.mark.parametrize("latents", [0, 3])
-def test_the_fusion_reads_image_tokens_as_a_set(latents):
+@pytest.mark.parametrize("latents, groups", [(0, 1), (3, 1), (3, 2)])
+def test_the_fusion_reads_image_tokens_as_a_set(latents, groups):
     """Image tokens carry their position only in their (3D) embedding: the fused readout does not depend on
-    their order, and does depend on their content, with full self-attention and with latent cross-attention."""
+    their order within a group, and does depend on every group's content, with full self-attention, with
+    latent cross-attention, and with one cross-attention per group (views, BEV)."""
     from dexbev.policy.encoders import Fusion
 
     torch.manual_seed(0)
-    fusion = Fusion(16, 2, 2, latents).eval()
-    queries, images = torch.randn(2, 3, 16), torch.randn(2, 10, 16)
+    fusion = Fusion(16, 2, 2, latents, groups=groups).eval()
+    queries = torch.randn(2, 3, 16)
+    images = [torch.randn(2, 10, 16), torch.randn(2, 6, 16)][:groups]
     out = fusion(queries, images)
-    torch.testing.assert_close(fusion(queries, images[:, torch.randperm(10)]), out, atol=1e-5, rtol=1e-5)
-    assert (fusion(queries, images + torch.randn(2, 10, 16)) - out).abs().max() > 1e-3
+    shuffled = [g[:, torch.randperm(g.shape[1])] for g in images]
+    torch.testing.assert_close(fusion(queries, shuffled), out, atol=1e-5, rtol=1e-5)
+    for i in range(groups):
+        changed = [g + torch.randn_like(g) if j == i else g for j, g in enumerate(images)]
+        assert (fusion(queries, changed) - out).abs().max() > 1e-3
     assert out.shape == (2, 16)
+    if groups > 1:
+        with pytest.raises(ValueError, match="2 cross-attentions, got 1"):
+            fusion(queries, images[:1])
 
 
 def test_change_frame_is_the_pose_composition():

@@ -3,7 +3,7 @@
 import duckdb
 import pytest
 
-from dexbev.results import format_table, query, refresh_views, write_rows
+from dexbev.results import format_table, query, refresh_views, success_grid, write_rows
 
 
 def test_views_over_partitions_and_an_empty_fixed_table(tmp_path):
@@ -47,3 +47,7 @@ def test_success_view_has_wilson_intervals(tmp_path):
     lo, hi = wilson(36, 50)
     assert got[1][:3] == ("official", 36, 72.0) and got[1][3] == pytest.approx(lo, abs=0.05) and got[1][4] == pytest.approx(hi, abs=0.05)
     assert (round(lo, 1), round(hi, 1)) == (58.3, 82.5)
+    grid = success_grid(tmp_path / "results.duckdb").splitlines()
+    assert grid[0] == "| experiment | robot | official | camera | layout | camera+layout |"
+    assert grid[2] == "| e | panda | 36/50 = 72% [58.3, 82.5] | – | 0/20 = 0% [0.0, 16.1] | – |"
+    assert len(success_grid(tmp_path / "results.duckdb", like="result_%").splitlines()) == 2  # the header only

@@ -13,3 +13,9 @@ datasets: [sim_lift_panda_100, sim_lift_ur5e_100]
 automation: on_demand                        # an hour of CPU: trained when asked, not on every data change
 model:
   bev_patch: 8                               # 128² BEV over 0.6 m -> 16x16 tokens of 3.75 cm
+  # Run 3: the latents read the view tokens and the BEV tokens by one cross-attention each, so the 256 BEV
+  # tokens do not dilute the 128 view tokens' softmax (docs/results.md, probes: without the BEV branch the
+  # same model fits like the 2D ablation).
+  fusion_per_branch: true
+train:
+  max_minutes: 55                            # alone on 2 cores (OMP_NUM_THREADS=2) its 6000 steps take ~46 min

@@ -68,6 +68,9 @@ class PolicyConfig:
     #: the view and BEV tokens by one cross-attention, then pass the ``layers`` of self-attention among themselves
     #: (Perceiver-style; linear in the image tokens).
     fusion_latents: int = 0
+    #: With latents, views and BEV: one cross-attention per branch, views then BEV, instead of one over both, so
+    #: each branch has its own softmax (the BEV's 256 mostly-table tokens do not dilute the views' attention).
+    fusion_per_branch: bool = False
     #: The instructions of the training set (their words are the language token's vocabulary).
     tasks: tuple[str, ...] = ()
     #: The RoI the 3D coordinates are normalised to, [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]] in the BEV frame

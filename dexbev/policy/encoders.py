@@ -221,20 +221,29 @@ class Fusion(nn.Module):
     self-attention layers among themselves (Perceiver-style), so the cost is linear in the image tokens.
     """
 
-    def __init__(self, d: int, heads: int, layers: int, latents: int):
+    def __init__(self, d: int, heads: int, layers: int, latents: int, groups: int = 1):
         super().__init__()
         def block():
             return nn.TransformerEncoderLayer(d, heads, 2 * d, dropout=0.0, batch_first=True, norm_first=True)
         self.latents = nn.Parameter(0.02 * torch.randn(1, latents, d)) if latents else None
         self.cross = CrossAttention(d, heads) if latents else None
+        # With several groups of image tokens, one cross-attention per group, in turn (group 0 reads through ``cross``).
+        self.cross_rest = nn.ModuleList(CrossAttention(d, heads) for _ in range(groups - 1)) if latents and groups > 1 else None
         self.layers = nn.ModuleList(block() for _ in range(layers))
         self.norm = nn.LayerNorm(d)
 
-    def forward(self, queries: torch.Tensor, images: torch.Tensor) -> torch.Tensor:
+    def forward(self, queries: torch.Tensor, images: list[torch.Tensor]) -> torch.Tensor:
+        """``queries`` (B, Q, d) and the image tokens as one or more groups of (B, N_i, d)."""
         if self.latents is None:
-            x = torch.cat([queries, images], dim=1)
+            x = torch.cat([queries, *images], dim=1)
+        elif self.cross_rest is None:
+            x = self.cross(torch.cat([queries, self.latents.expand(queries.shape[0], -1, -1)], dim=1), torch.cat(images, dim=1))
         else:
-            x = self.cross(torch.cat([queries, self.latents.expand(queries.shape[0], -1, -1)], dim=1), images)
+            if len(images) != 1 + len(self.cross_rest):
+                raise ValueError(f"the fusion has {1 + len(self.cross_rest)} cross-attentions, got {len(images)} token groups")
+            x = torch.cat([queries, self.latents.expand(queries.shape[0], -1, -1)], dim=1)
+            for cross, group in zip([self.cross, *self.cross_rest], images):
+                x = cross(x, group)
         for layer in self.layers:
             x = layer(x)
         return self.norm(x[:, 0])
@@ -288,7 +297,8 @@ class TokenEncoder(nn.Module):
         self.words = nn.EmbeddingBag(len(vocabulary) + 1, d, mode="mean", padding_idx=0)
         self.register_buffer("task_words", task_word_ids(cfg.tasks, vocabulary))
         self.readout = nn.Parameter(torch.zeros(1, 1, d))
-        self.fusion = Fusion(d, cfg.heads, cfg.layers, cfg.fusion_latents)
+        per_branch = cfg.fusion_per_branch and self.use_views and self.use_bev
+        self.fusion = Fusion(d, cfg.heads, cfg.layers, cfg.fusion_latents, groups=2 if per_branch else 1)
         self.register_buffer("bounds", torch.tensor(cfg.roi_bounds, dtype=torch.float32))
         self.register_buffer("depths", torch.from_numpy(lid_depths(*cfg.spectrum_range, cfg.spectrum_depths)).float())
 
@@ -319,7 +329,7 @@ class TokenEncoder(nn.Module):
                    self.words(self.task_words[obs["task_id"].long()])[:, None]]
         if self.prompts is not None:
             queries.append(self.prompts[obs["embodiment_id"].long()])
-        tokens = []
+        views, bev = [], []
         if self.use_views:
             for i, cam in enumerate(cfg.cameras):
                 rgb = self._rgb(obs[f"{cam}.rgb"])
@@ -332,13 +342,14 @@ class TokenEncoder(nn.Module):
                                                       self.depths, self.bounds)
                 elif self.view_pe_2d is not None:
                     f = f + self.view_pe_2d[i]
-                tokens.append(self._tokens(f) + self.camera_embed[i])
+                views.append(self._tokens(f) + self.camera_embed[i])
         if self.use_bev:
             f = self.to_token(self.bev_backbone(self._rgb(obs["bev_rgb"])))
             if self.pe is not None:
                 f = f + self.pe.from_vertex(obs["bev_vertex"], self.bounds, cfg.bev_patch)
-            tokens.append(self._tokens(f) + self.bev_embed)
-        return self.fusion(torch.cat(queries, dim=1), torch.cat(tokens, dim=1))
+            bev.append(self._tokens(f) + self.bev_embed)
+        groups = [torch.cat(views, dim=1), bev[0]] if self.fusion.cross_rest is not None else [torch.cat(views + bev, dim=1)]
+        return self.fusion(torch.cat(queries, dim=1), groups)
 
 
 ENCODER_CLASSES = {"bev": BevEncoder, "state": StateEncoder, "dexbev": TokenEncoder}

@@ -9,7 +9,7 @@ import torch
 from dexbev.layout import ARM_DIM, ARM_SLOTS
 
 
-def _rot6d_to_matrix(r6: torch.Tensor) -> torch.Tensor:
+def rot6d_to_matrix(r6: torch.Tensor) -> torch.Tensor:
     """(..., 6) ``[r11, r21, r31, r12, r22, r32]`` -> (..., 3, 3) by Gram-Schmidt (DESIGN.md §3)."""
     a, b = r6[..., :3], r6[..., 3:6]
     x = a / a.norm(dim=-1, keepdim=True).clamp_min(1e-9)
@@ -25,7 +25,7 @@ def change_frame(state: torch.Tensor, T_new_old: torch.Tensor) -> torch.Tensor:
     s = state.reshape(shape[0], -1, ARM_SLOTS, ARM_DIM)
     R, t = T_new_old[:, None, None, :3, :3], T_new_old[:, None, None, :3, 3]
     p = (R @ s[..., :3, None])[..., 0] + t
-    rot = R @ _rot6d_to_matrix(s[..., 3:9])
+    rot = R @ rot6d_to_matrix(s[..., 3:9])
     r6 = torch.cat([rot[..., :, 0], rot[..., :, 1]], dim=-1)
     return torch.cat([p, r6, s[..., 9:]], dim=-1).reshape(shape)
 

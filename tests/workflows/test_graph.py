@@ -11,6 +11,8 @@ from workflows.definitions import build_definitions
 from assets.resources import Hydra, Storage
 
 RESULT_MODELS = ("dexbev", "dexbev_bev", "ablation_2d", "state")
+#: The result experiments and the single-change probes of docs/results.md.
+RESULT_EXPERIMENTS = (*(f"result_{m}" for m in RESULT_MODELS), "probe_dexbev_no_bev", "probe_ablation_bev_frame")
 EXPECTED_DEPS = {
     "dataset_config": set(),
     "raw_episodes": {"dataset_config"},
@@ -20,12 +22,12 @@ EXPECTED_DEPS = {
     "sim_evaluation/demo": {"training_run/demo"},
     "training_run/ladder_state": {"bev_cache"},
     "sim_evaluation/ladder_state": {"training_run/ladder_state"},
-    **{f"training_run/result_{m}": {"bev_cache"} for m in RESULT_MODELS},
-    **{f"sim_evaluation/result_{m}": {f"training_run/result_{m}"} for m in RESULT_MODELS},
+    **{f"training_run/{e}": {"bev_cache"} for e in RESULT_EXPERIMENTS},
+    **{f"sim_evaluation/{e}": {f"training_run/{e}"} for e in RESULT_EXPERIMENTS},
     "real_robot_results": set(),
     "results_db": {"aligned_episodes", "bev_cache", "real_robot_results", "training_run/demo", "sim_evaluation/demo",
                    "training_run/ladder_state", "sim_evaluation/ladder_state",
-                   *(f"{stage}/result_{m}" for m in RESULT_MODELS for stage in ("training_run", "sim_evaluation"))},
+                   *(f"{stage}/{e}" for e in RESULT_EXPERIMENTS for stage in ("training_run", "sim_evaluation"))},
     "tabletop_demo_bev": set(),
 }
 
@@ -57,7 +59,7 @@ def test_select_syntax_names_the_chain(tmp_path):
     downstream = dg.AssetSelection.from_string("key:bev_cache+").resolve(graph)
     assert {k.to_user_string() for k in downstream} == {"bev_cache", "training_run/demo", "sim_evaluation/demo", "results_db",
                                                         "training_run/ladder_state", "sim_evaluation/ladder_state",
-                                                        *(f"{s}/result_{m}" for m in RESULT_MODELS
+                                                        *(f"{s}/{e}" for e in RESULT_EXPERIMENTS
                                                           for s in ("training_run", "sim_evaluation"))}
 
 
