@@ -6,8 +6,9 @@ For evenly spaced samples of each dataset's BEV cache, the policy samples a chun
 cached inputs (no simulator), and the first ``--steps`` actions (those evaluation executes before it
 replans) are compared with the demo's: the TCP position error, the geodesic rotation error and the
 gripper error, per arm in use. The rows are binned by the distance from the TCP to the first object,
-so a policy that reaches the cube but misplaces the grasp shows up in the near bins. The closed-loop
-success in ``docs/results.md`` ranks with these errors; the loss does not.
+so a policy that reaches the cube but misplaces the grasp shows up in the near bins. A bad fit here
+predicts closed-loop failure, as the loss does not; a good one is not enough, since the samples follow
+the demos' own states, not the ones the policy drives itself into (``docs/results.md``).
 """
 
 from __future__ import annotations
