@@ -100,8 +100,10 @@ def policy_controller(model, tasks, bev: dict, env, spacing: float, replan_steps
 
 
 def run_episodes(checkpoint: str, task: str, robot: str, condition: str, seeds: list[int], bev: dict,
-                 image_size: tuple[int, int] | None, replan_steps: int, control: dict | None = None) -> list[dict]:
-    """One worker's share: ``seeds`` episodes of one robot under one condition (picklable arguments only)."""
+                 image_size: tuple[int, int] | None, replan_steps: int, control: dict | None = None,
+                 on_episode=None) -> list[dict]:
+    """One worker's share: ``seeds`` episodes of one robot under one condition (picklable arguments only;
+    ``on_episode()``, in-process only, is called after each episode, for a progress bar)."""
     from dexbev.sim.benchmark import BenchmarkEnv, rollout
     from dexbev.train import load_policy
 
@@ -116,7 +118,10 @@ def run_episodes(checkpoint: str, task: str, robot: str, condition: str, seeds: 
             result = rollout(controller, task, robot, condition, int(seed), env=env)
             rows.append({"robot": robot, "task": task, "condition": condition, "seed": int(seed), "success": bool(result.success),
                          "steps": int(result.steps), "seconds": time.perf_counter() - start, "checkpoint": str(checkpoint),
-                         "checkpoint_steps": int(state["steps"])})
+                         "checkpoint_steps": int(state["steps"]), "min_tcp_object_m": result.min_tcp_object_m,
+                         "max_object_lift_m": result.max_object_lift_m})
+            if on_episode is not None:
+                on_episode()
     return rows
 
 
@@ -153,9 +158,8 @@ def evaluate(exp: DictConfig, checkpoint: str, condition: str, progress: bool = 
     bar = tqdm(total=sum(len(j[0][4]) for j in jobs), desc=f"eval {exp.name} {condition}", unit="episode", disable=not progress)
     if workers == 1:
         for args, dataset in jobs:
-            for row in run_episodes(*args):
+            for row in run_episodes(*args, on_episode=lambda: bar.update(1)):
                 rows.append({"experiment": str(exp.name), "dataset": dataset, **row})
-                bar.update(1)
     else:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
             futures = {pool.submit(run_episodes, *args): dataset for args, dataset in jobs}

@@ -128,16 +128,48 @@ def success_grid(db_file: str | Path, like: str = "%", conditions=("official", "
     return "\n".join(lines)
 
 
+#: Columns of ``failure_modes``: where a failed episode failed, from its outcome columns (``OutcomeTracker``).
+FAILURE_MODES = ("missed_reach", "missed_grasp", "lifted_not_held", "no_outcome")
+
+
+def failure_modes(db_file: str | Path, like: str = "%", reach_m: float = 0.03, lift_m: float = 0.01) -> tuple[list[str], list[tuple]]:
+    """Per experiment x robot x condition: episodes, successes, and the failures split by where they failed:
+    the TCP never came within ``reach_m`` of the object (``missed_reach``); it did, but the object never rose
+    ``lift_m`` (``missed_grasp``); it rose but the episode did not succeed (``lifted_not_held``: dropped, or
+    not high enough by the horizon); episodes evaluated before the outcome columns existed (``no_outcome``)."""
+    import duckdb
+
+    with duckdb.connect(str(db_file), read_only=True) as con:
+        columns = {r[0] for r in con.execute("DESCRIBE sim_evaluation").fetchall()}
+        if not {"min_tcp_object_m", "max_object_lift_m"} <= columns:
+            raise ValueError(f"{db_file}: sim_evaluation has no outcome columns (min_tcp_object_m, max_object_lift_m); "
+                             f"evaluate again with this version to record them")
+        rel = con.execute(
+            "SELECT experiment, robot, condition, count(*) AS episodes, sum(success::INT) AS successes, "
+            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m > $reach) AS missed_reach, "
+            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m < $lift) AS missed_grasp, "
+            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m >= $lift) AS lifted_not_held, "
+            "count(*) FILTER (WHERE NOT success AND (min_tcp_object_m IS NULL OR max_object_lift_m IS NULL)) AS no_outcome "
+            "FROM sim_evaluation WHERE experiment LIKE $like GROUP BY ALL ORDER BY ALL",
+            {"reach": reach_m, "lift": lift_m, "like": like})
+        return [d[0] for d in rel.description], rel.fetchall()
+
+
 def main(argv=None) -> int:
     import argparse
 
     parser = argparse.ArgumentParser(description="Print the success grid (experiment x robot x condition) of a results file.")
     parser.add_argument("db_file", type=Path)
     parser.add_argument("--like", default="%", help="SQL LIKE pattern on the experiment name, e.g. 'result_%%'")
+    parser.add_argument("--failures", action="store_true",
+                        help="also print where the failed episodes failed (missed reach / missed grasp / lifted, not held)")
     args = parser.parse_args(argv)
     if not args.db_file.is_file():
         parser.error(f"{args.db_file}: no such results file (materialise results_db, or run an evaluation first)")
     print(success_grid(args.db_file, args.like))
+    if args.failures:
+        print()
+        print(format_table(*failure_modes(args.db_file, args.like)))
     return 0
 
 

@@ -113,6 +113,9 @@ def test_the_scripted_expert_lifts_the_cube(lift):
     assert result.success and result.steps < lift.spec.horizon
     assert result.perturbation["condition"] == "camera+layout" and result.perturbation["base"] is not None
     assert 0.6 <= expert.speed <= 1.6
+    # The outcome columns: the grasp brought the TCP to the cube, whose centre rose past Lift's success height
+    # (4 cm above the table, about 2 cm above its resting centre).
+    assert result.min_tcp_object_m < 0.02 and 0.015 < result.max_object_lift_m < 0.5
 
 
 def test_bad_benchmark_arguments_are_refused(lift):

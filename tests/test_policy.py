@@ -112,12 +112,13 @@ def test_the_vertex_embedding_input_is_the_patch_mean_of_valid_vertices():
     assert float(frac[0, 0, 0, 0]) == pytest.approx(1 - 6 / 16)
 
 
-@pytest.mark.parametrize("views, bev, positional, latents, per_branch",
-                         [(True, True, "3d", 0, False), (True, True, "3d", 4, False), (True, True, "3d", 4, True),
-                          (False, True, "3d", 4, True), (True, False, "2d", 4, True)])
-def test_the_token_encoder_variants(views, bev, positional, latents, per_branch):
+@pytest.mark.parametrize("views, bev, positional, latents, per_branch, backbone",
+                         [(True, True, "3d", 0, False, "cnn"), (True, True, "3d", 4, False, "cnn"), (True, True, "3d", 4, True, "cnn"),
+                          (False, True, "3d", 4, True, "cnn"), (True, False, "2d", 4, True, "cnn"),
+                          (True, True, "3d", 4, True, "strided_cnn")])
+def test_the_token_encoder_variants(views, bev, positional, latents, per_branch, backbone):
     cfg = PolicyConfig(encoder="dexbev", views=views, bev=bev, positional=positional, cameras=("front", "wrist"), fusion_per_branch=per_branch,
-                       depth_cameras=("front",), view_size=(32, 32), patch=8, bev_patch=8, channels=(8, 16), width=32,
+                       depth_cameras=("front",), view_size=(32, 32), patch=8, bev_patch=8, channels=(8, 16), width=32, backbone=backbone,
                        heads=2, layers=1, chunk_steps=4, tasks=("lift the red cube", "stack the cubes"), fusion_latents=latents)
     model = FlowPolicy(cfg)
     n = 3
@@ -147,6 +148,26 @@ def test_the_patch_stem_is_the_strided_convolution():
     x = torch.randn(2, 3, 16, 12)
     expected = torch.nn.functional.conv2d(x, stem.weight, stem.bias, stride=4)
     torch.testing.assert_close(stem(x), expected, atol=1e-5, rtol=1e-5)
+
+
+def test_the_strided_backbone_gives_one_token_per_patch_with_a_wider_receptive_field():
+    """A stem of patch / 2^(n-1) pixels, then n-1 stride-2 3×3 convs: a patch-strided token grid whose tokens
+    see a closed-form window wider than their patch (with the norms, which mix all positions, left out)."""
+    from dexbev.policy.encoders import _strided_backbone
+
+    torch.manual_seed(0)
+    net = _strided_backbone((8, 16, 16), 8)
+    x = torch.randn(1, 3, 32, 32, requires_grad=True)
+    assert net(x).shape == (1, 16, 4, 4)
+    assert net[0].kernel_size == (2, 2) and [m.stride for m in net if isinstance(m, torch.nn.Conv2d)][1:] == [(2, 2)] * 2
+    local = torch.nn.Sequential(*[torch.nn.Identity() if isinstance(m, torch.nn.GroupNorm) else m for m in net])
+    (grad,) = torch.autograd.grad(local(x)[0, :, 1, 1].sum(), x)
+    # token m of a stem-2 + two stride-2 3x3 (padding 1) stages reads pixels 8m-6 .. 8m+7 on each axis
+    expected = torch.zeros(32, 32, dtype=torch.bool)
+    expected[2:16, 2:16] = True
+    assert torch.equal(grad[0].abs().sum(0) > 0, expected)
+    with pytest.raises(ValueError, match="patch 12 is not a multiple of 8"):
+        _strided_backbone((8, 16, 16, 32), 12)
 
 
 @pytest.mark.parametrize("latents, groups", [(0, 1), (3, 1), (3, 2)])

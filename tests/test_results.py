@@ -3,7 +3,7 @@
 import duckdb
 import pytest
 
-from dexbev.results import format_table, query, refresh_views, success_grid, write_rows
+from dexbev.results import failure_modes, format_table, query, refresh_views, success_grid, write_rows
 
 
 def test_views_over_partitions_and_an_empty_fixed_table(tmp_path):
@@ -51,3 +51,24 @@ def test_success_view_has_wilson_intervals(tmp_path):
     assert grid[0] == "| experiment | robot | official | camera | layout | camera+layout |"
     assert grid[2] == "| e | panda | 36/50 = 72% [58.3, 82.5] | – | 0/20 = 0% [0.0, 16.1] | – |"
     assert len(success_grid(tmp_path / "results.duckdb", like="result_%").splitlines()) == 2  # the header only
+
+
+def test_failure_modes_split_the_failures_by_their_outcome(tmp_path):
+    row = {"experiment": "e", "robot": "panda", "condition": "official"}
+    outcomes = [(True, 0.005, 0.08), (False, 0.12, 0.0), (False, 0.031, 0.0), (False, 0.02, 0.002), (False, 0.01, 0.03),
+                (False, 0.008, 0.2)]
+    write_rows(tmp_path, "sim_evaluation", "e__new", [{**row, "success": s, "min_tcp_object_m": d, "max_object_lift_m": z}
+                                                      for s, d, z in outcomes])
+    refresh_views(tmp_path)
+    db = tmp_path / "results.duckdb"
+    with pytest.raises(ValueError, match="no outcome columns"):
+        write_rows(tmp_path / "old", "sim_evaluation", "e__old", [{**row, "success": False}])
+        refresh_views(tmp_path / "old")
+        failure_modes(tmp_path / "old" / "results.duckdb")
+    write_rows(tmp_path, "sim_evaluation", "e__old", [{**row, "condition": "camera", "success": False}])  # before the columns
+    refresh_views(tmp_path)
+    columns, rows = failure_modes(db)
+    assert columns == ["experiment", "robot", "condition", "episodes", "successes", "missed_reach", "missed_grasp",
+                       "lifted_not_held", "no_outcome"]
+    assert rows == [("e", "panda", "camera", 1, 0, 0, 0, 0, 1), ("e", "panda", "official", 6, 1, 2, 1, 2, 0)]
+    assert failure_modes(db, reach_m=0.05)[1][1][5:8] == (1, 2, 2)

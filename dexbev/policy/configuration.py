@@ -6,6 +6,8 @@ from dataclasses import asdict, dataclass, field
 
 #: Observation encoders (``dexbev.policy.encoders``): what the policy sees.
 ENCODERS = ("bev", "state", "dexbev")
+#: Per-view image backbones of the token encoder.
+BACKBONES = ("cnn", "strided_cnn", "resnet18")
 
 
 @dataclass
@@ -50,8 +52,10 @@ class PolicyConfig:
     patch: int = 16
     bev_patch: int = 16
     view_size: tuple[int, int] = (128, 128)
-    #: The per-view image backbone: ``cnn`` (a small CNN from scratch, the CPU default, ``channels``) or
-    #: ``resnet18`` (torchvision's, cut after the stage whose stride is ``patch``: 8 -> layer2, 16 -> layer3).
+    #: The per-view image backbone: ``cnn`` (a small CNN from scratch, the CPU default: a ``patch``-pixel patch
+    #: stem, then stride-1 3×3 convs, ``channels``), ``strided_cnn`` (a patch stem of ``patch / 2^(n-1)`` pixels,
+    #: then stride-2 3×3 convs, n = len(channels)) or ``resnet18`` (torchvision's, cut after the stage whose
+    #: stride is ``patch``: 8 -> layer2, 16 -> layer3).
     #: ``backbone_weights`` is a local file holding a torchvision ResNet-18 ``state_dict`` (nothing downloads);
     #: null trains it from scratch.
     backbone: str = "cnn"
@@ -91,8 +95,8 @@ class PolicyConfig:
             raise ValueError(f"frame must be bev or base, got {self.frame!r}")
         if self.positional not in ("3d", "2d"):
             raise ValueError(f"positional must be 3d or 2d, got {self.positional!r}")
-        if self.backbone not in ("cnn", "resnet18"):
-            raise ValueError(f"backbone must be cnn or resnet18, got {self.backbone!r}")
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
         if self.backbone == "resnet18" and (self.patch not in (8, 16) or self.bev_patch not in (8, 16)):
             raise ValueError(f"the resnet18 backbone gives tokens at stride 8 or 16; patch and bev_patch must be 8 or 16, "
                              f"got {self.patch} and {self.bev_patch}")

@@ -321,9 +321,37 @@ class EpisodeResult:
     steps: int
     seconds: float
     perturbation: dict
+    #: Where a failure happened (``OutcomeTracker``): the closest any TCP came to the task's first object (m),
+    #: and the most that object rose above its height at reset (m); None for a task without objects.
+    min_tcp_object_m: float | None = None
+    max_object_lift_m: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+class OutcomeTracker:
+    """Per step of an episode, the closest TCP-to-object distance and the object's rise, for the task's first
+    object: what tells a missed reach from a missed grasp from a drop, when an episode fails."""
+
+    def __init__(self, obs: dict):
+        poses = obs.get("object_poses") or {}
+        self.name = next(iter(poses), None)
+        self.z0 = float(poses[self.name][2, 3]) if self.name else None
+        self.min_distance, self.max_lift = np.inf, -np.inf
+
+    def update(self, obs: dict):
+        if self.name is None:
+            return
+        T_world_obj = obs["object_poses"][self.name]
+        tcps = [obs["T_world_base"] @ T for T in obs["T_base_tcp"].values()]
+        self.min_distance = min(self.min_distance, min(float(np.linalg.norm(T[:3, 3] - T_world_obj[:3, 3])) for T in tcps))
+        self.max_lift = max(self.max_lift, float(T_world_obj[2, 3]) - self.z0)
+
+    def fields(self) -> dict:
+        if self.name is None:
+            return {}
+        return {"min_tcp_object_m": self.min_distance, "max_object_lift_m": self.max_lift}
 
 
 def rollout(policy, task: str, robot: str, condition: str, seed: int, env: BenchmarkEnv | None = None) -> EpisodeResult:
@@ -339,13 +367,17 @@ def rollout(policy, task: str, robot: str, condition: str, seed: int, env: Bench
         if hasattr(policy, "reset"):
             policy.reset(seed)
         obs = env.reset(seed, condition, render=getattr(policy, "needs_images", True))
+        outcome = OutcomeTracker(obs)
+        outcome.update(obs)
         success = False
         while env.steps < env.spec.horizon and not success:
             for action in np.atleast_2d(policy.act(obs)):
                 obs, success = env.step(action, render=getattr(policy, "needs_images", True))
+                outcome.update(obs)
                 if success or env.steps >= env.spec.horizon:
                     break
-        return EpisodeResult(task, robot, condition, seed, bool(success), env.steps, time.perf_counter() - start, env.perturbation.to_dict())
+        return EpisodeResult(task, robot, condition, seed, bool(success), env.steps, time.perf_counter() - start,
+                             env.perturbation.to_dict(), **outcome.fields())
     finally:
         if own:
             env.close()
