@@ -153,10 +153,10 @@ def test_the_patch_stem_is_the_strided_convolution():
 def test_the_strided_backbone_gives_one_token_per_patch_with_a_wider_receptive_field():
     """A stem of patch / 2^(n-1) pixels, then n-1 stride-2 3×3 convs: a patch-strided token grid whose tokens
     see a closed-form window wider than their patch (with the norms, which mix all positions, left out)."""
-    from dexbev.policy.encoders import _strided_backbone
+    from dexbev.policy.encoders import _image_backbone
 
     torch.manual_seed(0)
-    net = _strided_backbone((8, 16, 16), 8)
+    net = _image_backbone((8, 16, 16), 8, strided=True)
     x = torch.randn(1, 3, 32, 32, requires_grad=True)
     assert net(x).shape == (1, 16, 4, 4)
     assert net[0].kernel_size == (2, 2) and [m.stride for m in net if isinstance(m, torch.nn.Conv2d)][1:] == [(2, 2)] * 2
@@ -167,7 +167,7 @@ def test_the_strided_backbone_gives_one_token_per_patch_with_a_wider_receptive_f
     expected[2:16, 2:16] = True
     assert torch.equal(grad[0].abs().sum(0) > 0, expected)
     with pytest.raises(ValueError, match="patch 12 is not a multiple of 8"):
-        _strided_backbone((8, 16, 16, 32), 12)
+        _image_backbone((8, 16, 16, 32), 12, strided=True)
 
 
 @pytest.mark.parametrize("latents, groups", [(0, 1), (3, 1), (3, 2)])

@@ -61,9 +61,9 @@ def test_failure_modes_split_the_failures_by_their_outcome(tmp_path):
                                                       for s, d, z in outcomes])
     refresh_views(tmp_path)
     db = tmp_path / "results.duckdb"
+    write_rows(tmp_path / "old", "sim_evaluation", "e__old", [{**row, "success": False}])
+    refresh_views(tmp_path / "old")
     with pytest.raises(ValueError, match="no outcome columns"):
-        write_rows(tmp_path / "old", "sim_evaluation", "e__old", [{**row, "success": False}])
-        refresh_views(tmp_path / "old")
         failure_modes(tmp_path / "old" / "results.duckdb")
     write_rows(tmp_path, "sim_evaluation", "e__old", [{**row, "condition": "camera", "success": False}])  # before the columns
     refresh_views(tmp_path)

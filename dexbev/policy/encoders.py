@@ -169,25 +169,19 @@ class PatchStem(nn.Conv2d):
         return out.permute(0, 3, 1, 2)
 
 
-def _image_backbone(channels: tuple[int, ...], patch: int) -> nn.Sequential:
-    """A small CNN from scratch: a patch stem, then stride-1 residual-free conv blocks (CPU-sized)."""
-    layers = [PatchStem(3, channels[0], patch), nn.GroupNorm(4, channels[0]), nn.SiLU()]
-    for c_in, c_out in zip(channels[:-1], channels[1:]):
-        layers += [nn.Conv2d(c_in, c_out, 3, padding=1), nn.GroupNorm(4, c_out), nn.SiLU()]
-    return nn.Sequential(*layers)
-
-
-def _strided_backbone(channels: tuple[int, ...], patch: int) -> nn.Sequential:
-    """A small pyramid CNN from scratch: a patch stem of ``patch / 2^(n-1)`` pixels, then ``n-1`` stride-2 3×3
-    conv stages (n = len(channels)), so features are pooled gradually instead of in one ``patch``-wide linear
-    map, and each token sees a receptive field wider than its patch."""
-    stem = patch >> (len(channels) - 1)
-    if stem < 1 or stem << (len(channels) - 1) != patch:
-        raise ValueError(f"the strided_cnn backbone halves the resolution {len(channels) - 1} times after its stem "
-                         f"(len(channels) - 1); patch {patch} is not a multiple of {1 << (len(channels) - 1)}")
+def _image_backbone(channels: tuple[int, ...], patch: int, strided: bool = False) -> nn.Sequential:
+    """A small CNN from scratch (CPU-sized). ``strided=False`` (``backbone: cnn``): a ``patch``-pixel patch stem,
+    then stride-1 3×3 convs on the token grid. ``strided=True`` (``backbone: strided_cnn``): a patch stem of
+    ``patch / 2^(n-1)`` pixels, then ``n-1`` stride-2 3×3 convs (n = len(channels)), so features are pooled
+    gradually instead of in one ``patch``-wide linear map, and each token sees a window wider than its patch."""
+    halvings = len(channels) - 1 if strided else 0
+    stem = patch >> halvings
+    if stem < 1 or stem << halvings != patch:
+        raise ValueError(f"the strided_cnn backbone halves the resolution {halvings} times after its stem "
+                         f"(len(channels) - 1); patch {patch} is not a multiple of {1 << halvings}")
     layers = [PatchStem(3, channels[0], stem), nn.GroupNorm(4, channels[0]), nn.SiLU()]
     for c_in, c_out in zip(channels[:-1], channels[1:]):
-        layers += [nn.Conv2d(c_in, c_out, 3, stride=2, padding=1), nn.GroupNorm(4, c_out), nn.SiLU()]
+        layers += [nn.Conv2d(c_in, c_out, 3, stride=2 if strided else 1, padding=1), nn.GroupNorm(4, c_out), nn.SiLU()]
     return nn.Sequential(*layers)
 
 
@@ -292,9 +286,9 @@ class TokenEncoder(nn.Module):
             self.register_buffer("rgb_mean", _IMAGENET[0].clone())
             self.register_buffer("rgb_std", _IMAGENET[1].clone())
         else:
-            make = _strided_backbone if cfg.backbone == "strided_cnn" else _image_backbone
-            self.backbone = make(tuple(cfg.channels), cfg.patch)
-            self.bev_backbone = make(tuple(cfg.channels), cfg.bev_patch) if self.use_bev else None
+            strided = cfg.backbone == "strided_cnn"
+            self.backbone = _image_backbone(tuple(cfg.channels), cfg.patch, strided)
+            self.bev_backbone = _image_backbone(tuple(cfg.channels), cfg.bev_patch, strided) if self.use_bev else None
             channels = cfg.channels[-1]
             self.rgb_mean = self.rgb_std = None
         self.to_token = nn.Conv2d(channels, d, 1)
