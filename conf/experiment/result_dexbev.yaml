@@ -18,4 +18,4 @@ model:
   # same model fits like the 2D ablation).
   fusion_per_branch: true
 train:
-  max_minutes: 55                            # alone on 2 cores (OMP_NUM_THREADS=2) its 6000 steps take ~46 min
+  max_minutes: 60                            # one thread: its 6000 steps take ~60 min (run 4: 59.7 min)

@@ -3,7 +3,7 @@
 # cosine schedule is shortened to the budget after timing the first steps (dexbev/train.py).
 steps: 6000               # the same for every result model (benchmarks/policy.py: about 0.2-0.45 s a step on one core)
 batch_size: 32
-lr: 3.0e-4
+lr: 1.0e-3                 # run 4 (docs/results.md): at 3e-4 every vision model's loss was still falling at step 6000
 weight_decay: 1.0e-4
 warmup_steps: 300          # linear warmup, then cosine decay to 0
 ema_decay: 0.999           # the checkpoint holds the exponential moving average of the weights

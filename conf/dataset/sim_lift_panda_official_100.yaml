@@ -1,0 +1,11 @@
+# @package _global_
+# sim_lift_panda_100 collected under the official condition (no camera or layout mutation): the training data of
+# the paper's own test (Tab. 2), trained on fixed cameras and bases and evaluated under moved ones
+# (conf/experiment/official_*.yaml). Demo seeds start at 0; evaluation seeds start at 1000.
+defaults:
+  - /dataset/sim_lift_panda_100
+  - _self_
+
+name: sim_lift_panda_official_100
+source:
+  condition: official

@@ -1,0 +1,15 @@
+# @package _global_
+# The paper's own test (Tab. 2): result_ablation_2d trained on 100 official demos per robot (fixed cameras and bases)
+# instead of camera+layout ones, then evaluated under moved cameras (the `camera` condition) and `official`.
+#   DAGSTER_HOME=.dagster_home DEXBEV_STORAGE=outputs/result .venv/bin/dagster asset materialize \
+#     -m workflows.definitions --select 'training_run/official_ablation_2d,sim_evaluation/official_ablation_2d' --partition camera
+defaults:
+  - /experiment/result_ablation_2d
+  - _self_
+
+name: official_ablation_2d
+datasets: [sim_lift_panda_official_100, sim_lift_ur5e_official_100]
+eval:
+  robots:
+    panda: sim_lift_panda_official_100
+    ur5e: sim_lift_ur5e_official_100
