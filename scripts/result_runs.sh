@@ -1,5 +1,5 @@
 #!/bin/bash
-# The result of issue 10 (docs/results.md), on one 2-core machine in about 3 hours:
+# The result of issue 10 (docs/results.md), on one 2-core machine in about 5½ hours:
 #  1. the four datasets: 100 Lift demos per robot under camera+layout (the result) and under official (the
 #     paper's own test);
 #  2. the result models, one thread each: dexbev on one core (~60 min); the 2D ablation, then the BEV-only
