@@ -9,7 +9,7 @@ import torch
 
 from dexbev.align.stage import aligned_hash
 from dexbev.config import load_dataset_config, load_experiment_config
-from dexbev.data.cache import cache_hash
+from dexbev.data.fingerprint import dataset_version
 from dexbev.data.ingest import raw_hash
 from dexbev.train import load_policy, resume_key
 
@@ -19,8 +19,7 @@ CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
 def _cache_index(dataset: str) -> dict:
     """The hashes a cache's index records, from the configs alone (no cache is built)."""
     cfg = load_dataset_config(dataset)
-    aligned = aligned_hash(cfg, raw_hash(cfg))
-    return {"config_hash": cache_hash(cfg, aligned), "aligned_hash": aligned}
+    return {"config_hash": dataset_version(cfg), "aligned_hash": aligned_hash(cfg, raw_hash(cfg))}
 
 
 @pytest.mark.parametrize("experiment", ["result_dexbev", "result_dexbev_bev", "result_ablation_2d", "result_state"])
