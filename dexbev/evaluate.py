@@ -33,6 +33,14 @@ def bev_frame(bev: dict):
     return lambda obs: T
 
 
+def observation_bev(obs: dict, T_world_bev: np.ndarray, grid: BevGrid):
+    """The BEV image of a benchmark observation: all its RGB-D cameras, in the BEV frame ``T_world_bev``."""
+    T_bev_world = invert_transform(T_world_bev)
+    views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
+             for c in obs["images"]]
+    return bev_from_views(views, grid)
+
+
 class PolicyChunks:
     """Chunks sampled from a ``FlowPolicy`` on what it reads: the BEV image built from the observation's
     cameras, or (the privileged-state baseline) the simulator's object poses; always the proprioception."""
@@ -67,9 +75,7 @@ class PolicyChunks:
         if "embodiment_id" in inputs:
             out["embodiment_id"] = torch.tensor([self.model.cfg.embodiments.index(self.robot.name)])
         if inputs & {"bev_rgb", "bev_height", "bev_vertex"}:
-            views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
-                     for c in obs["images"]]
-            bev = bev_from_views(views, self.grid)
+            bev = observation_bev(obs, T_world_bev, self.grid)
             out["bev_rgb"], out["bev_height"] = torch.from_numpy(bev.rgb[None]), torch.from_numpy(bev.height[None])
             out["bev_vertex"] = torch.from_numpy(bev_vertex_map(bev.height, self.cell_centers)[None])
         cfg = self.model.cfg

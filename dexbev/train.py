@@ -82,14 +82,19 @@ def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
         if idx["cameras"] != cameras and knobs.get("encoder") == "dexbev" and knobs.get("views", True):
             raise ValueError(f"caches '{first['name']}' and '{idx['name']}' have different cameras "
                              f"({sorted(cameras)} vs {sorted(idx['cameras'])}); a view-token policy needs the same set")
+    chosen = knobs.pop("cameras", None) or tuple(cameras)  # model.cameras: a subset of the cache's views as tokens
+    missing = [c for c in chosen if c not in cameras]
+    if missing:
+        raise ValueError(f"experiment '{exp.get('name')}': model.cameras names {missing}, which cache '{first['name']}' "
+                         f"does not hold (it has {sorted(cameras)})")
     half = float(grid["extent"]) / 2
     tasks = tuple(sorted({t for idx in indexes for t in idx["tasks"]}))  # the loader's order (BevCacheDataset.tasks)
     return PolicyConfig(
         **knobs, n_tasks=len(tasks), chunk_steps=int(first["chunk"]["steps"]),
         object_dim=int(fields["object_state"]["shape"][0]) if "object_state" in fields else 0,
-        tasks=tasks, cameras=tuple(cameras), embodiments=tuple(sorted({idx["robot"] for idx in indexes})),
-        depth_cameras=tuple(c for c, spec in cameras.items() if spec["depth"]),
-        view_size=tuple(next(iter(cameras.values()))["size"]) if cameras else (128, 128),
+        tasks=tasks, cameras=tuple(chosen), embodiments=tuple(sorted({idx["robot"] for idx in indexes})),
+        depth_cameras=tuple(c for c in chosen if cameras[c]["depth"]),
+        view_size=tuple(cameras[chosen[0]]["size"]) if chosen else (128, 128),
         roi_bounds=((-half, half), (-half, half), (float(grid["z_min"]), float(grid["z_max"]))),
     )
 

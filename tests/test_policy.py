@@ -253,3 +253,25 @@ def test_the_result_models_train_save_load_and_act_in_the_simulator(experiment, 
         assert chunks.needs_images
         chunk = chunks(obs, bev_frame(bev)(obs))
     assert chunk.shape == (out["cache"]["chunk"]["steps"], 20) and np.isfinite(chunk).all()
+
+
+def test_model_cameras_picks_the_views_that_become_tokens(sim_storage, tmp_path):
+    from dexbev.config import load_experiment_config
+    from dexbev.evaluate import PolicyChunks, bev_frame
+    from dexbev.sim.benchmark import BenchmarkEnv
+    from dexbev.train import load_policy, train
+
+    storage, out = sim_storage
+    cache = storage / "cache" / "sim_lift_panda"
+    assert set(out["cache"]["cameras"]) == {"agentview", "robot0_eye_in_hand"}
+    exp = load_experiment_config("probe_ablation_no_wrist", ["train.steps=2", "train.batch_size=4", "train.warmup_steps=1"])
+    model, state = load_policy(train(exp, [cache], tmp_path, progress=False)["checkpoint"])
+    assert model.cfg.cameras == ("agentview",)
+    assert {k.split(".")[0] for k in model.inputs if "." in k} == {"agentview"}
+    with BenchmarkEnv("lift", "panda") as env:
+        obs = env.reset(1000, "camera")
+        x = PolicyChunks(model, state["tasks"], state["grid"], env.robot, state["objects"]).observation(obs, bev_frame(dict(out["aligned"].info.bev))(obs))
+    assert not any(k.startswith("robot0_eye_in_hand") for k in x)
+    bad = load_experiment_config("probe_ablation_no_wrist", ["train.steps=2", "model.cameras=[frontview]"])
+    with pytest.raises(ValueError, match=r"probe_ablation_no_wrist.*\['frontview'\].*sim_lift_panda"):
+        train(bad, [cache], tmp_path / "bad", progress=False)

@@ -1,6 +1,7 @@
 # @package _global_
-# The paper's own test (Tab. 2): result_ablation_2d trained on 100 official demos per robot (fixed cameras and bases)
-# instead of camera+layout ones, then evaluated under moved cameras (the `camera` condition) and `official`.
+# The fixed-camera test (like the paper's "official checkpoint" row of Tab. 2): result_ablation_2d trained on 100
+# official demos per robot (fixed cameras and bases) instead of camera+layout ones, then evaluated under moved
+# cameras (the `camera` condition) and `official`.
 #   DEXBEV_STORAGE=outputs/result OMP_NUM_THREADS=1 .venv/bin/python -m dexbev.train official_ablation_2d
 #   DAGSTER_HOME=.dagster_home DEXBEV_STORAGE=outputs/result .venv/bin/dagster asset materialize \
 #     -m workflows.definitions --select sim_evaluation/official_ablation_2d --partition camera      # then official

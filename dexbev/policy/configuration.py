@@ -40,7 +40,8 @@ class PolicyConfig:
     #: Height range (m) mapped to [0, 1] in the 3D positional embedding (x and y span the BEV square).
     height_range: tuple[float, float] = (-0.3, 1.0)
     # --- the Dex-BEV token encoder (encoder: dexbev) -------------------------------------------------
-    #: Camera views as tokens (their names and which have depth are filled in from the data), and the BEV branch.
+    #: Camera views as tokens, and the BEV branch. ``cameras`` picks which of the cache's views become tokens
+    #: (empty: all of them; the BEV is built from all of them either way); which have depth comes from the data.
     views: bool = True
     bev: bool = True
     cameras: tuple[str, ...] = ()
