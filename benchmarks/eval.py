@@ -4,7 +4,9 @@
 
 Lift with 2 cameras at 128², the same seed for every row, in one process:
 
-* physics only: robosuite steps with zero actions, no rendering (the floor every row shares);
+* physics only: the benchmark's step with zero actions, no rendering (the floor every row shares). It is
+  ``OscStepper`` (``dexbev/sim/osc_stepper.py``), which reproduces robosuite's step without its per-substep
+  Python; robosuite's own ``env.step`` is the next row, for reference;
 * render every step: what evaluation did before this issue (the observation of every control step rendered);
 * the evaluation loop: ``dexbev.evaluate``'s controller (BEV build + a policy sample every
   ``replan_steps`` steps, renders only then, the ``ChunkTracker`` on every step) with a freshly
@@ -58,7 +60,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     model_cfg = OmegaConf.to_container(load_config("model/small").model, resolve=True)
     model = FlowPolicy(PolicyConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in model_cfg.items()})).eval()
-    rows = {"physics only (no rendering)": [], "render every step (before)": [], "evaluation loop": []}
+    rows = {"physics only (no rendering)": [], "robosuite's own env.step (no rendering)": [],
+            "render every step (before)": [], "evaluation loop": []}
     with BenchmarkEnv("lift", args.robot) as env:
         zero = np.zeros(7 * len(env.arm_order))
         controller = policy_controller(model, ["lift the red cube"], BEV, env, 0.1, args.replan)
@@ -70,6 +73,10 @@ def main(argv=None) -> int:
 
         for r in range(args.repeats):
             rows["physics only (no rendering)"].append(steps_per_second(env, lambda: env.step(zero, render=False), args.steps, r))
+            env.use_osc_stepper = False  # takes effect at the next reset
+            rows["robosuite's own env.step (no rendering)"].append(
+                steps_per_second(env, lambda: env.step(zero, render=False), args.steps, r))
+            env.use_osc_stepper = True
             rows["render every step (before)"].append(steps_per_second(env, lambda: env.step(zero, render=True), args.steps, r))
             controller.reset(r)
             state.clear()

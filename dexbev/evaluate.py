@@ -45,8 +45,10 @@ class PolicyChunks:
     """Chunks sampled from a ``FlowPolicy`` on what it reads: the BEV image built from the observation's
     cameras, or (the privileged-state baseline) the simulator's object poses; always the proprioception."""
 
-    def __init__(self, model, tasks: list[str], grid: dict | None, robot, objects: list[str] = (), seed: int = 0):
+    def __init__(self, model, tasks: list[str], grid: dict | None, robot, objects: list[str] = (), seed: int = 0,
+                 noise_scale: float = 1.0):
         self.model, self.tasks, self.robot, self.objects = model, tasks, robot, list(objects)
+        self.noise_scale = float(noise_scale)
         # The grid the policy was trained on (its checkpoint's); a policy that reads no BEV needs none.
         self.grid = BevGrid.from_config(grid) if grid else None
         if self.grid is None and set(model.inputs) & {"bev_rgb", "bev_height", "bev_vertex"}:
@@ -92,22 +94,23 @@ class PolicyChunks:
         return out
 
     def __call__(self, obs: dict, T_world_bev: np.ndarray) -> np.ndarray:
-        chunk = self.model.sample(self.observation(obs, T_world_bev), generator=self.generator)
+        chunk = self.model.sample(self.observation(obs, T_world_bev), generator=self.generator, noise_scale=self.noise_scale)
         return chunk[0].numpy().astype(np.float64)
 
 
 def policy_controller(model, tasks, bev: dict, env, spacing: float, replan_steps: int, control: dict | None = None,
-                      objects: list[str] = (), grid: dict | None = None):
+                      objects: list[str] = (), grid: dict | None = None, noise_scale: float = 1.0):
     """The evaluation controller: policy chunks through a ``ChunkTracker`` (``control`` overrides its defaults).
-    ``bev`` gives the BEV frame (``frame``, ``roi``); ``grid`` the raster (default: ``bev``'s own keys)."""
+    ``bev`` gives the BEV frame (``frame``, ``roi``); ``grid`` the raster (default: ``bev``'s own keys);
+    ``noise_scale`` the flow's starting noise (``FlowExpert.sample``)."""
     tracker = ChunkTracker(chunk_spacing=spacing, **(control or {}))
-    chunks = PolicyChunks(model, tasks, grid or (bev if "extent" in bev else None), env.robot, objects)
+    chunks = PolicyChunks(model, tasks, grid or (bev if "extent" in bev else None), env.robot, objects, noise_scale=noise_scale)
     return ChunkController(env.robot, env.arm_order, bev_frame(bev), tracker, replan_steps, plan=chunks)
 
 
 def run_episodes(checkpoint: str, task: str, robot: str, condition: str, seeds: list[int], bev: dict,
                  image_size: tuple[int, int] | None, replan_steps: int, control: dict | None = None,
-                 on_episode=None) -> list[dict]:
+                 noise_scale: float = 1.0, on_episode=None) -> list[dict]:
     """One worker's share: ``seeds`` episodes of one robot under one condition (picklable arguments only;
     ``on_episode()``, in-process only, is called after each episode, for a progress bar)."""
     from dexbev.sim.benchmark import BenchmarkEnv, rollout
@@ -118,7 +121,7 @@ def run_episodes(checkpoint: str, task: str, robot: str, condition: str, seeds: 
     rows = []
     with BenchmarkEnv(task, robot, image_size=image_size) as env:
         controller = policy_controller(model, state["tasks"], bev, env, float(state["chunk_spacing"]), replan_steps, control,
-                                       state.get("objects", []), state.get("grid"))
+                                       state.get("objects", []), state.get("grid"), noise_scale)
         for seed in seeds:
             start = time.perf_counter()
             result = rollout(controller, task, robot, condition, int(seed), env=env)
@@ -149,6 +152,7 @@ def evaluate(exp: DictConfig, checkpoint: str, condition: str, progress: bool = 
     ev = exp.eval
     control = OmegaConf.to_container(ev.control, resolve=True) if ev.get("control") else None
     workers = max(1, int(ev.get("workers", 1)))
+    noise_scale = float(ev.get("noise_scale", 1.0))
     jobs = []
     for robot, dataset in ev.robots.items():
         cfg = dataset_config(dataset)
@@ -158,7 +162,8 @@ def evaluate(exp: DictConfig, checkpoint: str, condition: str, progress: bool = 
         if not seeds:
             continue
         for part in np.array_split(np.array(seeds), min(workers, len(seeds))):
-            jobs.append(((str(checkpoint), str(ev.task), robot, condition, part.tolist(), bev, size, int(ev.replan_steps), control),
+            jobs.append(((str(checkpoint), str(ev.task), robot, condition, part.tolist(), bev, size, int(ev.replan_steps), control,
+                          noise_scale),
                          dataset))
     rows = []
     bar = tqdm(total=sum(len(j[0][4]) for j in jobs), desc=f"eval {exp.name} {condition}", unit="episode", disable=not progress)

@@ -39,6 +39,18 @@ def test_flow_times_favour_the_noisy_end_as_the_beta_law_says():
     assert float((sigma < 0.5).float().mean()) == pytest.approx(1 - 0.5 ** 1.5, abs=3e-3)  # P(B > 0.5) for Beta(1.5, 1)
 
 
+def test_sampling_starts_from_noise_scaled_by_noise_scale():
+    cfg = PolicyConfig(chunk_steps=4, channels=(8, 16), width=32, flow_steps=10)
+    expert = FlowPolicy(cfg).expert
+    for p in expert.net.parameters():  # a zero velocity field: the sample is the starting noise itself
+        torch.nn.init.zeros_(p)
+    c = torch.zeros(2, cfg.width)
+    noise = torch.randn(2, 4 * cfg.state_dim, generator=torch.Generator().manual_seed(3))
+    for scale in (1.0, 0.5, 0.0):
+        got = expert.sample(c, torch.Generator().manual_seed(3), noise_scale=scale)
+        torch.testing.assert_close(got, scale * noise)
+
+
 def test_warmup_then_cosine():
     assert learning_rate(0, 100, 1.0, 10) == pytest.approx(0.1)
     assert learning_rate(9, 100, 1.0, 10) == pytest.approx(1.0)
@@ -81,6 +93,15 @@ def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_
         cube_bev = np.linalg.inv(T_world_bev) @ obs["object_poses"]["cube"]
         np.testing.assert_allclose(x["object_state"][0, :3].numpy(), cube_bev[:3, 3], atol=1e-6)
         assert chunks(obs, T_world_bev).shape == (out["cache"]["chunk"]["steps"], 20)
+        # eval.noise_scale = 0: the chunk no longer depends on the episode's sampling seed; at 1 it does
+        still = PolicyChunks(model, state["tasks"], state["grid"], env.robot, state["objects"], noise_scale=0.0)
+        drawn = []
+        for controller in (still, chunks):
+            for seed in (1, 2):
+                controller.reset(seed)
+                drawn.append(controller(obs, T_world_bev))
+        np.testing.assert_array_equal(drawn[0], drawn[1])
+        assert np.abs(drawn[2] - drawn[3]).max() > 1e-4
 
 
 def test_ray_points_are_the_vertex_spectrum():

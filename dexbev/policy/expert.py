@@ -46,8 +46,10 @@ class FlowExpert(nn.Module):
         return (err * weight).sum() / weight.sum().clamp_min(1.0)
 
     @torch.inference_mode()
-    def sample(self, c: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        a = torch.randn(c.shape[0], self.cfg.chunk_steps * self.cfg.state_dim, generator=generator, device=c.device)
+    def sample(self, c: torch.Tensor, generator: torch.Generator | None = None, noise_scale: float = 1.0) -> torch.Tensor:
+        """Euler integration of the flow from ``noise_scale`` times Gaussian noise (1: as trained; 0: from the
+        noise's mean, a deterministic chunk; in between, a lower sampling temperature)."""
+        a = noise_scale * torch.randn(c.shape[0], self.cfg.chunk_steps * self.cfg.state_dim, generator=generator, device=c.device)
         n = self.cfg.flow_steps
         for k in range(n):
             sigma = torch.full((c.shape[0],), k / n, device=c.device)

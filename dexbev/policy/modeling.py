@@ -81,8 +81,9 @@ class FlowPolicy(nn.Module):
         return self.expert.loss(a1, self.encode(batch), weight)
 
     @torch.inference_mode()
-    def sample(self, obs: dict, generator: torch.Generator | None = None) -> torch.Tensor:
-        """(B, M, 20) absolute action chunks in the BEV frame, by Euler integration of the flow from Gaussian noise."""
+    def sample(self, obs: dict, generator: torch.Generator | None = None, noise_scale: float = 1.0) -> torch.Tensor:
+        """(B, M, 20) absolute action chunks in the BEV frame, by Euler integration of the flow from Gaussian noise
+        (scaled by ``noise_scale``: ``FlowExpert.sample``)."""
         x = self.in_policy_frame(obs)
-        chunk = self.absolute(self.expert.sample(self.encode(x), generator), x["proprio"].float())
+        chunk = self.absolute(self.expert.sample(self.encode(x), generator, noise_scale), x["proprio"].float())
         return chunk if self.cfg.frame == "bev" else change_frame(chunk, obs["T_bev_base"].float())

@@ -25,6 +25,7 @@ from dexbev.geometry.se3 import invert_transform, make_transform
 from dexbev.names import check_name
 from dexbev.robots import Robot, load_robot, site_pose
 from dexbev.sim.cameras import R_GL_CV, RgbdRenderer, camera_from_mujoco, camera_id
+from dexbev.sim.osc_stepper import OscStepper
 from dexbev.sim.perturbation import (
     Perturbation,
     check_condition,
@@ -53,7 +54,7 @@ def _quiet_robosuite():
 class BenchmarkEnv:
     """One task x robot of the benchmark; ``reset(seed, condition)`` samples and applies a perturbation."""
 
-    def __init__(self, task: str, robot: str, image_size: tuple[int, int] | None = None):
+    def __init__(self, task: str, robot: str, image_size: tuple[int, int] | None = None, osc_stepper: bool = True):
         _quiet_robosuite()
         import robosuite
 
@@ -91,6 +92,9 @@ class BenchmarkEnv:
         self._vis_renderer = RgbdRenderer(self.model, vis_w, vis_h)
         self._canonical = self._read_canonical()
         self.perturbation: Perturbation | None = None
+        # robosuite's own step where OscStepper cannot reproduce it (dexbev/sim/osc_stepper.py)
+        self.use_osc_stepper = bool(osc_stepper) and OscStepper.unsupported(self.env) is None
+        self._stepper: OscStepper | None = None
         self._success_streak = 0
         self.steps = 0
 
@@ -140,6 +144,8 @@ class BenchmarkEnv:
             self._apply_camera(rng, perturbation)
         mujoco.mj_forward(self.model, self.data)
         self.perturbation = perturbation
+        # robosuite's reset may rebuild the controllers that the stepper reads its goals from
+        self._stepper = OscStepper(self.env) if self.use_osc_stepper else None
         self._success_streak = 0
         self.steps = 0
         return self.observation(render)
@@ -252,7 +258,11 @@ class BenchmarkEnv:
 
         ``render=False`` leaves the camera entries of the observation empty (for state-based experts).
         """
-        self.env.step(np.asarray(action, dtype=np.float64))
+        action = np.asarray(action, dtype=np.float64)
+        if self._stepper is not None:
+            self._stepper.step(action)
+        else:
+            self.env.step(action)
         self.steps += 1
         self._success_streak = self._success_streak + 1 if self.env._check_success() else 0
         return self.observation(render), self._success_streak >= self.spec.success_hold_steps
