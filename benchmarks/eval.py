@@ -57,12 +57,14 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=120)
     parser.add_argument("--robot", default="panda")
     parser.add_argument("--replan", type=int, default=8)
+    parser.add_argument("--robosuite-step", action="store_true",
+                        help="every row on robosuite's own env.step instead of OscStepper (the loop before it)")
     args = parser.parse_args(argv)
     model_cfg = OmegaConf.to_container(load_config("model/small").model, resolve=True)
     model = FlowPolicy(PolicyConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in model_cfg.items()})).eval()
     rows = {"physics only (no rendering)": [], "robosuite's own env.step (no rendering)": [],
             "render every step (before)": [], "evaluation loop": []}
-    with BenchmarkEnv("lift", args.robot) as env:
+    with BenchmarkEnv("lift", args.robot, osc_stepper=not args.robosuite_step) as env:
         zero = np.zeros(7 * len(env.arm_order))
         controller = policy_controller(model, ["lift the red cube"], BEV, env, 0.1, args.replan)
         state = {}
@@ -76,7 +78,7 @@ def main(argv=None) -> int:
             env.use_osc_stepper = False  # takes effect at the next reset
             rows["robosuite's own env.step (no rendering)"].append(
                 steps_per_second(env, lambda: env.step(zero, render=False), args.steps, r))
-            env.use_osc_stepper = True
+            env.use_osc_stepper = not args.robosuite_step
             rows["render every step (before)"].append(steps_per_second(env, lambda: env.step(zero, render=True), args.steps, r))
             controller.reset(r)
             state.clear()

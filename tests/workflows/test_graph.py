@@ -15,7 +15,8 @@ RESULT_MODELS = ("dexbev", "dexbev_bev", "ablation_2d", "state")
 #: docs/results.md.
 RESULT_EXPERIMENTS = (*(f"result_{m}" for m in RESULT_MODELS),
                       "official_dexbev", "official_dexbev_bev", "official_ablation_2d",
-                      "probe_dexbev_no_bev", "probe_ablation_bev_frame", "probe_ablation_strided", "probe_ablation_no_wrist")
+                      "probe_dexbev_no_bev", "probe_ablation_bev_frame", "probe_ablation_strided", "probe_ablation_no_wrist",
+                      "probe_dexbev_no_wrist")
 EXPECTED_DEPS = {
     "dataset_config": set(),
     "raw_episodes": {"dataset_config"},
