@@ -10,7 +10,7 @@ from dexbev.sim.osc_stepper import OscStepper
 
 def _expert_states(env: BenchmarkEnv, seed: int) -> tuple[np.ndarray, bool]:
     obs = env.reset(seed, "camera+layout", render=False)
-    expert = ScriptedExpert("lift", env.arm_order)
+    expert = ScriptedExpert(env.task, env.arm_order)
     expert.reset(seed)
     states, success = [], False
     while env.steps < env.spec.horizon and not success:
@@ -22,9 +22,9 @@ def _expert_states(env: BenchmarkEnv, seed: int) -> tuple[np.ndarray, bool]:
     return np.array(states), success
 
 
-@pytest.mark.parametrize("robot", ["panda", "ur5e"])
-def test_stepper_follows_robosuite_step_along_an_expert_episode(robot):
-    with BenchmarkEnv("lift", robot) as env:
+@pytest.mark.parametrize("task, robot", [("lift", "panda"), ("lift", "ur5e"), ("two_arm_lift", "panda_pair")])
+def test_stepper_follows_robosuite_step_along_an_expert_episode(task, robot):
+    with BenchmarkEnv(task, robot) as env:
         assert env.use_osc_stepper  # the benchmark's arms are what it reproduces
         env.use_osc_stepper = False
         reference, reference_success = _expert_states(env, 11)

@@ -54,7 +54,7 @@ class OscStepper:
         self._center_jacp, self._center_jacr = np.zeros((3, nv)), np.zeros((3, nv))
         self.arms: list[_Arm] = []
         for robot in env.robots:
-            for arm in robot.arms:
+            for arm in (a for a in robot.arms if robot._enabled_parts.get(a, False)):  # as robosuite runs them
                 c = robot.part_controllers[arm]
                 actuators = np.asarray(robot._ref_actuators_indexes_dict[arm])
                 self.arms.append(_Arm(
@@ -96,8 +96,11 @@ class OscStepper:
         return None
 
     def step(self, action: np.ndarray) -> None:
-        """One control step, as robosuite's ``env.step(action)`` with ``ignore_done`` (reward not computed)."""
+        """One control step, as robosuite's ``env.step(action)`` (its observables are not sampled: read them with
+        ``env._get_observations(force_update=True)``, as ``BenchmarkEnv.observation`` does)."""
         env, m, d = self.env, self.model, self.data
+        if env.done:
+            raise ValueError("executing action in terminated episode")  # robosuite's own check
         env.timestep += 1
         env.sim.step1()
         env._pre_action(action, policy_step=True)  # robosuite sets each goal and the first substep's torques
@@ -110,6 +113,7 @@ class OscStepper:
         env.cur_time += env.control_timestep
         for arm in self.arms:
             arm.controller.new_update = True  # robosuite's next update() must refresh its cached state
+        env._post_action(action)  # the reward: some tasks (Wipe) change their state in it
 
     def _osc_torques(self, arm: _Arm) -> np.ndarray:
         """robosuite's ``OperationalSpaceController.run_controller`` for the current (mj_step1) state."""
