@@ -1,7 +1,7 @@
 # @package _global_
 # A single-change probe of result_ablation_2d (issue 10, docs/results.md "Run 6"): the 2D ablation without its wrist
 # camera, so its only view is the third-person camera that the `camera` condition moves. The paper's 2D ablation
-# falls below 10% under mutated cameras and layout (its Tab. 2); ours keeps about 50%. This tests whether the wrist
+# falls below 10% under mutated cameras and layout (its Tab. 2); ours keeps 70-74% with the wrist camera. This tests whether the wrist
 # view, which no mutation changes relative to the gripper, is what carries it.
 #   DAGSTER_HOME=.dagster_home DEXBEV_STORAGE=outputs/result OMP_NUM_THREADS=1 .venv/bin/dagster asset materialize \
 #     -m workflows.definitions --select training_run/probe_ablation_no_wrist

@@ -89,8 +89,10 @@ class OscStepper:
                     if c.impedance_mode != "fixed" or c.input_ref_frame != "base" or c.num_ref_sites != 1:
                         return f"{robot.name}'s {part} OSC is not fixed-impedance in the base frame with one site"
                 elif part in robot.composite_controller.grippers:
-                    if type(c) is not SimpleGripController or c.interpolator is not None:
-                        return f"{robot.name}'s {part} gripper uses {type(c).__name__} with an interpolator"
+                    if type(c) is not SimpleGripController:
+                        return f"{robot.name}'s {part} gripper uses {type(c).__name__}, not GRIP"
+                    if c.interpolator is not None:
+                        return f"{robot.name}'s {part} gripper interpolates its goal"
                 elif robot._enabled_parts.get(part, False):
                     return f"{robot.name} has a controlled part {part!r} that is neither an arm nor a gripper"
         return None
