@@ -5,7 +5,7 @@ export MUJOCO_GL ?= egl
 export WANDB_MODE ?= offline
 export HF_HUB_OFFLINE ?= 1
 
-.PHONY: setup demo tabletop test test-slow bench data lock clean
+.PHONY: setup demo tabletop lint test test-slow bench data lock clean
 
 setup:
 	@scripts/bootstrap.sh
@@ -16,20 +16,25 @@ demo: setup
 
 # The geometry demo: one MuJoCo table-top scene, 3 cameras, one BEV image (outputs/demo/).
 tabletop: setup
-	$(PY) -m dexbev.demo $(ARGS)
+	$(PY) -m dexbev.tabletop_demo $(ARGS)
 
-test: setup
+# The structure gate (pyproject.toml): lint and import order, formatting, and the import layers.
+lint: setup
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	.venv/bin/lint-imports
+
+test: lint
 	$(PY) -m pytest $(ARGS)
 
 test-slow: setup
 	@scripts/bootstrap.sh slow
 	$(PY) -m pytest -m slow $(ARGS)
 
+# Every benchmark in benchmarks/, each printing its table (`make bench BENCH=geometry` runs one).
+BENCH ?= $(basename $(notdir $(filter-out benchmarks/_common.py,$(wildcard benchmarks/*.py))))
 bench: setup
-	$(PY) benchmarks/geometry.py $(ARGS)
-	$(PY) benchmarks/loader.py
-	$(PY) benchmarks/eval.py
-	$(PY) benchmarks/policy.py
+	@for b in $(BENCH); do echo "== benchmarks/$$b.py"; $(PY) benchmarks/$$b.py $(ARGS) || exit 1; done
 
 # One dataset through raw -> aligned -> BEV cache -> inspector: `make data DATASET=sim_lift_ur5e`.
 DATASET ?= sim_lift_panda
@@ -40,4 +45,4 @@ lock:
 	@scripts/lock.sh
 
 clean:
-	rm -rf outputs .pytest_cache .dagster_home
+	rm -rf outputs .pytest_cache .dagster_home .import_linter_cache .ruff_cache

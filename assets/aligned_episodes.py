@@ -5,9 +5,8 @@ import dagster as dg
 from assets.lib import data_stage, markdown_table, png_markdown
 from assets.partitions import dataset_partitions
 from assets.raw_episodes import raw_episodes
-from dexbev.results import write_rows
 from assets.resources import Hydra, Storage
-
+from dexbev.results import write_rows
 
 
 @data_stage(raw_episodes, kinds={"parquet", "rerun"})
@@ -28,7 +27,8 @@ def aligned_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: S
     return dg.MaterializeResult(
         data_version=dg.DataVersion(store.info.config_hash),
         metadata={
-            "episodes": len(store), "frames": store.info.n_frames,
+            "episodes": len(store),
+            "frames": store.info.n_frames,
             "alignment_preview": png_markdown(inspection["preview"], "alignment preview"),
             "recording": dg.MetadataValue.path(inspection["recording"]),
             "chunk_cv_before": float(prov["temporal"]["chunk_cv_before"]),
@@ -38,8 +38,18 @@ def aligned_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: S
             "tcp_offset": dg.MetadataValue.json(prov["tcp_offset"]),
             "icp": dg.MetadataValue.json(prov["icp"]),
             "warnings": dg.MetadataValue.json(prov.get("warnings", [])),
-            "per_episode": markdown_table(rows, ["episode", "frames", "duration_before_s", "duration_after_s",
-                                                 "chunk_cv_before", "chunk_cv_after", "tcp_offset_max_m"]),
+            "per_episode": markdown_table(
+                rows,
+                [
+                    "episode",
+                    "frames",
+                    "duration_before_s",
+                    "duration_after_s",
+                    "chunk_cv_before",
+                    "chunk_cv_after",
+                    "tcp_offset_max_m",
+                ],
+            ),
         },
     )
 
@@ -48,16 +58,22 @@ def alignment_row(dataset: str, entry: dict) -> dict:
     m = entry["meta"]
     icp = list(m["icp"].values())
     return {
-        "dataset": dataset, "episode": int(entry["index"]), "frames": int(entry["frames"]),
-        "duration_before_s": m["temporal"]["duration_before_s"], "duration_after_s": m["temporal"]["duration_after_s"],
+        "dataset": dataset,
+        "episode": int(entry["index"]),
+        "frames": int(entry["frames"]),
+        "duration_before_s": m["temporal"]["duration_before_s"],
+        "duration_after_s": m["temporal"]["duration_after_s"],
         "frames_dropped": m["temporal"]["frames_dropped"],
-        "chunk_cv_before": m["temporal"]["chunk_cv_before"], "chunk_cv_after": m["temporal"]["chunk_cv_after"],
+        "chunk_cv_before": m["temporal"]["chunk_cv_before"],
+        "chunk_cv_after": m["temporal"]["chunk_cv_after"],
         "tcp_offset_max_m": m["tcp_offset"].get("position_max_m"),
         "icp_fitness_after_min": min((r["fitness_after"] for r in icp), default=None),
     }
 
 
-@dg.asset_check(asset=aligned_episodes, partitions_def=dataset_partitions, description="strictly increasing timestamps and tau")
+@dg.asset_check(
+    asset=aligned_episodes, partitions_def=dataset_partitions, description="strictly increasing timestamps and tau"
+)
 def timelines_monotonic(context: dg.AssetCheckExecutionContext, storage: Storage) -> dg.AssetCheckResult:
     import duckdb
 
@@ -73,8 +89,11 @@ def timelines_monotonic(context: dg.AssetCheckExecutionContext, storage: Storage
     return dg.AssetCheckResult(passed=not bad, metadata={"violations": dg.MetadataValue.json([list(b) for b in bad])})
 
 
-@dg.asset_check(asset=aligned_episodes, partitions_def=dataset_partitions,
-                description="BEV images of the same frame from different cameras agree where both see the scene")
+@dg.asset_check(
+    asset=aligned_episodes,
+    partitions_def=dataset_partitions,
+    description="BEV images of the same frame from different cameras agree where both see the scene",
+)
 def bev_view_invariance(context: dg.AssetCheckExecutionContext, hydra: Hydra, storage: Storage) -> dg.AssetCheckResult:
     from itertools import combinations
 
@@ -87,15 +106,29 @@ def bev_view_invariance(context: dg.AssetCheckExecutionContext, hydra: Hydra, st
     pairs = []
     for i in range(len(store)):
         ep = store.read(i)
-        bevs = {n: bev_from_views([CameraView(c.rgb[0], c.depth[0], c.K[0], c.T_ref_cam[0], n)], grid)
-                for n, c in ep.cameras.items() if c.depth is not None}
+        bevs = {
+            n: bev_from_views([CameraView(c.rgb[0], c.depth[0], c.K[0], c.T_ref_cam[0], n)], grid)
+            for n, c in ep.cameras.items()
+            if c.depth is not None
+        }
         for a, b in combinations(sorted(bevs), 2):
             r = bev_consistency(bevs[a], bevs[b])
             if r.cells_both >= 50:
-                pairs.append({"episode": ep.index, "views": f"{a}/{b}", "cells_both": r.cells_both,
-                              "height_mae_m": r.height_mae, "iou": r.iou})
+                pairs.append(
+                    {
+                        "episode": ep.index,
+                        "views": f"{a}/{b}",
+                        "cells_both": r.cells_both,
+                        "height_mae_m": r.height_mae,
+                        "iou": r.iou,
+                    }
+                )
     worst = max((p["height_mae_m"] for p in pairs), default=0.0)
     return dg.AssetCheckResult(
-        passed=worst < 0.01, severity=dg.AssetCheckSeverity.WARN,
-        metadata={"worst_height_mae_m": float(worst), "pairs": markdown_table(pairs, ["episode", "views", "cells_both", "height_mae_m", "iou"])},
+        passed=worst < 0.01,
+        severity=dg.AssetCheckSeverity.WARN,
+        metadata={
+            "worst_height_mae_m": float(worst),
+            "pairs": markdown_table(pairs, ["episode", "views", "cells_both", "height_mae_m", "iou"]),
+        },
     )

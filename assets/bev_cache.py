@@ -6,9 +6,8 @@ import numpy as np
 from assets.aligned_episodes import aligned_episodes
 from assets.lib import data_stage, png_markdown
 from assets.partitions import dataset_partitions
-from dexbev.results import write_rows
 from assets.resources import Hydra, Storage
-
+from dexbev.results import write_rows
 
 
 @data_stage(aligned_episodes, kinds={"numpy"}, code_version="2")  # 2: T_bev_base, object_state
@@ -16,7 +15,7 @@ def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage)
     """Training-ready, memory-mapped samples: BEV image + height, camera views, proprio, action chunks."""
     from dexbev.data.cache import build_cache
     from dexbev.data.store import EpisodeStore
-    from dexbev.viz import save_png
+    from dexbev.geometry.viz import save_png
 
     name = context.partition_key
     paths = storage.dataset(name)
@@ -25,22 +24,37 @@ def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage)
     shard = paths.cache / index["shards"][0]["dir"]
     rgb = np.load(shard / "bev_rgb.npy", mmap_mode="r")[0]
     preview = save_png(paths.inspect / "bev_sample.png", np.concatenate([rgb, _height_picture(shard, cfg)], axis=1))
-    write_rows(storage.results, "datasets", name, [{
-        "dataset": name, "robot": index["robot"], "episodes": len(index["shards"]), "samples": index["samples"],
-        "tasks": len(index["tasks"]), "cache": str(paths.cache),
-    }])
+    write_rows(
+        storage.results,
+        "datasets",
+        name,
+        [
+            {
+                "dataset": name,
+                "robot": index["robot"],
+                "episodes": len(index["shards"]),
+                "samples": index["samples"],
+                "tasks": len(index["tasks"]),
+                "cache": str(paths.cache),
+            }
+        ],
+    )
     return dg.MaterializeResult(
         data_version=dg.DataVersion(index["config_hash"]),
-        metadata={"samples": index["samples"], "episodes": len(index["shards"]), "tasks": dg.MetadataValue.json(index["tasks"]),
-                  "bev_preview": png_markdown(preview, "BEV image and height of the first sample"),
-                  "path": dg.MetadataValue.path(str(paths.cache))},
+        metadata={
+            "samples": index["samples"],
+            "episodes": len(index["shards"]),
+            "tasks": dg.MetadataValue.json(index["tasks"]),
+            "bev_preview": png_markdown(preview, "BEV image and height of the first sample"),
+            "path": dg.MetadataValue.path(str(paths.cache)),
+        },
     )
 
 
 def _height_picture(shard, cfg) -> np.ndarray:
     """The first sample's BEV height map, colour-mapped, beside its BEV image."""
     from dexbev.geometry import BevGrid, BevImage
-    from dexbev.viz import height_image
+    from dexbev.geometry.viz import height_image
 
     h = np.load(shard / "bev_height.npy", mmap_mode="r")[0].astype(np.float32)
     grid = BevGrid.from_config(cfg.bev)
@@ -48,7 +62,9 @@ def _height_picture(shard, cfg) -> np.ndarray:
 
 
 @dg.asset_check(asset=bev_cache, partitions_def=dataset_partitions, description="one sample per aligned frame")
-def cache_rows_match_aligned_frames(context: dg.AssetCheckExecutionContext, hydra: Hydra, storage: Storage) -> dg.AssetCheckResult:
+def cache_rows_match_aligned_frames(
+    context: dg.AssetCheckExecutionContext, hydra: Hydra, storage: Storage
+) -> dg.AssetCheckResult:
     from dexbev.data.cache import load_cache_index
     from dexbev.data.store import EpisodeStore
 

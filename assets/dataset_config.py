@@ -4,9 +4,10 @@ import dagster as dg
 from omegaconf import OmegaConf
 
 from assets.lib import data_stage
-from dexbev.data.fingerprint import dataset_version, source_fingerprint
-from dexbev.io import write_text
 from assets.resources import Hydra, Storage
+from dexbev.data.fingerprint import source_fingerprint
+from dexbev.data.stages import dataset_version
+from dexbev.io import write_text
 
 
 @data_stage(None, kinds={"hydra"})
@@ -23,7 +24,13 @@ def dataset_config(context: dg.AssetExecutionContext, hydra: Hydra, storage: Sto
     path = write_text(storage.path / "configs" / f"{name}.yaml", text)
     return dg.MaterializeResult(
         data_version=dg.DataVersion(digest),
-        metadata={"robot": cfg.robot.name, "source": cfg.source.type, "bev_frame": cfg.bev.frame, "config_hash": digest,
-                  "source_files": len(files.get("files") or files.get("mcap") or []),
-                  "path": dg.MetadataValue.path(str(path)), "config": dg.MetadataValue.md(f"```yaml\n{text}```")},
+        metadata={
+            "robot": cfg.robot.name,
+            "source": cfg.source.type,
+            "bev_frame": cfg.bev.frame,
+            "config_hash": digest,
+            "source_files": len(files.get("files") or files.get("mcap") or []),
+            "path": dg.MetadataValue.path(str(path)),
+            "config": dg.MetadataValue.md(f"```yaml\n{text}```"),
+        },
     )

@@ -15,13 +15,21 @@ DATA_STAGE = (
     dg.AutomationCondition.eager() | (dg.AutomationCondition.code_version_changed() & ~dg.AutomationCondition.missing())
 ).with_label("eager | (code_version_changed & ~missing)")
 #: Results views: refresh whenever anything upstream updates, even while other partitions are missing.
-REFRESH = dg.AutomationCondition.eager().without(~dg.AutomationCondition.any_deps_missing()).with_label("eager_allow_missing")
+REFRESH = (
+    dg.AutomationCondition.eager().without(~dg.AutomationCondition.any_deps_missing()).with_label("eager_allow_missing")
+)
 
 
 def data_stage(upstream, kinds: set[str], code_version: str = "1"):
     """The decorator of a per-dataset stage: dataset partitions, the data-stage automation, the `data` group."""
-    return dg.asset(partitions_def=dataset_partitions, deps=[upstream] if upstream is not None else [],
-                    automation_condition=DATA_STAGE, group_name="data", code_version=code_version, kinds=kinds)
+    return dg.asset(
+        partitions_def=dataset_partitions,
+        deps=[upstream] if upstream is not None else [],
+        automation_condition=DATA_STAGE,
+        group_name="data",
+        code_version=code_version,
+        kinds=kinds,
+    )
 
 
 def png_markdown(path: str | Path, alt: str) -> dg.MetadataValue:

@@ -8,7 +8,6 @@ from assets.partitions import dataset_partitions
 from assets.resources import Hydra, Storage
 
 
-
 @data_stage(dataset_config, kinds={"parquet"})
 def raw_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
     """The source (LeRobot, MCAP or generated sim demos) as a canonical episode store."""
@@ -19,9 +18,14 @@ def raw_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: Stora
     store = ingest(hydra.dataset(name), paths.raw, paths.work)
     return dg.MaterializeResult(
         data_version=dg.DataVersion(store.info.config_hash),
-        metadata={"episodes": len(store), "frames": store.info.n_frames, "robot": store.info.robot,
-                  "warnings": dg.MetadataValue.json(store.info.provenance.get("warnings", [])),
-                  "cameras": dg.MetadataValue.json(store.info.cameras), "path": dg.MetadataValue.path(str(paths.raw))},
+        metadata={
+            "episodes": len(store),
+            "frames": store.info.n_frames,
+            "robot": store.info.robot,
+            "warnings": dg.MetadataValue.json(store.info.provenance.get("warnings", [])),
+            "cameras": dg.MetadataValue.json(store.info.cameras),
+            "path": dg.MetadataValue.path(str(paths.raw)),
+        },
     )
 
 
@@ -45,6 +49,10 @@ def calibration_sanity(context: dg.AssetCheckExecutionContext, storage: Storage)
                     problems.append(str(err))
                     continue
                 if not (0.2 * w < K[0, 0] < 10 * w and -0.5 <= K[0, 2] <= w - 0.5 and -0.5 <= K[1, 2] <= h - 0.5):
-                    problems.append(f"{where}: implausible K (fx={K[0, 0]:.1f}, cx={K[0, 2]:.1f}, cy={K[1, 2]:.1f} for {w}x{h})")
+                    problems.append(
+                        f"{where}: implausible K (fx={K[0, 0]:.1f}, cx={K[0, 2]:.1f}, cy={K[1, 2]:.1f} for {w}x{h})"
+                    )
                 checked += 1
-    return dg.AssetCheckResult(passed=not problems, metadata={"checked": checked, "problems": dg.MetadataValue.json(problems[:20])})
+    return dg.AssetCheckResult(
+        passed=not problems, metadata={"checked": checked, "problems": dg.MetadataValue.json(problems[:20])}
+    )

@@ -1,12 +1,11 @@
 """`real_robot_results`: the real-robot trial table, from the trial-log folder."""
 
-
 import json
 
 import dagster as dg
 
-from dexbev.results import EMPTY_PARTITION, SCHEMAS, remove_rows, write_rows
 from assets.resources import Storage
+from dexbev.results import EMPTY_PARTITION, SCHEMAS, remove_rows, write_rows
 
 GROUP = "results"
 
@@ -31,11 +30,13 @@ def real_robot_results(context: dg.AssetExecutionContext, storage: Storage) -> d
             unknown = set(trial) - set(fields)
             if unknown:
                 raise ValueError(f"{path}: line {n} has unknown fields {sorted(unknown)}; expected {fields}")
-            rows.append({**{f: None for f in fields}, **trial, "log_file": path.name})
+            rows.append({**dict.fromkeys(fields), **trial, "log_file": path.name})
         write_rows(storage.results, "real_robot", path.stem, rows)
         total += len(rows)
     known = {p.stem for p in files}
     for stale in (storage.results / "real_robot").glob("*.parquet"):
         if stale.stem not in known and stale.stem != EMPTY_PARTITION:
             remove_rows(storage.results, "real_robot", stale.stem)
-    return dg.MaterializeResult(metadata={"trials": total, "logs": len(files), "folder": dg.MetadataValue.path(str(storage.trials))})
+    return dg.MaterializeResult(
+        metadata={"trials": total, "logs": len(files), "folder": dg.MetadataValue.path(str(storage.trials))}
+    )

@@ -49,7 +49,7 @@ class Hydra(dg.ConfigurableResource):
     experiment_overrides: list[str] = []
 
     def dataset(self, name: str) -> DictConfig:
-        from dexbev.config import load_dataset_config
+        from dexbev.data.checks import load_dataset_config
 
         return load_dataset_config(name, self.dataset_overrides, self.conf)
 
@@ -81,10 +81,18 @@ class Wandb(dg.ConfigurableResource):
     mode: str = "offline"
     project: str = "dexbev"
     dir: str = "outputs/wandb"
+    quiet: bool = True  # wandb's own console lines off: the run's folder is in the asset's metadata
 
     def init(self, name: str, config: dict):
         import wandb
 
         Path(self.dir).mkdir(parents=True, exist_ok=True)
-        return wandb.init(project=self.project, name=name, config=config, mode=os.environ.get("WANDB_MODE", self.mode),
-                          dir=self.dir, reinit="finish_previous")
+        return wandb.init(
+            project=self.project,
+            name=name,
+            config=config,
+            mode=os.environ.get("WANDB_MODE", self.mode),
+            dir=self.dir,
+            reinit="finish_previous",
+            settings=wandb.Settings(quiet=self.quiet),
+        )

@@ -3,14 +3,21 @@
 import dagster as dg
 
 from assets.lib import REFRESH, markdown_table
-from dexbev.results import query, refresh_views
 from assets.resources import ResultsDB, Storage
+from dexbev.results import query, refresh_views
 
 GROUP = "results"
 
 
 def results_db_asset(upstream: list[dg.AssetKey]) -> dg.AssetsDefinition:
-    @dg.asset(name="results_db", group_name=GROUP, code_version="1", kinds={"duckdb"}, deps=upstream, automation_condition=REFRESH)
+    @dg.asset(
+        name="results_db",
+        group_name=GROUP,
+        code_version="1",
+        kinds={"duckdb"},
+        deps=upstream,
+        automation_condition=REFRESH,
+    )
     def results_db(context: dg.AssetExecutionContext, storage: Storage, results: ResultsDB) -> dg.MaterializeResult:
         """The DuckDB file: one view per results table over its per-partition Parquet files."""
         counts = refresh_views(storage.results, results.path)
@@ -19,10 +26,15 @@ def results_db_asset(upstream: list[dg.AssetKey]) -> dg.AssetsDefinition:
         if counts.get("sim_evaluation"):
             cols, rows = query(results.path, SIM_SUMMARY)
             summary = [dict(zip(cols, r)) for r in rows]
-        return dg.MaterializeResult(metadata={
-            "tables": dg.MetadataValue.json(counts), "path": dg.MetadataValue.path(results.path),
-            "sim_success": markdown_table(summary, ["experiment", "robot", "condition", "episodes", "success_rate"]),
-        })
+        return dg.MaterializeResult(
+            metadata={
+                "tables": dg.MetadataValue.json(counts),
+                "path": dg.MetadataValue.path(results.path),
+                "sim_success": markdown_table(
+                    summary, ["experiment", "robot", "condition", "episodes", "success_rate"]
+                ),
+            }
+        )
 
     return results_db
 

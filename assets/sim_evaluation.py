@@ -5,9 +5,9 @@ from omegaconf import DictConfig
 
 from assets.lib import markdown_table
 from assets.partitions import condition_partitions
+from assets.resources import Hydra, Storage
 from assets.training_run import automation_for, training_key
 from dexbev.results import write_rows
-from assets.resources import Hydra, Storage
 
 GROUP = "experiments"
 
@@ -20,24 +20,37 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
     name = str(exp.name)
 
     @dg.asset(
-        key=evaluation_key(name), group_name=GROUP, code_version="1", kinds={"mujoco"}, partitions_def=condition_partitions,
-        deps=[training_key(name)], automation_condition=automation_for(exp),
+        key=evaluation_key(name),
+        group_name=GROUP,
+        code_version="1",
+        kinds={"mujoco"},
+        partitions_def=condition_partitions,
+        deps=[training_key(name)],
+        automation_condition=automation_for(exp),
         description=f"Closed-loop success of experiment '{name}' in the simulated benchmark, per condition.",
     )
     def sim_evaluation(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
         from dexbev.data.store import EpisodeStore
-        from dexbev.evaluate import evaluate
+        from dexbev.evaluation.runner import evaluate
 
         cfg = hydra.experiment(name)
         condition = context.partition_key
-        rows = evaluate(cfg, str(storage.training(name) / "checkpoint.pt"), condition, dataset_config=hydra.dataset,
-                        bev_for=lambda d: EpisodeStore(storage.dataset(d).aligned).info.bev)
+        rows = evaluate(
+            cfg,
+            str(storage.training(name) / "checkpoint.pt"),
+            condition,
+            dataset_config=hydra.dataset,
+            bev_for=lambda d: EpisodeStore(storage.dataset(d).aligned).info.bev,
+        )
         write_rows(storage.results, "sim_evaluation", f"{name}__{condition.replace('+', '_')}", rows)
         table = success_table(rows)
-        return dg.MaterializeResult(metadata={
-            "success_rate": sum(r["success"] for r in rows) / max(1, len(rows)), "episodes": len(rows),
-            "success_table": markdown_table(table, ["robot", "condition", "episodes", "success_rate"]),
-        })
+        return dg.MaterializeResult(
+            metadata={
+                "success_rate": sum(r["success"] for r in rows) / max(1, len(rows)),
+                "episodes": len(rows),
+                "success_table": markdown_table(table, ["robot", "condition", "episodes", "success_rate"]),
+            }
+        )
 
     return sim_evaluation
 
@@ -45,7 +58,10 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
 def success_table(rows: list[dict]) -> list[dict]:
     out = {}
     for r in rows:
-        cell = out.setdefault((r["robot"], r["condition"]), {"robot": r["robot"], "condition": r["condition"], "episodes": 0, "successes": 0})
+        cell = out.setdefault(
+            (r["robot"], r["condition"]),
+            {"robot": r["robot"], "condition": r["condition"], "episodes": 0, "successes": 0},
+        )
         cell["episodes"] += 1
         cell["successes"] += int(r["success"])
     return [{**c, "success_rate": c["successes"] / c["episodes"]} for c in out.values()]

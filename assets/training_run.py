@@ -1,4 +1,5 @@
-"""`training_run/<experiment>`: one asset per `conf/experiment/` file, on exactly the `bev_cache` partitions it lists."""
+"""`training_run/<experiment>`: one asset per `conf/experiment/` file, on exactly the `bev_cache` partitions
+it lists."""
 
 from pathlib import Path
 
@@ -7,8 +8,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from assets.bev_cache import bev_cache
 from assets.lib import DATA_STAGE, png_markdown
-from dexbev.results import write_rows
 from assets.resources import Hydra, Storage, Wandb
+from dexbev.results import write_rows
 
 GROUP = "experiments"
 
@@ -31,19 +32,31 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
     name = str(exp.name)
 
     @dg.asset(
-        key=training_key(name), group_name=GROUP, code_version="2", kinds={"pytorch", "wandb"}, automation_condition=automation_for(exp),
+        key=training_key(name),
+        group_name=GROUP,
+        code_version="2",
+        kinds={"pytorch", "wandb"},
+        automation_condition=automation_for(exp),
         deps=[dg.AssetDep(bev_cache, partition_mapping=dg.SpecificPartitionsPartitionMapping(list(exp.datasets)))],
         description=f"Train the policy of experiment '{name}' on the BEV caches of {list(exp.datasets)}.",
     )
-    def training_run(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage, wandb: Wandb) -> dg.MaterializeResult:
+    def training_run(
+        context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage, wandb: Wandb
+    ) -> dg.MaterializeResult:
         from dexbev.train import train, train_distributed
 
         cfg = hydra.experiment(name)
         caches = [storage.dataset(d).cache for d in cfg.datasets]
         wandb_dir = None
         if int(cfg.train.get("nproc_per_node", 1)) > 1:  # data-parallel: torchrun, rank 0 writes the outputs
-            result = train_distributed(name, hydra.experiment_overrides, caches, storage.training(name),
-                                       int(cfg.train.nproc_per_node), hydra.conf)
+            result = train_distributed(
+                name,
+                hydra.experiment_overrides,
+                caches,
+                storage.training(name),
+                int(cfg.train.nproc_per_node),
+                hydra.conf,
+            )
         else:
             run = wandb.init(name, OmegaConf.to_container(cfg, resolve=True))
             wandb_dir = str(Path(run.dir).parent)
@@ -51,17 +64,36 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
                 result = train(cfg, caches, storage.training(name), wandb_run=run)
             finally:
                 run.finish()
-        write_rows(storage.results, "training", name, [{
-            "experiment": name, "steps": len(result["losses"]), "final_loss": result["final_loss"], "first_loss": result["losses"][0],
-            "samples": result["samples"], "seconds": result["seconds"], "checkpoint": result["checkpoint"],
-            "datasets": ",".join(cfg.datasets),
-        }])
-        return dg.MaterializeResult(metadata={
-            "final_loss": result["final_loss"], "first_loss": result["losses"][0], "steps": len(result["losses"]),
-            "samples": result["samples"], "seconds": result["seconds"], "checkpoint": dg.MetadataValue.path(result["checkpoint"]),
-            "loss_curve": png_markdown(storage.training(name) / "loss_curve.png", "loss curve"),
-            "reused": bool(result.get("reused", False)), "stopped_early": bool(result.get("stopped_early", False)),
-            **({"wandb": dg.MetadataValue.path(wandb_dir)} if wandb_dir else {}),
-        })
+        write_rows(
+            storage.results,
+            "training",
+            name,
+            [
+                {
+                    "experiment": name,
+                    "steps": len(result["losses"]),
+                    "final_loss": result["final_loss"],
+                    "first_loss": result["losses"][0],
+                    "samples": result["samples"],
+                    "seconds": result["seconds"],
+                    "checkpoint": result["checkpoint"],
+                    "datasets": ",".join(cfg.datasets),
+                }
+            ],
+        )
+        return dg.MaterializeResult(
+            metadata={
+                "final_loss": result["final_loss"],
+                "first_loss": result["losses"][0],
+                "steps": len(result["losses"]),
+                "samples": result["samples"],
+                "seconds": result["seconds"],
+                "checkpoint": dg.MetadataValue.path(result["checkpoint"]),
+                "loss_curve": png_markdown(storage.training(name) / "loss_curve.png", "loss curve"),
+                "reused": bool(result.get("reused", False)),
+                "stopped_early": bool(result.get("stopped_early", False)),
+                **({"wandb": dg.MetadataValue.path(wandb_dir)} if wandb_dir else {}),
+            }
+        )
 
     return training_run

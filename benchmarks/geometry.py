@@ -13,42 +13,30 @@ Rows:
 from __future__ import annotations
 
 import argparse
-import os
-import sys
-import time
 
-for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ[var] = "1"
-os.environ.setdefault("MUJOCO_GL", "egl")
-if hasattr(os, "sched_setaffinity"):
-    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+import _common  # first: it sets the thread counts before numpy and torch load
+import mujoco
+import numba as nb
+import numpy as np
+from scipy.spatial.transform import Rotation
 
-import mujoco  # noqa: E402
-import numba as nb  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.spatial.transform import Rotation  # noqa: E402
+from dexbev.geometry import BevGrid, CameraView, bev_from_views, compose, invert_transform, lid_depths, vertex_spectrum
+from dexbev.geometry.reference import bev_from_views_reference
+from dexbev.sim.cameras import RgbdRenderer
+from dexbev.sim.tabletop import demo_tabletop
+from dexbev.temporal import normalize_timeline, resample, rotation_angle
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-from dexbev.geometry import BevGrid, CameraView, bev_from_views, compose, invert_transform, lid_depths, vertex_spectrum  # noqa: E402
-from dexbev.geometry.reference import bev_from_views_reference  # noqa: E402
-from dexbev.sim.cameras import RgbdRenderer  # noqa: E402
-from dexbev.sim.tabletop import demo_tabletop  # noqa: E402
-from dexbev.temporal import normalize_timeline, resample, rotation_angle  # noqa: E402
+_common.pin_one_core()
 
 
 def median_ms(fn, repeats: int, warmup: int = 2) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times) * 1e3)
+    return 1e3 * _common.median_seconds(fn, repeats, warmup)
 
 
 def rendered_views(width=640, height=480) -> list[CameraView]:
-    scene = demo_tabletop({"front": (0, 45, 1.3), "left": (125, 55, 1.2), "right": (-120, 35, 1.5)}, width=width, height=height)
+    scene = demo_tabletop(
+        {"front": (0, 45, 1.3), "left": (125, 55, 1.2), "right": (-120, 35, 1.5)}, width=width, height=height
+    )
     model = mujoco.MjModel.from_xml_string(scene.to_xml())
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -81,7 +69,9 @@ def bev_numpy_plain(views, grid):
         K_inv = np.linalg.inv(v.K).astype(np.float32)
         rays = np.stack([uu, vv, np.ones_like(uu)], -1) @ K_inv.T
         cam = rays * v.depth[..., None]
-        points.append((cam @ v.T_bev_cam[:3, :3].T.astype(np.float32) + v.T_bev_cam[:3, 3].astype(np.float32)).reshape(-1, 3))
+        points.append(
+            (cam @ v.T_bev_cam[:3, :3].T.astype(np.float32) + v.T_bev_cam[:3, 3].astype(np.float32)).reshape(-1, 3)
+        )
         colors.append(v.rgb.reshape(-1, 3))
         points[-1][~(v.depth.reshape(-1) > 0)] = np.nan
     p, c = np.concatenate(points), np.concatenate(colors)
@@ -146,14 +136,20 @@ def main(argv=None) -> int:
     plain = median_ms(lambda: bev_numpy_plain(views, grid), max(5, R // 5), warmup=1)
     strict = median_ms(lambda: bev_from_views_reference(views, grid), max(3, R // 10), warmup=1)
     floor = median_ms(lambda: [_stream(v.depth, v.rgb) for v in views], R)
-    rows.append(("BEV, 3 views 480x640 -> 224^2 (fused kernel)", fused, plain, "plain numpy: argsort z, last write wins"))
+    rows.append(
+        ("BEV, 3 views 480x640 -> 224^2 (fused kernel)", fused, plain, "plain numpy: argsort z, last write wins")
+    )
     rows.append(("  same, vs the strict test reference", fused, strict, "numpy lexsort (cell, z, colour)"))
     rows.append(("  memory floor: one pass over depth + RGB", floor, fused, "fused kernel / floor"))
 
     small = [CameraView(v.rgb[::2, ::2].copy(), None, v.K, v.T_bev_cam, v.name) for v in views]
     K224 = np.array([[200.0, 0, 111.5], [0, 200.0, 111.5], [0, 0, 1]])
-    spec = median_ms(lambda: [vertex_spectrum(K224, v.T_bev_cam, 224, 224, 0.2, 2.5, 32) for v in small], max(5, R // 5))
-    spec_ref = median_ms(lambda: [spectrum_reference(K224, v.T_bev_cam, 224, 224, 0.2, 2.5, 32) for v in small], max(3, R // 10), 1)
+    spec = median_ms(
+        lambda: [vertex_spectrum(K224, v.T_bev_cam, 224, 224, 0.2, 2.5, 32) for v in small], max(5, R // 5)
+    )
+    spec_ref = median_ms(
+        lambda: [spectrum_reference(K224, v.T_bev_cam, 224, 224, 0.2, 2.5, 32) for v in small], max(3, R // 10), 1
+    )
     rows.append(("vertex spectrum, 3 views 224^2, M=32 (58 MB out)", spec, spec_ref, "einsum reference"))
 
     t, p, q, g = trajectory()
@@ -168,14 +164,18 @@ def main(argv=None) -> int:
     rows.append(("resample 5000 queries, 2 arms x 1000 knots", res, None, ""))
 
     print(f"one core, median of {R} repeats (references fewer); ratio = reference / measured\n")
-    print(f"| {'measurement':<50} | {'ms':>8} | {'reference ms':>12} | {'ratio':>7} | reference |")
-    print(f"|{'-' * 52}|{'-' * 10}:|{'-' * 14}:|{'-' * 9}:|---|")
-    for name, ms, ref, what in rows:
-        ref_s = f"{ref:12.2f}" if ref is not None else " " * 12
-        ratio = f"{ref / ms:7.1f}" if ref is not None else " " * 7
-        print(f"| {name:<50} | {ms:8.3f} | {ref_s} | {ratio} | {what} |")
-    print(f"\nthroughput: BEV {1e3 / fused:.0f} frames/s; normalize_timeline drop {1000 / drop * 1e3:,.0f} frames/s; "
-          f"resample {5000 / res * 1e3:,.0f} queries/s")
+    _common.print_table(
+        ["measurement", "ms", "reference ms", "ratio", "reference"],
+        [
+            (name, f"{ms:.3f}", "" if ref is None else f"{ref:.2f}", "" if ref is None else f"{ref / ms:.1f}", what)
+            for name, ms, ref, what in rows
+        ],
+        numeric=[False, True, True, True, False],
+    )
+    print(
+        f"\nthroughput: BEV {1e3 / fused:.0f} frames/s; normalize_timeline drop {1000 / drop * 1e3:,.0f} frames/s; "
+        f"resample {5000 / res * 1e3:,.0f} queries/s"
+    )
     return 0
 
 

@@ -14,25 +14,16 @@ It builds (once, then reuses) a sim dataset through the real stages at 224x224 c
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 
-for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ[var] = "1"
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-if hasattr(os, "sched_setaffinity"):
-    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+import _common  # first: it sets the thread counts before numpy and torch load
+import numpy as np
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+from dexbev.data.loader import BevCacheDataset
+from dexbev.paths import DatasetPaths
+from dexbev.pipeline import run
 
-torch.set_num_threads(1)
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-from dexbev.data.loader import BevCacheDataset  # noqa: E402
-from dexbev.paths import DatasetPaths  # noqa: E402
-from dexbev.pipeline import run  # noqa: E402
+_common.pin_one_core()
 
 OVERRIDES = ["source.n_episodes=2", "source.image_size=[224,224]", "cache.view_size=[224,224]"]
 
@@ -98,11 +89,13 @@ def main(argv=None) -> int:
 
     print(f"\nLoader throughput, one core, {len(bev)} samples, median of {args.repeats} shuffled passes")
     print(f"np.copyto bandwidth: {bandwidth / 1e9:.2f} GB/s\n")
-    print("| samples | per s | bytes/sample | copy bound per s | time / copy bound | vs lerobot __getitem__ |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for name, rate, nbytes, bound in rows:
-        print(f"| {name} | {rate:,.0f} | {nbytes:,} | {bound:,.0f} | {bound / rate:.2f} | {rate / lerobot_rate:.0f}x |")
-    print(f"| lerobot LeRobotDataset.__getitem__, same frames (decoded images) | {lerobot_rate:,.0f} | | | | 1x |")
+    table = [(n, f"{r:,.0f}", f"{b:,}", f"{c:,.0f}", f"{c / r:.2f}", f"{r / lerobot_rate:.0f}x") for n, r, b, c in rows]
+    table.append(
+        ("lerobot LeRobotDataset.__getitem__, same frames (decoded images)", f"{lerobot_rate:,.0f}", "", "", "", "1x")
+    )
+    _common.print_table(
+        ["samples", "per s", "bytes/sample", "copy bound per s", "time / copy bound", "vs lerobot __getitem__"], table
+    )
     return 0
 
 

@@ -4,7 +4,7 @@
 
 * training samples/s: forward + backward + AdamW step on batches from the BEV cache, with 1 and with 2
   torch threads (the ratio says how much a second core buys);
-* inference latency per chunk: ``dexbev.evaluate.PolicyChunks`` on a live benchmark observation (Lift,
+* inference latency per chunk: ``dexbev.evaluation.runner.PolicyChunks`` on a live benchmark observation (Lift,
   2 cameras at 128²), which includes the BEV build from the raw RGB-D, the views' preparation and the
   10-step flow sampling; the reference row is the BEV build alone.
 
@@ -14,26 +14,20 @@ It builds (once, then reuses) ``sim_lift_panda`` with 2 demos through the real s
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
-import sys
 import time
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
+import _common  # first: it sets the thread counts before numpy and torch load
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-from dexbev.config import load_experiment_config  # noqa: E402
-from dexbev.data.cache import load_cache_index  # noqa: E402
-from dexbev.data.loader import BevCacheDataset, make_dataloader  # noqa: E402
-from dexbev.data.store import EpisodeStore  # noqa: E402
-from dexbev.paths import DatasetPaths  # noqa: E402
-from dexbev.pipeline import run  # noqa: E402
-from dexbev.policy import FlowPolicy  # noqa: E402
-from dexbev.train import policy_config, training_fields  # noqa: E402
+from dexbev.config import load_experiment_config
+from dexbev.data.cache import load_cache_index
+from dexbev.data.loader import BevCacheDataset, make_dataloader
+from dexbev.data.store import EpisodeStore
+from dexbev.paths import DatasetPaths
+from dexbev.pipeline import run
+from dexbev.policy import FlowPolicy
+from dexbev.policy.cache_inputs import policy_config, training_fields
 
 MODELS = ("small", "state", "dexbev", "dexbev_bev", "ablation_2d")
 
@@ -62,7 +56,7 @@ def train_rate(model: FlowPolicy, cache, batch_size: int, repeats: int, threads:
 
 
 def main(argv=None) -> int:
-    from dexbev.evaluate import PolicyChunks, bev_frame
+    from dexbev.evaluation.adapter import PolicyChunks, bev_frame
     from dexbev.geometry import CameraView, bev_from_views, invert_transform
     from dexbev.sim.benchmark import BenchmarkEnv
 
@@ -85,8 +79,10 @@ def main(argv=None) -> int:
         for _ in range(args.repeats):
             start = time.perf_counter()
             T_bev_world = invert_transform(T_world_bev)
-            views = [CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
-                     for c in obs["images"]]
+            views = [
+                CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
+                for c in obs["images"]
+            ]
             bev_from_views(views, grid_chunks.grid)
             bev_ms.append(1000 * (time.perf_counter() - start))
         for name in MODELS:
@@ -103,11 +99,15 @@ def main(argv=None) -> int:
                 latency.append(1000 * (time.perf_counter() - start))
             rows.append((name, params, one, two, statistics.median(latency)))
     print(f"one CPU core (two for the second column), batch {args.batch}, median of {args.repeats}\n")
-    print("| model | parameters | train samples/s, 1 thread | 2 threads | ratio | inference ms / chunk (1 thread) |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for name, params, one, two, ms in rows:
-        print(f"| `{name}` | {params / 1e6:.2f} M | {one:.0f} | {two:.0f} | {two / one:.2f} | {ms:.1f} |")
-    print(f"| BEV build alone (2 views, 224²) | | | | | {statistics.median(bev_ms):.1f} |")
+    table = [
+        (f"`{n}`", f"{p / 1e6:.2f} M", f"{one:.0f}", f"{two:.0f}", f"{two / one:.2f}", f"{ms:.1f}")
+        for n, p, one, two, ms in rows
+    ]
+    table.append(("BEV build alone (2 views, 224²)", "", "", "", "", f"{statistics.median(bev_ms):.1f}"))
+    _common.print_table(
+        ["model", "parameters", "train samples/s, 1 thread", "2 threads", "ratio", "inference ms / chunk (1 thread)"],
+        table,
+    )
     return 0
 
 

@@ -10,16 +10,12 @@ stepping without rendering (physics + OSC control only), run in the same process
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import _common  # first: it sets the thread counts before numpy and torch load
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from dexbev.sim.benchmark import BenchmarkEnv  # noqa: E402
+from dexbev.sim.benchmark import BenchmarkEnv
 
 
 def steps_per_second(env: BenchmarkEnv, steps: int, render: bool, repeats: int = 3) -> float:
@@ -45,13 +41,13 @@ def main(argv=None) -> int:
         with BenchmarkEnv(args.task, args.robot, image_size=(size, size)) as env:
             if size == 128:
                 physics = steps_per_second(env, args.steps, render=False)
-            rows.append((f"{args.task}/{args.robot}, 2 cameras RGB-D {size}x{size}", steps_per_second(env, args.steps, True)))
+            rows.append(
+                (f"{args.task}/{args.robot}, 2 cameras RGB-D {size}x{size}", steps_per_second(env, args.steps, True))
+            )
     print(f"median of 3 runs of {args.steps} steps; ratio = rendered / physics-only\n")
-    print("| measurement | steps/s | ratio |")
-    print("|---|---:|---:|")
-    print(f"| {args.task}/{args.robot}, physics + OSC only (reference) | {physics:.1f} | 1.00 |")
-    for name, rate in rows:
-        print(f"| {name} | {rate:.1f} | {rate / physics:.2f} |")
+    table = [(f"{args.task}/{args.robot}, physics + OSC only (reference)", f"{physics:.1f}", "1.00")]
+    table += [(name, f"{rate:.1f}", f"{rate / physics:.2f}") for name, rate in rows]
+    _common.print_table(["measurement", "steps/s", "ratio"], table)
     return 0
 
 

@@ -1,4 +1,4 @@
-# `make demo` (python -m dexbev.demo): a MuJoCo table-top scene seen by 3 cameras, lifted to 3D
+# `make demo` (python -m dexbev.tabletop_demo): a MuJoCo table-top scene seen by 3 cameras, lifted to 3D
 # and rasterised into one BEV image. Override any key, e.g. `make demo ARGS="width=320 height=240"`.
 defaults:
   - bev: default

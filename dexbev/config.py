@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
+
+from dexbev.names import check_name
 
 
 def conf_dir() -> Path:
@@ -46,7 +48,6 @@ def config_names(group: str, conf: Path | None = None) -> list[str]:
 
 def load_named_config(group: str, name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
     """Compose ``conf/<group>/<name>.yaml`` (a ``# @package _global_`` file with its own defaults)."""
-    from dexbev.names import check_name
 
     check_name(name, group)
     path = Path(conf or conf_dir()) / group / f"{name}.yaml"
@@ -60,15 +61,6 @@ def load_named_config(group: str, name: str, overrides: Sequence[str] = (), conf
 
 def dataset_names(conf: Path | None = None) -> list[str]:
     return config_names("dataset", conf)
-
-
-def load_dataset_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
-    """Compose ``conf/dataset/<name>.yaml`` (with its robot, BEV, temporal, alignment and cache groups); its
-    values are checked (``dexbev.data.checks``)."""
-    from dexbev.data.checks import check_dataset_config
-
-    cfg = load_named_config("dataset", name, overrides, conf)
-    return check_dataset_config(cfg, f"{Path(conf or conf_dir()) / 'dataset' / f'{name}.yaml'}")
 
 
 def config_hash(cfg: DictConfig | dict, *upstream: str) -> str:
@@ -96,13 +88,14 @@ def experiment_names(conf: Path | None = None) -> list[str]:
 
 def load_experiment_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
     """Compose ``conf/experiment/<name>.yaml`` (with its model and train groups)."""
-    from dexbev.names import check_name
 
     cfg = load_named_config("experiment", name, overrides, conf)
     known = dataset_names(conf)
     for dataset in cfg.datasets:
         check_name(dataset, "dataset")
         if dataset not in known:
-            raise ValueError(f"{Path(conf or conf_dir()) / 'experiment' / f'{name}.yaml'}: lists dataset {dataset!r}, which "
-                             f"has no config conf/dataset/{dataset}.yaml (known datasets: {known})")
+            raise ValueError(
+                f"{Path(conf or conf_dir()) / 'experiment' / f'{name}.yaml'}: lists dataset {dataset!r}, which "
+                f"has no config conf/dataset/{dataset}.yaml (known datasets: {known})"
+            )
     return cfg

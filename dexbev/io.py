@@ -6,13 +6,13 @@ A crash mid-write leaves the previous version intact, and a rerun simply writes 
 from __future__ import annotations
 
 import errno
+import hashlib
 import json
 import os
 import shutil
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-
 
 #: Temporary files and folders are named ``.<name>.<random>.tmp<suffix>`` or ``.<name>.tmp-<pid>``: hidden, and
 #: never part of a committed folder (``PartialDir`` removes leftovers of a killed writer).
@@ -71,10 +71,17 @@ class DiskFullError(OSError):
         free = shutil.disk_usage(path.parent).free if path.parent.exists() else 0
         text = f"no space left on the device writing {path} ({free / 1e6:.1f} MB free in {path.parent})"
         if partial is not None and partial.exists():
-            text += (f"; the partial folder {partial} ({_folder_mb(partial):.1f} MB) holds the work done so far: free "
-                     "space elsewhere and rerun to resume, or delete it")
+            text += (
+                f"; the partial folder {partial} ({_folder_mb(partial):.1f} MB) holds the work done so far: free "
+                "space elsewhere and rerun to resume, or delete it"
+            )
         super().__init__(errno.ENOSPC, text)
         self.path = path
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """The SHA-256 of a file's bytes, in hex."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def write_text(path, text: str) -> Path:

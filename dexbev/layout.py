@@ -14,7 +14,11 @@ ARM_SLOTS = 2
 ARM_DIM = 10
 STATE_DIM = ARM_SLOTS * ARM_DIM
 #: Names of the 20 entries, for metadata and plots.
-STATE_NAMES = [f"arm{s}.{n}" for s in range(ARM_SLOTS) for n in ("x", "y", "z", "r11", "r21", "r31", "r12", "r22", "r32", "gripper")]
+STATE_NAMES = [
+    f"arm{s}.{n}"
+    for s in range(ARM_SLOTS)
+    for n in ("x", "y", "z", "r11", "r21", "r31", "r12", "r22", "r32", "gripper")
+]
 
 
 def pack_state(positions, quaternions, grippers) -> tuple[np.ndarray, np.ndarray]:
@@ -35,5 +39,7 @@ def pack_state(positions, quaternions, grippers) -> tuple[np.ndarray, np.ndarray
 
 def unpack_state(vectors, mask) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(..., 20) and the arm mask -> positions (..., A, 3), rotation matrices (..., A, 3, 3), grippers (..., A)."""
-    v = np.asarray(vectors, np.float64).reshape(np.shape(vectors)[:-1] + (ARM_SLOTS, ARM_DIM))[..., np.asarray(mask, bool), :]
+    v = np.asarray(vectors, np.float64).reshape(np.shape(vectors)[:-1] + (ARM_SLOTS, ARM_DIM))[
+        ..., np.asarray(mask, bool), :
+    ]
     return v[..., :3], rot6d_to_matrix(v[..., 3:9]), v[..., 9]

@@ -1,6 +1,7 @@
 """Names that become paths (robot, dataset, experiment): slug-like, validated once here."""
 
 import re
+from pathlib import Path
 
 _SLUG = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
 
@@ -14,13 +15,16 @@ def check_name(name: str, kind: str = "name") -> str:
     return name
 
 
-def check_storage_root(path) -> "Path":
+def check_storage_root(path) -> Path:
     """Refuse a storage root with ``$``, ``{``, ``}`` or ``,``: config and CLI layers could read them as
     interpolations or list separators, and a path should mean only itself."""
-    from pathlib import Path
 
     text = str(path)
-    bad = sorted({c for c in text if c in "${},"} | ({"control characters"} if any(ord(c) < 32 for c in text) else set()))
+    bad = sorted(
+        {c for c in text if c in "${},"} | ({"control characters"} if any(ord(c) < 32 for c in text) else set())
+    )
     if bad:
-        raise ValueError(f"storage root {text!r} contains {bad}; choose a plain path (letters, digits, '/', '.', '_', '-')")
+        raise ValueError(
+            f"storage root {text!r} contains {bad}; choose a plain path (letters, digits, '/', '.', '_', '-')"
+        )
     return Path(text)

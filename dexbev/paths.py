@@ -9,6 +9,16 @@ from pathlib import Path
 from dexbev.names import check_name, check_storage_root
 
 
+def project_root() -> Path:
+    """The repository root: the folder above the ``dexbev`` package."""
+    return Path(__file__).resolve().parents[1]
+
+
+def project_path(name: str | Path) -> Path:
+    """A path as configs write it: absolute, or relative to the project root."""
+    return Path(name) if Path(name).is_absolute() else project_root() / name
+
+
 def default_storage() -> Path:
     """``$DEXBEV_STORAGE``, or ``outputs/store``."""
     return check_storage_root(os.environ.get("DEXBEV_STORAGE", "outputs/store"))
@@ -46,4 +56,3 @@ class DatasetPaths:
     @property
     def export(self) -> Path:
         return self.storage / "export" / self.name
-

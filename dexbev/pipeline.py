@@ -1,6 +1,7 @@
 """One dataset through every data stage: raw -> aligned -> BEV cache (+ the inspector), from the CLI.
 
-    python -m dexbev.pipeline sim_lift_panda [--storage outputs/store] [--stages raw,aligned,cache,inspect] [--debug] [overrides...]
+    python -m dexbev.pipeline sim_lift_panda [--storage outputs/store] [--stages raw,aligned,cache,inspect] \\
+        [--debug] [overrides...]
 
 This driver sits above the layers it drives (``dexbev.data`` for ingestion and the cache,
 ``dexbev.align`` for alignment). Every path derives from a validated dataset name under one storage
@@ -13,6 +14,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from dexbev.align.inspector import write_inspection
+from dexbev.align.stage import align
+from dexbev.data.cache import build_cache
+from dexbev.data.checks import load_dataset_config
+from dexbev.data.ingest import ingest
+from dexbev.data.store import EpisodeStore
 from dexbev.paths import DatasetPaths, default_storage
 
 STAGES = ("raw", "aligned", "cache", "inspect")
@@ -20,12 +27,6 @@ STAGES = ("raw", "aligned", "cache", "inspect")
 
 def run(name: str, storage: Path | None = None, overrides=(), stages=STAGES, progress: bool = True) -> dict:
     """Run the requested stages for one dataset; returns what each produced."""
-    from dexbev.align.inspector import write_inspection
-    from dexbev.align.stage import align
-    from dexbev.config import load_dataset_config
-    from dexbev.data.cache import build_cache
-    from dexbev.data.ingest import ingest
-    from dexbev.data.store import EpisodeStore
 
     cfg = load_dataset_config(name, overrides)
     paths = DatasetPaths(Path(storage or default_storage()), name)
@@ -35,7 +36,9 @@ def run(name: str, storage: Path | None = None, overrides=(), stages=STAGES, pro
     if "aligned" in stages:
         out["aligned"] = align(cfg, out.get("raw") or EpisodeStore(paths.raw), paths.aligned, progress)
     if "cache" in stages:
-        out["cache"] = build_cache(cfg, out.get("aligned") or EpisodeStore(paths.aligned), paths.cache, progress=progress)
+        out["cache"] = build_cache(
+            cfg, out.get("aligned") or EpisodeStore(paths.aligned), paths.cache, progress=progress
+        )
     if "inspect" in stages:
         out["inspect"] = write_inspection(cfg, out.get("aligned") or EpisodeStore(paths.aligned), paths.inspect)
     return out

@@ -8,7 +8,8 @@ Parallel partitions each write their own file (atomically), so they never conten
 single writer; only ``refresh_views`` opens the database for writing. Query it from anywhere:
 
     duckdb outputs/store/results/results.duckdb "SELECT * FROM sim_evaluation"
-    python -c "import duckdb; print(duckdb.connect('outputs/store/results/results.duckdb', read_only=True).sql('FROM datasets'))"
+    python -c "import duckdb; print(duckdb.connect('outputs/store/results/results.duckdb', read_only=True) \\
+        .sql('FROM datasets'))"
     python -m dexbev.results outputs/result/results/results.duckdb [--like 'result_%']    # the success grid, markdown
 """
 
@@ -26,11 +27,19 @@ from dexbev.names import check_name
 EMPTY_PARTITION = "schema-only"
 #: Tables with a fixed schema, so their views exist (empty) before any row is written.
 SCHEMAS: dict[str, pa.Schema] = {
-    "real_robot": pa.schema([
-        ("experiment", pa.string()), ("robot", pa.string()), ("task", pa.string()), ("trial", pa.int32()),
-        ("success", pa.bool_()), ("duration_s", pa.float64()), ("operator", pa.string()), ("notes", pa.string()),
-        ("log_file", pa.string()),
-    ]),
+    "real_robot": pa.schema(
+        [
+            ("experiment", pa.string()),
+            ("robot", pa.string()),
+            ("task", pa.string()),
+            ("trial", pa.int32()),
+            ("success", pa.bool_()),
+            ("duration_s", pa.float64()),
+            ("operator", pa.string()),
+            ("notes", pa.string()),
+            ("log_file", pa.string()),
+        ]
+    )
 }
 
 
@@ -55,7 +64,11 @@ def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dic
 
     results = Path(results).resolve()
     db_file = Path(db_file) if db_file else results / "results.duckdb"
-    tables = sorted({p.name for p in results.iterdir() if p.is_dir()} | set(SCHEMAS)) if results.exists() else sorted(SCHEMAS)
+    tables = (
+        sorted({p.name for p in results.iterdir() if p.is_dir()} | set(SCHEMAS))
+        if results.exists()
+        else sorted(SCHEMAS)
+    )
     counts = {}
     db_file.parent.mkdir(parents=True, exist_ok=True)
     with duckdb.connect(str(db_file)) as con:
@@ -69,7 +82,9 @@ def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dic
             glob = str(results / table / "*.parquet").replace("'", "''")
             con.execute(f"CREATE OR REPLACE VIEW {table} AS SELECT * FROM read_parquet('{glob}', union_by_name = true)")
             counts[table] = con.execute(f"SELECT count(*) FROM {table}").fetchall()[0][0]
-        columns = {r[0] for r in con.execute("DESCRIBE sim_evaluation").fetchall()} if "sim_evaluation" in counts else set()
+        columns = (
+            {r[0] for r in con.execute("DESCRIBE sim_evaluation").fetchall()} if "sim_evaluation" in counts else set()
+        )
         if {"experiment", "robot", "condition", "success"} <= columns:
             con.execute(SIM_SUCCESS_VIEW)
             counts["sim_success"] = con.execute("SELECT count(*) FROM sim_success").fetchall()[0][0]
@@ -104,6 +119,7 @@ def query(db_file: str | Path, sql: str):
 
 def format_table(columns: list[str], rows: list[tuple]) -> str:
     """A markdown table of query results."""
+
     def cell(v):
         return f"{v:.3g}" if isinstance(v, float) else str(v)
 
@@ -112,17 +128,23 @@ def format_table(columns: list[str], rows: list[tuple]) -> str:
     return "\n".join(lines)
 
 
-def success_grid(db_file: str | Path, like: str = "%", conditions=("official", "camera", "layout", "camera+layout")) -> str:
+def success_grid(
+    db_file: str | Path, like: str = "%", conditions=("official", "camera", "layout", "camera+layout")
+) -> str:
     """The markdown table of ``sim_success``: one row per experiment x robot (experiments matching the SQL
     pattern ``like``), one column per condition, each cell "k/n = p% [lo, hi]" (Wilson 95%), "–" if not run."""
     cells = ", ".join(
-        f"max(CASE WHEN condition = ? THEN successes || '/' || episodes || ' = ' || round(success_pct)::INT || '% [' "
-        f"|| (wilson_lo_pct + 0.0) || ', ' || wilson_hi_pct || ']' END)" for _ in conditions)  # + 0.0: no "-0.0"
+        "max(CASE WHEN condition = ? THEN successes || '/' || episodes || ' = ' || round(success_pct)::INT || '% [' "
+        "|| (wilson_lo_pct + 0.0) || ', ' || wilson_hi_pct || ']' END)"
+        for _ in conditions
+    )  # + 0.0: no "-0.0"
     import duckdb
 
     with duckdb.connect(str(db_file), read_only=True) as con:
-        rows = con.execute(f"SELECT experiment, robot, {cells} FROM sim_success WHERE experiment LIKE ? GROUP BY ALL ORDER BY ALL",
-                           [*conditions, like]).fetchall()
+        rows = con.execute(
+            f"SELECT experiment, robot, {cells} FROM sim_success WHERE experiment LIKE ? GROUP BY ALL ORDER BY ALL",
+            [*conditions, like],
+        ).fetchall()
     lines = ["| experiment | robot | " + " | ".join(conditions) + " |", "|---|---|" + "---:|" * len(conditions)]
     lines += ["| " + " | ".join("–" if v is None else str(v) for v in row) + " |" for row in rows]
     return "\n".join(lines)
@@ -132,7 +154,9 @@ def success_grid(db_file: str | Path, like: str = "%", conditions=("official", "
 FAILURE_MODES = ("missed_reach", "missed_grasp", "lifted_not_held", "no_outcome")
 
 
-def failure_modes(db_file: str | Path, like: str = "%", reach_m: float = 0.03, lift_m: float = 0.01) -> tuple[list[str], list[tuple]]:
+def failure_modes(
+    db_file: str | Path, like: str = "%", reach_m: float = 0.03, lift_m: float = 0.01
+) -> tuple[list[str], list[tuple]]:
     """Per experiment x robot x condition: episodes, successes, and the failures split by where they failed:
     the TCP never came within ``reach_m`` of the object (``missed_reach``); it did, but the object never rose
     ``lift_m`` (``missed_grasp``); it rose but the episode did not succeed (``lifted_not_held``: dropped, or
@@ -142,27 +166,38 @@ def failure_modes(db_file: str | Path, like: str = "%", reach_m: float = 0.03, l
     with duckdb.connect(str(db_file), read_only=True) as con:
         columns = {r[0] for r in con.execute("DESCRIBE sim_evaluation").fetchall()}
         if not {"min_tcp_object_m", "max_object_lift_m"} <= columns:
-            raise ValueError(f"{db_file}: sim_evaluation has no outcome columns (min_tcp_object_m, max_object_lift_m); "
-                             f"evaluate again with this version to record them")
+            raise ValueError(
+                f"{db_file}: sim_evaluation has no outcome columns (min_tcp_object_m, max_object_lift_m); "
+                f"evaluate again with this version to record them"
+            )
         rel = con.execute(
             "SELECT experiment, robot, condition, count(*) AS episodes, sum(success::INT) AS successes, "
             "count(*) FILTER (WHERE NOT success AND min_tcp_object_m > $reach) AS missed_reach, "
-            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m < $lift) AS missed_grasp, "
-            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m >= $lift) AS lifted_not_held, "
-            "count(*) FILTER (WHERE NOT success AND (min_tcp_object_m IS NULL OR max_object_lift_m IS NULL)) AS no_outcome "
+            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m < $lift) "
+            "AS missed_grasp, "
+            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m >= $lift) "
+            "AS lifted_not_held, "
+            "count(*) FILTER (WHERE NOT success AND (min_tcp_object_m IS NULL OR max_object_lift_m IS NULL)) "
+            "AS no_outcome "
             "FROM sim_evaluation WHERE experiment LIKE $like GROUP BY ALL ORDER BY ALL",
-            {"reach": reach_m, "lift": lift_m, "like": like})
+            {"reach": reach_m, "lift": lift_m, "like": like},
+        )
         return [d[0] for d in rel.description], rel.fetchall()
 
 
 def main(argv=None) -> int:
     import argparse
 
-    parser = argparse.ArgumentParser(description="Print the success grid (experiment x robot x condition) of a results file.")
+    parser = argparse.ArgumentParser(
+        description="Print the success grid (experiment x robot x condition) of a results file."
+    )
     parser.add_argument("db_file", type=Path)
     parser.add_argument("--like", default="%", help="SQL LIKE pattern on the experiment name, e.g. 'result_%%'")
-    parser.add_argument("--failures", action="store_true",
-                        help="also print where the failed episodes failed (missed reach / missed grasp / lifted, not held)")
+    parser.add_argument(
+        "--failures",
+        action="store_true",
+        help="also print where the failed episodes failed (missed reach / missed grasp / lifted, not held)",
+    )
     args = parser.parse_args(argv)
     if not args.db_file.is_file():
         parser.error(f"{args.db_file}: no such results file (materialise results_db, or run an evaluation first)")

@@ -85,7 +85,9 @@ class Robot:
         """The robot alone (no scene), compiled by MuJoCo from its configured model."""
         model = build_model(self.config.model)
         missing = [j for j in self.joint_names if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) < 0]
-        missing += [a.tcp_site for a in self.arms.values() if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, a.tcp_site) < 0]
+        missing += [
+            a.tcp_site for a in self.arms.values() if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, a.tcp_site) < 0
+        ]
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.base_body) < 0:
             missing.append(self.base_body)
         if missing:
@@ -103,7 +105,9 @@ class Robot:
         model = self.model
         data = self._fk_data or mujoco.MjData(model)
         self._fk_data = data
-        qadr = np.array([model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in self.joint_names])
+        qadr = np.array(
+            [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in self.joint_names]
+        )
         out = {arm: np.empty((len(q), 4, 4)) for arm in self.arms}
         for t, q_t in enumerate(q):
             data.qpos[:] = model.qpos0
@@ -117,7 +121,10 @@ class Robot:
         """Per-arm ``T_base_tcp`` read off any MuJoCo model that contains this robot (after kinematics)."""
         T_world_base = body_pose(model, data, self.base_body) @ self.T_body_base
         T_base_world = invert_transform(T_world_base)
-        return {arm: T_base_world @ site_pose(model, data, spec.tcp_site) @ spec.T_site_tcp for arm, spec in self.arms.items()}
+        return {
+            arm: T_base_world @ site_pose(model, data, spec.tcp_site) @ spec.T_site_tcp
+            for arm, spec in self.arms.items()
+        }
 
     def base_pose(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """``T_world_base`` in a model that contains this robot."""
@@ -140,7 +147,8 @@ class Robot:
         q = np.asarray(joint_positions, dtype=np.float64)
         if q.shape[-1] != len(self.joint_names) or q.ndim > 2:
             raise ValueError(
-                f"robot '{self.name}': expected {len(self.joint_names)} joint positions ({self.joint_names}), got shape {q.shape}"
+                f"robot '{self.name}': expected {len(self.joint_names)} joint positions ({self.joint_names}), "
+                f"got shape {q.shape}"
             )
         if not np.all(np.isfinite(q)):
             raise ValueError(f"robot '{self.name}': joint positions contain NaN or inf")
@@ -174,7 +182,7 @@ def build_model(cfg: DictConfig) -> mujoco.MjModel:
     world = MujocoWorldBase()
     for idn, spec in enumerate(cfg.robots):
         robot = getattr(robots, spec.robot)(idn=idn)
-        grippers = spec.get("grippers") or {arm: spec.gripper for arm in robot.arms}
+        grippers = spec.get("grippers") or dict.fromkeys(robot.arms, spec.gripper)
         for arm, gripper in grippers.items():
             robot.add_gripper(gripper_factory(gripper, idn=f"{idn}_{arm}"), robot.eef_name[arm])
         robot.set_base_xpos(list(spec.get("pos", [0.0, 0.0, 0.0])))
@@ -236,8 +244,11 @@ def main(argv=None) -> int:
         print(f"{name}: {len(robot.joint_names)} joints, base body {robot.base_body}")
         for arm, spec in robot.arms.items():
             p = tcp[arm][:3, 3]
-            print(f"  {arm}: {len(spec.joints)} joints, TCP at home [{p[0]:+.3f} {p[1]:+.3f} {p[2]:+.3f}] m in the base frame, "
-                  f"gripper {spec.gripper.joint} open={spec.gripper.open:g} closed={spec.gripper.closed:g}")
+            print(
+                f"  {arm}: {len(spec.joints)} joints, TCP at home [{p[0]:+.3f} {p[1]:+.3f} {p[2]:+.3f}] m "
+                f"in the base frame, "
+                f"gripper {spec.gripper.joint} open={spec.gripper.open:g} closed={spec.gripper.closed:g}"
+            )
     return 0
 
 

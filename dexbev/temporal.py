@@ -35,7 +35,8 @@ def _check_trajectory(timestamps, positions, quaternions):
     if np.any(steps <= 0):
         bad = int(np.argmax(steps <= 0))
         raise ValueError(
-            f"timestamps are not strictly increasing: frame {bad + 1} at {t[bad + 1]!r} s follows frame {bad} at {t[bad]!r} s"
+            f"timestamps are not strictly increasing: frame {bad + 1} at {t[bad + 1]!r} s follows frame {bad} "
+            f"at {t[bad]!r} s"
         )
     if p.ndim != 3 or p.shape[0] != len(t) or p.shape[2] != 3:
         raise ValueError(f"positions: expected shape (T={len(t)}, A, 3), got {p.shape}")
@@ -63,13 +64,7 @@ def rotation_angle(q1, q2) -> np.ndarray:
 
 
 def normalize_timeline(
-    timestamps,
-    positions,
-    quaternions,
-    v_std: float,
-    omega_std: float,
-    static: StaticMode = "keep",
-    eps: float = 0.01,
+    timestamps, positions, quaternions, v_std: float, omega_std: float, static: StaticMode = "keep", eps: float = 0.01
 ) -> tuple[np.ndarray, np.ndarray]:
     """Speed-normalised times ``tau`` (starting at 0) and the indices ``keep`` of the kept frames.
 

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Sets up everything `make demo` / `make test` need, and is quick when nothing changed:
 #   1. Debian packages (installed when run as root, otherwise printed);
-#   2. a virtual environment built from requirements.lock, cached under a key of the lock's hash,
-#      with .venv in the repo root a symlink to it;
-#   3. the `dexbev` library installed editable from this checkout.
+#   2. the dependencies, built from requirements.lock into an environment cached under a key of the
+#      lock's hash and shared by every checkout on the machine;
+#   3. .venv, this checkout's own small environment over that cache, with `dexbev` installed editable
+#      from this checkout (so two clones never import each other's code).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -29,34 +30,58 @@ if [ ${#missing[@]} -gt 0 ]; then
   fi
 fi
 
-# --- 2. locked virtual environment ------------------------------------------------------------
+# --- 2. the locked dependencies, cached -------------------------------------------------------
+# One environment per lock, shared by every checkout on the machine; it holds the dependencies only.
 python_bin="${DEXBEV_PYTHON:-python3.11}"
 command -v "$python_bin" >/dev/null || { echo "bootstrap: $python_bin not found (DexBEV needs Python 3.11)" >&2; exit 1; }
 lock_hash="$(cat requirements.lock | sha256sum | cut -c1-16)"
 cache="${DEXBEV_VENV_CACHE:-$HOME/.cache/dexbev/venvs}"
-venv="$cache/py311-$lock_hash"
-if [ ! -f "$venv/.dexbev-complete" ]; then
-  # A half-built venv (crash, Ctrl-C) has no marker: rebuild it from scratch.
-  rm -rf "$venv"
+deps="$cache/py311-$lock_hash"
+if [ ! -f "$deps/.dexbev-complete" ]; then
+  # A half-built environment (crash, Ctrl-C) has no marker: rebuild it from scratch.
+  rm -rf "$deps"
   mkdir -p "$cache"
-  echo "bootstrap: building the locked environment in $venv (first run: several minutes, ~11 GB)"
-  "$python_bin" -m venv "$venv"
-  "$venv/bin/python" -m pip install -q --upgrade "pip==25.3"
-  "$venv/bin/python" -m pip install -q -r requirements.lock
-  "$venv/bin/python" -m pip check
-  touch "$venv/.dexbev-complete"
+  echo "bootstrap: building the locked environment in $deps (first run: several minutes, ~11 GB)"
+  "$python_bin" -m venv "$deps"
+  "$deps/bin/python" -m pip install -q --upgrade "pip==25.3"
+  "$deps/bin/python" -m pip install -q -r requirements.lock
+  "$deps/bin/python" -m pip check
+  touch "$deps/.dexbev-complete"
 fi
-if [ -e .venv ] && [ ! -L .venv ]; then
-  echo "bootstrap: .venv exists and is not a symlink; using it as it is" >&2
-  venv="$root/.venv"
-elif [ "$(readlink .venv 2>/dev/null)" != "$venv" ]; then
-  ln -sfn "$venv" .venv
+# Environments built by earlier bootstraps held one checkout's editable install: drop it, so that
+# no checkout imports another's code through the shared environment.
+if compgen -G "$deps/lib/python3.11/site-packages/dexbev-*.dist-info" >/dev/null; then
+  "$deps/bin/python" -m pip uninstall -q -y dexbev
 fi
 
-# --- 3. the library, editable from this checkout ----------------------------------------------
-# The cached venv may serve several checkouts; point it at this one when it points elsewhere.
+# --- 3. this checkout's own environment -------------------------------------------------------
+# .venv is a small venv of this checkout: the cached dependencies on its path (a .pth file), the
+# console scripts pointed at its own interpreter, and `dexbev` installed editable from here.
+venv="$root/.venv"
+if [ -e .venv ] && [ ! -L .venv ] && [ ! -f .venv/.dexbev-deps ]; then
+  echo "bootstrap: .venv exists and was not made by bootstrap; using it as it is" >&2
+  exit 0
+fi
+[ -L .venv ] && rm .venv  # the old layout: a symlink to the shared environment
+if [ "$(cat .venv/.dexbev-deps 2>/dev/null)" != "$deps" ]; then
+  rm -rf .venv
+  "$python_bin" -m venv --without-pip .venv
+  site_packages="$venv/lib/python3.11/site-packages"
+  echo "import site; site.addsitedir('$deps/lib/python3.11/site-packages')" > "$site_packages/_dexbev_deps.pth"
+  for script in "$deps"/bin/*; do
+    name="$(basename "$script")"
+    case "$name" in python*|activate*|Activate*) continue ;; esac
+    if [ "$(head -c 2 "$script")" = "#!" ]; then  # pip's launcher: its interpreter is named in the first lines
+      sed "1,3s|$deps/bin/python|$venv/bin/python|" "$script" > ".venv/bin/$name"
+      chmod +x ".venv/bin/$name"
+    else
+      ln -sfn "$script" ".venv/bin/$name"  # a compiled tool (ruff), which needs no interpreter
+    fi
+  done
+  echo "$deps" > .venv/.dexbev-deps
+fi
 # (Run from / so that the checkout itself is not on sys.path.)
-here="$(cd / && "$root/.venv/bin/python" -c 'import dexbev, pathlib; print(pathlib.Path(dexbev.__file__).resolve().parents[1])' 2>/dev/null || true)"
+here="$(cd / && "$venv/bin/python" -c 'import dexbev, pathlib; print(pathlib.Path(dexbev.__file__).resolve().parents[1])' 2>/dev/null || true)"
 if [ "$here" != "$root" ]; then
   .venv/bin/python -m pip install -q --no-deps --no-build-isolation -e . >/dev/null
 fi

@@ -9,7 +9,7 @@
 #     demos, evaluated under official and camera.
 #   scripts/result_runs.sh [storage]          (default outputs/result; logs in <storage>/logs)
 # Each stage is reused when it has already run with the same config and data (the trainings by their
-# resume key, dexbev.train.resume_key), so a rerun after a crash finishes the job.
+# resume key, dexbev.train.resume.resume_key), so a rerun after a crash finishes the job.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 STORAGE=${1:-outputs/result}

@@ -30,6 +30,6 @@ def sim_storage(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def sim_cfg():
-    from dexbev.config import load_dataset_config
+    from dexbev.data.checks import load_dataset_config
 
     return load_dataset_config("sim_lift_panda", SIM_OVERRIDES)

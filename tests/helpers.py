@@ -31,7 +31,9 @@ def random_orbit_cameras(rng, n: int, fovy_deg: float = 60.0) -> list[Camera]:
     for i in range(n):
         target = (rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.0)
         cams.append(
-            orbit_camera(f"cam{i}", target, rng.uniform(-180, 180), rng.uniform(30, 80), rng.uniform(0.9, 1.8), fovy_deg)
+            orbit_camera(
+                f"cam{i}", target, rng.uniform(-180, 180), rng.uniform(30, 80), rng.uniform(0.9, 1.8), fovy_deg
+            )
         )
     return cams
 
@@ -50,7 +52,9 @@ def views_in_bev(scene: TabletopScene, frames) -> list[CameraView]:
     return [CameraView(f.rgb, f.depth, f.K, compose(T_bev_world, f.T_world_cam), f.name) for f in frames]
 
 
-def write_tabletop_lerobot(root, frames, n_frames: int = 3, fps: int = 10, tcp_pose=(0.3, 0.0, 0.3, 0.0, 1.0, 0.0, 0.0)):
+def write_tabletop_lerobot(
+    root, frames, n_frames: int = 3, fps: int = 10, tcp_pose=(0.3, 0.0, 0.3, 0.0, 1.0, 0.0, 0.0)
+):
     """A LeRobot v3.0 dataset (written by lerobot itself) of a static box scene seen by rendered cameras.
 
     Like a public dataset it has no joint positions: only an EE pose feature, a gripper feature and,
@@ -64,15 +68,25 @@ def write_tabletop_lerobot(root, frames, n_frames: int = 3, fps: int = 10, tcp_p
         "observation.gripper": {"dtype": "float32", "shape": (1,), "names": None},
     }
     for f in frames:
-        features[f"observation.images.{f.name}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        features[f"observation.images.{f.name}"] = {
+            "dtype": "image",
+            "shape": (h, w, 3),
+            "names": ["height", "width", "channels"],
+        }
         features[f"observation.depth.{f.name}"] = {"dtype": "float32", "shape": (h, w), "names": ["height", "width"]}
         features[f"observation.camera.{f.name}.K"] = {"dtype": "float64", "shape": (3, 3), "names": None}
         features[f"observation.camera.{f.name}.T_world_cam"] = {"dtype": "float64", "shape": (4, 4), "names": None}
-    ds = LeRobotDataset.create("test/tabletop", fps=fps, features=features, root=root, robot_type="panda", use_videos=False)
+    ds = LeRobotDataset.create(
+        "test/tabletop", fps=fps, features=features, root=root, robot_type="panda", use_videos=False
+    )
     for t in range(n_frames):
         pose = np.array(tcp_pose, np.float64)
         pose[0] += 0.01 * t  # the TCP moves 1 cm per frame along x
-        frame = {"observation.ee_pose": pose[None], "observation.gripper": np.array([0.2], np.float32), "task": "look at the boxes"}
+        frame = {
+            "observation.ee_pose": pose[None],
+            "observation.gripper": np.array([0.2], np.float32),
+            "task": "look at the boxes",
+        }
         for f in frames:
             frame.update(camera_frame(f.name, f.rgb, f.depth, f.K, f.T_world_cam))
         ds.add_frame(frame)
@@ -83,18 +97,35 @@ def write_tabletop_lerobot(root, frames, n_frames: int = 3, fps: int = 10, tcp_p
 
 def camera_frame(cam: str, rgb, depth, K, T_world_cam) -> dict:
     """One camera's features of a LeRobot frame, named as the project's sim datasets name them."""
-    return {f"observation.images.{cam}": rgb, f"observation.depth.{cam}": depth, f"observation.camera.{cam}.K": K,
-            f"observation.camera.{cam}.T_world_cam": T_world_cam}
+    return {
+        f"observation.images.{cam}": rgb,
+        f"observation.depth.{cam}": depth,
+        f"observation.camera.{cam}.K": K,
+        f"observation.camera.{cam}.T_world_cam": T_world_cam,
+    }
+
+
+def camera_fields(cameras) -> dict:
+    """The ``source.cameras`` mapping of the LeRobot features the test writers name per camera."""
+    return {
+        c: {
+            "rgb": f"observation.images.{c}",
+            "depth": f"observation.depth.{c}",
+            "K": f"observation.camera.{c}.K",
+            "T_world_cam": f"observation.camera.{c}.T_world_cam",
+        }
+        for c in cameras
+    }
 
 
 def tabletop_source(root, cameras) -> dict:
     """The dataset-config ``source`` mapping for ``write_tabletop_lerobot``."""
     return {
-        "type": "lerobot", "root": str(root),
+        "type": "lerobot",
+        "root": str(root),
         "fields": {"joint_positions": None, "tcp_pose": "observation.ee_pose", "T_world_base": None, "action": None},
         "gripper": {"feature": "observation.gripper"},
-        "cameras": {c: {"rgb": f"observation.images.{c}", "depth": f"observation.depth.{c}", "K": f"observation.camera.{c}.K",
-                        "T_world_cam": f"observation.camera.{c}.T_world_cam"} for c in cameras},
+        "cameras": camera_fields(cameras),
     }
 
 
@@ -124,8 +155,9 @@ def through_every_stage(cfg, raw, root, steps: int = 1) -> dict:
     index = build_cache(cfg, aligned, root / "cache", workers=1, progress=False)
     ds = BevCacheDataset(root / "cache", views=True)
     batch = next(iter(make_dataloader(ds, batch_size=4, num_workers=0, seed=0)))
-    exp = load_experiment_config("demo", ["model=small", "train.init_checkpoint=null", f"train.steps={steps}",
-                                                  "train.batch_size=4"])
+    exp = load_experiment_config(
+        "demo", ["model=small", "train.init_checkpoint=null", f"train.steps={steps}", "train.batch_size=4"]
+    )
     trained = train(exp, [root / "cache"], root / "training", progress=False)
     exported = export_lerobot(aligned, root / "export", repo_id=f"dexbev/{cfg.name}_aligned")
     reopened = LeRobotDataset(f"dexbev/{cfg.name}_aligned", root=exported)
@@ -134,8 +166,10 @@ def through_every_stage(cfg, raw, root, steps: int = 1) -> dict:
 
 
 #: franka_ros names of the Panda's joints, as its driver publishes them (model joint -> driver name).
-FRANKA_NAMES = {**{f"robot0_joint{i}": f"panda_joint{i}" for i in range(1, 8)},
-                "gripper0_right_finger_joint1": "panda_finger_joint1"}
+FRANKA_NAMES = {
+    **{f"robot0_joint{i}": f"panda_joint{i}" for i in range(1, 8)},
+    "gripper0_right_finger_joint1": "panda_finger_joint1",
+}
 
 
 def write_lab_lerobot(raw, root, names: dict[str, str], order: list[str]):
@@ -149,23 +183,41 @@ def write_lab_lerobot(raw, root, names: dict[str, str], order: list[str]):
     robot = load_robot(raw.info.robot)
     model = robot.joint_names + [robot.arms["right"].gripper.joint]
     by_driver = {names.get(j, j): j for j in model}
-    features = {"observation.state": {"dtype": "float64", "shape": (len(order),), "names": order},
-                "observation.T_world_base": {"dtype": "float64", "shape": (4, 4), "names": None}}
+    features = {
+        "observation.state": {"dtype": "float64", "shape": (len(order),), "names": order},
+        "observation.T_world_base": {"dtype": "float64", "shape": (4, 4), "names": None},
+    }
     for cam, spec in raw.info.cameras.items():
         h, w = spec["height"], spec["width"]
-        features[f"observation.images.{cam}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        features[f"observation.images.{cam}"] = {
+            "dtype": "image",
+            "shape": (h, w, 3),
+            "names": ["height", "width", "channels"],
+        }
         features[f"observation.depth.{cam}"] = {"dtype": "float32", "shape": (h, w), "names": ["height", "width"]}
         features[f"observation.camera.{cam}.K"] = {"dtype": "float64", "shape": (3, 3), "names": None}
         features[f"observation.camera.{cam}.T_world_cam"] = {"dtype": "float64", "shape": (4, 4), "names": None}
-    ds = LeRobotDataset.create("lab/panda_pick", fps=int(round(raw.info.fps)), features=features, root=root,
-                               robot_type="franka", use_videos=False)
+    ds = LeRobotDataset.create(
+        "lab/panda_pick",
+        fps=int(round(raw.info.fps)),
+        features=features,
+        root=root,
+        robot_type="franka",
+        use_videos=False,
+    )
     finger = robot.arms["right"].gripper
     for ep in raw:
         for t in range(ep.n_frames):
             values = dict(zip(robot.joint_names, ep.joint_positions[t]))
             values[finger.joint] = float(finger.joint_value(ep.gripper[t, 0]))
-            state = [values[by_driver[n]] if n in by_driver else values[finger.joint] for n in order]  # finger 2 mirrors 1
-            frame = {"observation.state": np.array(state), "observation.T_world_base": ep.T_ref_base[t], "task": ep.tasks[t]}
+            state = [
+                values[by_driver[n]] if n in by_driver else values[finger.joint] for n in order
+            ]  # finger 2 mirrors 1
+            frame = {
+                "observation.state": np.array(state),
+                "observation.T_world_base": ep.T_ref_base[t],
+                "task": ep.tasks[t],
+            }
             for cam, c in ep.cameras.items():
                 frame.update(camera_frame(cam, c.rgb[t], c.depth[t], c.K[t], c.T_ref_cam[t]))
             ds.add_frame(frame)
@@ -175,12 +227,17 @@ def write_lab_lerobot(raw, root, names: dict[str, str], order: list[str]):
 
 
 def lab_lerobot_source(root, cameras) -> dict:
-    """The dataset-config ``source`` of ``write_lab_lerobot``: driver names mapped, the gripper from its finger joint."""
+    """The dataset-config ``source`` of ``write_lab_lerobot``: driver names mapped, the gripper from its finger
+    joint."""
     return {
-        "type": "lerobot", "root": str(root),
-        "fields": {"joint_positions": "observation.state", "tcp_pose": None, "T_world_base": "observation.T_world_base",
-                   "action": None},
+        "type": "lerobot",
+        "root": str(root),
+        "fields": {
+            "joint_positions": "observation.state",
+            "tcp_pose": None,
+            "T_world_base": "observation.T_world_base",
+            "action": None,
+        },
         "joint_map": dict(FRANKA_NAMES),
-        "cameras": {c: {"rgb": f"observation.images.{c}", "depth": f"observation.depth.{c}",
-                        "K": f"observation.camera.{c}.K", "T_world_cam": f"observation.camera.{c}.T_world_cam"} for c in cameras},
+        "cameras": camera_fields(cameras),
     }

@@ -17,7 +17,9 @@ def test_temporal_defaults_are_usable():
     cfg = OmegaConf.load(conf_dir() / "temporal" / "default.yaml")
     p = np.zeros((3, 1, 3))
     p[:, 0, 0] = [0.0, 0.01, 0.02]
-    tau, keep = normalize_timeline([0, 1, 2], p, np.tile([0, 0, 0, 1.0], (3, 1, 1)), cfg.v_std, cfg.omega_std, cfg.static, cfg.eps)
+    tau, keep = normalize_timeline(
+        [0, 1, 2], p, np.tile([0, 0, 0, 1.0], (3, 1, 1)), cfg.v_std, cfg.omega_std, cfg.static, cfg.eps
+    )
     assert tau[-1] == 0.02 / cfg.v_std and len(keep) == 3
 
 

@@ -21,8 +21,23 @@ def locked_versions() -> dict[str, str]:
 
 @pytest.mark.parametrize(
     "package",
-    ["dagster", "dagster-webserver", "hydra-core", "torch", "lerobot", "mcap", "pyarrow", "open3d", "mujoco", "wandb",
-     "duckdb", "robosuite", "h5py", "numba", "antlr4-python3-runtime"],
+    [
+        "dagster",
+        "dagster-webserver",
+        "hydra-core",
+        "torch",
+        "lerobot",
+        "mcap",
+        "pyarrow",
+        "open3d",
+        "mujoco",
+        "wandb",
+        "duckdb",
+        "robosuite",
+        "h5py",
+        "numba",
+        "antlr4-python3-runtime",
+    ],
 )
 def test_design_card_packages_are_installed_at_the_locked_version(package):
     assert md.version(package) == locked_versions()[package]
@@ -53,3 +68,54 @@ def test_only_dexbev_is_the_distribution():
     # The project code is found from the repository root, not from site-packages.
     for name in ("assets", "workflows"):
         assert Path(importlib.util.find_spec(name).origin).resolve().parents[1] == ROOT
+
+
+def _shared_dependencies() -> Path | None:
+    """The cached dependency environment this checkout's .venv reads (None: .venv is not bootstrap's)."""
+    marker = ROOT / ".venv" / ".dexbev-deps"
+    return Path(marker.read_text().strip()) if marker.is_file() else None
+
+
+def _bare_checkout(dst: Path) -> Path:
+    """What `scripts/bootstrap.sh` needs of a checkout: the script, the lock, the package and its metadata."""
+    import shutil
+
+    (dst / "scripts").mkdir(parents=True)
+    shutil.copy2(ROOT / "scripts" / "bootstrap.sh", dst / "scripts" / "bootstrap.sh")
+    for name in ("requirements.lock", "pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, dst / name)
+    shutil.copytree(ROOT / "dexbev", dst / "dexbev", ignore=shutil.ignore_patterns("__pycache__"))
+    return dst
+
+
+@pytest.mark.skipif(_shared_dependencies() is None, reason="this checkout's .venv was not made by scripts/bootstrap.sh")
+def test_two_checkouts_each_import_their_own_code(tmp_path):
+    import os
+
+    deps = _shared_dependencies()
+    env = {**os.environ, "DEXBEV_VENV_CACHE": str(deps.parent)}
+    clones = [_bare_checkout(tmp_path / name) for name in ("first", "second")]
+
+    def bootstrap(clone):
+        run = subprocess.run(
+            ["bash", "scripts/bootstrap.sh"], cwd=clone, env=env, capture_output=True, text=True, timeout=900
+        )
+        assert run.returncode == 0, run.stdout + run.stderr
+
+    def imported(clone) -> Path:
+        code = "import dexbev, pathlib; print(pathlib.Path(dexbev.__file__).resolve())"
+        run = subprocess.run([clone / ".venv" / "bin" / "python", "-c", code], cwd="/", capture_output=True, text=True)
+        assert run.returncode == 0, run.stderr
+        return Path(run.stdout.strip())
+
+    for clone in clones:
+        bootstrap(clone)
+    bootstrap(clones[0])  # again, after the second clone: nothing of the second may leak into the first
+    for clone in clones:
+        assert imported(clone) == clone.resolve() / "dexbev" / "__init__.py"
+        # its console scripts run its own interpreter, which reads the shared dependencies
+        assert (clone / ".venv" / "bin" / "pytest").read_text().startswith(f"#!{clone / '.venv' / 'bin' / 'python'}")
+        assert (clone / ".venv" / ".dexbev-deps").read_text().strip() == str(deps)
+    # The shared environment holds the dependencies only, no checkout's editable install.
+    assert not list(deps.glob("lib/python3.11/site-packages/dexbev-*.dist-info"))
+    assert not list(deps.glob("lib/python3.11/site-packages/__editable__*dexbev*"))

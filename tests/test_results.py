@@ -10,12 +10,21 @@ def test_views_over_partitions_and_an_empty_fixed_table(tmp_path):
     results = tmp_path / "results"
     counts = refresh_views(results)  # nothing written yet: the fixed-schema table exists, empty
     assert counts == {"real_robot": 0}
-    write_rows(results, "sim_evaluation", "exp__official", [{"robot": "panda", "success": True}, {"robot": "ur5e", "success": False}])
+    write_rows(
+        results,
+        "sim_evaluation",
+        "exp__official",
+        [{"robot": "panda", "success": True}, {"robot": "ur5e", "success": False}],
+    )
     write_rows(results, "sim_evaluation", "exp__camera", [{"robot": "panda", "success": False}])
-    write_rows(results, "sim_evaluation", "exp__camera", [{"robot": "panda", "success": True}])  # replaced, not appended
+    write_rows(
+        results, "sim_evaluation", "exp__camera", [{"robot": "panda", "success": True}]
+    )  # replaced, not appended
     counts = refresh_views(results)
     assert counts["sim_evaluation"] == 3
-    cols, rows = query(results / "results.duckdb", "SELECT robot, avg(success::INT) AS rate FROM sim_evaluation GROUP BY 1 ORDER BY 1")
+    cols, rows = query(
+        results / "results.duckdb", "SELECT robot, avg(success::INT) AS rate FROM sim_evaluation GROUP BY 1 ORDER BY 1"
+    )
     assert rows == [("panda", 1.0), ("ur5e", 0.0)]
     assert format_table(cols, rows).splitlines()[0] == "| robot | rate |"
     with duckdb.connect(str(results / "results.duckdb"), read_only=True) as con:
@@ -35,8 +44,10 @@ def test_success_view_has_wilson_intervals(tmp_path):
     write_rows(tmp_path, "sim_evaluation", "e__all", rows)
     counts = refresh_views(tmp_path)
     assert counts["sim_success"] == 2
-    _, got = query(tmp_path / "results.duckdb", "SELECT condition, successes, success_pct, wilson_lo_pct, wilson_hi_pct "
-                                                "FROM sim_success ORDER BY condition")
+    _, got = query(
+        tmp_path / "results.duckdb",
+        "SELECT condition, successes, success_pct, wilson_lo_pct, wilson_hi_pct FROM sim_success ORDER BY condition",
+    )
 
     def wilson(k, n, z=1.96):  # the closed form, independently of the SQL
         p = k / n
@@ -45,7 +56,11 @@ def test_success_view_has_wilson_intervals(tmp_path):
 
     assert got[0][:2] == ("layout", 0) and got[0][3] == 0.0 and got[0][4] == pytest.approx(wilson(0, 20)[1], abs=0.05)
     lo, hi = wilson(36, 50)
-    assert got[1][:3] == ("official", 36, 72.0) and got[1][3] == pytest.approx(lo, abs=0.05) and got[1][4] == pytest.approx(hi, abs=0.05)
+    assert (
+        got[1][:3] == ("official", 36, 72.0)
+        and got[1][3] == pytest.approx(lo, abs=0.05)
+        and got[1][4] == pytest.approx(hi, abs=0.05)
+    )
     assert (round(lo, 1), round(hi, 1)) == (58.3, 82.5)
     grid = success_grid(tmp_path / "results.duckdb").splitlines()
     assert grid[0] == "| experiment | robot | official | camera | layout | camera+layout |"
@@ -55,20 +70,41 @@ def test_success_view_has_wilson_intervals(tmp_path):
 
 def test_failure_modes_split_the_failures_by_their_outcome(tmp_path):
     row = {"experiment": "e", "robot": "panda", "condition": "official"}
-    outcomes = [(True, 0.005, 0.08), (False, 0.12, 0.0), (False, 0.031, 0.0), (False, 0.02, 0.002), (False, 0.01, 0.03),
-                (False, 0.008, 0.2)]
-    write_rows(tmp_path, "sim_evaluation", "e__new", [{**row, "success": s, "min_tcp_object_m": d, "max_object_lift_m": z}
-                                                      for s, d, z in outcomes])
+    outcomes = [
+        (True, 0.005, 0.08),
+        (False, 0.12, 0.0),
+        (False, 0.031, 0.0),
+        (False, 0.02, 0.002),
+        (False, 0.01, 0.03),
+        (False, 0.008, 0.2),
+    ]
+    write_rows(
+        tmp_path,
+        "sim_evaluation",
+        "e__new",
+        [{**row, "success": s, "min_tcp_object_m": d, "max_object_lift_m": z} for s, d, z in outcomes],
+    )
     refresh_views(tmp_path)
     db = tmp_path / "results.duckdb"
     write_rows(tmp_path / "old", "sim_evaluation", "e__old", [{**row, "success": False}])
     refresh_views(tmp_path / "old")
     with pytest.raises(ValueError, match="no outcome columns"):
         failure_modes(tmp_path / "old" / "results.duckdb")
-    write_rows(tmp_path, "sim_evaluation", "e__old", [{**row, "condition": "camera", "success": False}])  # before the columns
+    write_rows(
+        tmp_path, "sim_evaluation", "e__old", [{**row, "condition": "camera", "success": False}]
+    )  # before the columns
     refresh_views(tmp_path)
     columns, rows = failure_modes(db)
-    assert columns == ["experiment", "robot", "condition", "episodes", "successes", "missed_reach", "missed_grasp",
-                       "lifted_not_held", "no_outcome"]
+    assert columns == [
+        "experiment",
+        "robot",
+        "condition",
+        "episodes",
+        "successes",
+        "missed_reach",
+        "missed_grasp",
+        "lifted_not_held",
+        "no_outcome",
+    ]
     assert rows == [("e", "panda", "camera", 1, 0, 0, 0, 0, 1), ("e", "panda", "official", 6, 1, 2, 1, 2, 0)]
     assert failure_modes(db, reach_m=0.05)[1][1][5:8] == (1, 2, 2)

@@ -19,8 +19,14 @@ def make_env(task, robots, **kw):
     import robosuite
 
     return robosuite.make(
-        task, robots=robots, has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False,
-        use_object_obs=False, ignore_done=True, **kw,
+        task,
+        robots=robots,
+        has_renderer=False,
+        has_offscreen_renderer=False,
+        use_camera_obs=False,
+        use_object_obs=False,
+        ignore_done=True,
+        **kw,
     )
 
 

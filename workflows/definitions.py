@@ -1,4 +1,5 @@
-"""The single entry point of the Dagster project: `dagster dev` and `dagster asset materialize -m workflows.definitions`.
+"""The single entry point of the Dagster project: `dagster dev` and
+`dagster asset materialize -m workflows.definitions`.
 
 The executor and the automation sensor are declared here, once. Experiments are read from
 `conf/experiment/` when the code location loads (a new experiment appears after a reload);
@@ -9,10 +10,18 @@ import os
 
 import dagster as dg
 
-from assets import aligned_episodes, bev_cache, dataset_config, demo, raw_episodes, real_robot_results, results_db
+from assets import (
+    aligned_episodes,
+    bev_cache,
+    dataset_config,
+    raw_episodes,
+    real_robot_results,
+    results_db,
+    tabletop_demo,
+)
+from assets.resources import ResultsDB
 from assets.sim_evaluation import evaluation_key, sim_evaluation_asset
 from assets.training_run import training_key, training_run_asset
-from assets.resources import ResultsDB
 from workflows.resources import resources_for
 from workflows.schedules import nightly_evaluation
 from workflows.sensors import dataset_config_sensor, dead_run_sensor, trial_log_sensor
@@ -27,20 +36,34 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
 
     experiments = [hydra.experiment(name) for name in experiment_names(hydra.conf)]
     per_experiment = [a for exp in experiments for a in (training_run_asset(exp), sim_evaluation_asset(exp))]
-    upstream = [aligned_episodes.aligned_episodes.key, bev_cache.bev_cache.key, real_robot_results.real_robot_results.key]
+    upstream = [
+        aligned_episodes.aligned_episodes.key,
+        bev_cache.bev_cache.key,
+        real_robot_results.real_robot_results.key,
+    ]
     upstream += [k for exp in experiments for k in (training_key(exp.name), evaluation_key(exp.name))]
     nightly = [e.name for e in experiments if e.get("automation", "eager") != "on_demand"]  # on_demand: only when asked
     schedules = [nightly_evaluation(nightly)] if nightly else []
     # DEXBEV_SENSORS=stopped starts `dagster dev` with automation paused (turn it on in the UI).
-    status = dg.DefaultSensorStatus.STOPPED if os.environ.get("DEXBEV_SENSORS") == "stopped" else dg.DefaultSensorStatus.RUNNING
+    status = (
+        dg.DefaultSensorStatus.STOPPED
+        if os.environ.get("DEXBEV_SENSORS") == "stopped"
+        else dg.DefaultSensorStatus.RUNNING
+    )
     return dg.Definitions(
-        assets=[*dg.load_assets_from_modules([demo, dataset_config, raw_episodes, aligned_episodes, bev_cache, real_robot_results]),
-                *per_experiment, results_db.results_db_asset(upstream)],
+        assets=[
+            *dg.load_assets_from_modules(
+                [tabletop_demo, dataset_config, raw_episodes, aligned_episodes, bev_cache, real_robot_results]
+            ),
+            *per_experiment,
+            results_db.results_db_asset(upstream),
+        ],
         asset_checks=dg.load_asset_checks_from_modules([raw_episodes, aligned_episodes, bev_cache]),
         resources=resources,
         sensors=[
-            dg.AutomationConditionSensorDefinition("automation", target=dg.AssetSelection.all(), default_status=status,
-                                                   minimum_interval_seconds=30),
+            dg.AutomationConditionSensorDefinition(
+                "automation", target=dg.AssetSelection.all(), default_status=status, minimum_interval_seconds=30
+            ),
             dataset_config_sensor(hydra, status),
             trial_log_sensor(resources["storage"], status),
             dead_run_sensor(status),
@@ -64,8 +87,10 @@ def executor_for(name: str) -> dg.ExecutorDefinition:
     try:
         return getattr(__import__(module), attr)
     except ImportError as err:
-        raise ImportError(f"DEXBEV_EXECUTOR={name} needs `pip install {module.replace('_', '-')}` "
-                          f"(run config template: deploy/executor-{name}.yaml)") from err
+        raise ImportError(
+            f"DEXBEV_EXECUTOR={name} needs `pip install {module.replace('_', '-')}` "
+            f"(run config template: deploy/executor-{name}.yaml)"
+        ) from err
 
 
 @dg.definitions

@@ -44,9 +44,9 @@ def main(argv=None) -> int:
 
     import dagster as dg
 
+    from assets.partitions import condition_partitions, dataset_partitions
     from assets.sim_evaluation import evaluation_key
     from assets.training_run import training_key
-    from assets.partitions import condition_partitions, dataset_partitions
     from dexbev.results import format_table, query
     from workflows.definitions import build_definitions
 
@@ -59,8 +59,9 @@ def main(argv=None) -> int:
 
     def run(keys, partition=None):
         selection = [dg.AssetKey.from_user_string(k) if isinstance(k, str) else k for k in keys]
-        result = job.execute_in_process(instance=instance, partition_key=partition, asset_selection=selection,
-                                        raise_on_error=True, run_config=QUIET)
+        result = job.execute_in_process(
+            instance=instance, partition_key=partition, asset_selection=selection, raise_on_error=True, run_config=QUIET
+        )
         step = f"{', '.join(k.to_user_string() for k in selection)}" + (f" [{partition}]" if partition else "")
         print(f"[{time.perf_counter() - start:6.0f} s] materialised {step}", flush=True)
         return result
@@ -79,20 +80,29 @@ def main(argv=None) -> int:
     print(f"\nResults ({db}), after {time.perf_counter() - start:.0f} s:\n")
     cols, rows = query(db, "SELECT dataset, robot, episodes, samples FROM datasets ORDER BY dataset")
     print(format_table(cols, rows) + "\n")
-    cols, rows = query(db, "SELECT experiment, steps, round(first_loss, 3) AS first_loss, round(final_loss, 3) AS final_loss, "
-                           "round(seconds) AS seconds FROM training")
+    cols, rows = query(
+        db,
+        "SELECT experiment, steps, round(first_loss, 3) AS first_loss, round(final_loss, 3) AS final_loss, "
+        "round(seconds) AS seconds FROM training",
+    )
     print(format_table(cols, rows) + "\n")
-    cols, rows = query(db, "SELECT experiment, robot, condition, count(*) AS episodes, avg(success::INT) AS success_rate "
-                           "FROM sim_evaluation GROUP BY ALL ORDER BY robot, condition")
+    cols, rows = query(
+        db,
+        "SELECT experiment, robot, condition, count(*) AS episodes, avg(success::INT) AS success_rate "
+        "FROM sim_evaluation GROUP BY ALL ORDER BY robot, condition",
+    )
     print(format_table(cols, rows))
     home = os.environ["DAGSTER_HOME"]
+    env = f"DAGSTER_HOME={home} DEXBEV_STORAGE={args.storage.resolve()}"
+    dagster, python = ROOT / ".venv/bin/dagster", ROOT / ".venv/bin/python"
+    query_cmd = f"import duckdb; print(duckdb.connect('{db}', read_only=True).sql('FROM sim_evaluation'))"
     print(f"""
 Open the UI (the whole graph, with these materialisations):
-  DAGSTER_HOME={home} DEXBEV_STORAGE={args.storage.resolve()} {ROOT / '.venv/bin/dagster'} dev -h 127.0.0.1 -p 3000
+  {env} {dagster} dev -h 127.0.0.1 -p 3000
 Materialise one dataset's cache from the command line:
-  DAGSTER_HOME={home} DEXBEV_STORAGE={args.storage.resolve()} {ROOT / '.venv/bin/dagster'} asset materialize -m workflows.definitions --select bev_cache --partition {exp.datasets[0]}
+  {env} {dagster} asset materialize -m workflows.definitions --select bev_cache --partition {exp.datasets[0]}
 Query the results:
-  {ROOT / '.venv/bin/python'} -c "import duckdb; print(duckdb.connect('{db}', read_only=True).sql('FROM sim_evaluation'))"
+  {python} -c "{query_cmd}"
 """)
     return 0
 

@@ -18,8 +18,12 @@ def resources_for(environment: str | None = None) -> dict:
     environments = {
         "local": {**common, "hydra": Hydra()},
         # The smallest end-to-end run (the slow e2e test): 2 demos per dataset, 20 steps, 1 episode per cell.
-        "smoke": {**common, "hydra": Hydra(dataset_overrides=["source.n_episodes=2"],
-                                           experiment_overrides=["train.steps=20", "eval.episodes=1"])},
+        "smoke": {
+            **common,
+            "hydra": Hydra(
+                dataset_overrides=["source.n_episodes=2"], experiment_overrides=["train.steps=20", "eval.episodes=1"]
+            ),
+        },
     }
     if environment not in environments:
         raise ValueError(f"DEXBEV_ENV must be one of {sorted(environments)}, got {environment!r}")

@@ -17,7 +17,7 @@ def dataset_hashes(hydra) -> dict[str, str]:
     """Version of every dataset in the config directory: the chained hash of its stages (the config sections
     each stage reads, and its source files' fingerprint); a bad config is reported, not fatal."""
     from dexbev.config import dataset_names
-    from dexbev.data.fingerprint import dataset_version
+    from dexbev.data.stages import dataset_version
 
     out = {}
     for name in dataset_names(hydra.conf):
@@ -29,12 +29,16 @@ def dataset_hashes(hydra) -> dict[str, str]:
 
 
 def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.SensorDefinition:
-    @dg.sensor(name="dataset_configs", minimum_interval_seconds=30, default_status=status,
-               asset_selection=[dataset_config],
-               description="Adds and removes `dataset` partitions as files appear in conf/dataset/, and re-materialises "
-                           "`dataset_config` for datasets whose stage hashes changed: the config a stage reads (robot, "
-                           "calibration, BEV...) or the source files (episodes appended, logs replaced, calibration "
-                           "files edited). An edit that changes no stage's hash triggers nothing.")
+    @dg.sensor(
+        name="dataset_configs",
+        minimum_interval_seconds=30,
+        default_status=status,
+        asset_selection=[dataset_config],
+        description="Adds and removes `dataset` partitions as files appear in conf/dataset/, and re-materialises "
+        "`dataset_config` for datasets whose stage hashes changed: the config a stage reads (robot, "
+        "calibration, BEV...) or the source files (episodes appended, logs replaced, calibration "
+        "files edited). An edit that changes no stage's hash triggers nothing.",
+    )
     def dataset_configs(context: dg.SensorEvaluationContext) -> dg.SensorResult:
         before = json.loads(context.cursor) if context.cursor else {}
         now = dataset_hashes(hydra)
@@ -52,8 +56,10 @@ def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.Se
             if h.startswith("error:"):
                 context.log.warning(f"conf/dataset/{name}.yaml: {h}")
         return dg.SensorResult(
-            run_requests=[dg.RunRequest(run_key=f"{n}:{valid[n]}", partition_key=n, asset_selection=[dataset_config.key])
-                          for n in changed],
+            run_requests=[
+                dg.RunRequest(run_key=f"{n}:{valid[n]}", partition_key=n, asset_selection=[dataset_config.key])
+                for n in changed
+            ],
             dynamic_partitions_requests=requests,
             cursor=json.dumps(now, sort_keys=True),
         )
@@ -62,9 +68,13 @@ def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.Se
 
 
 def trial_log_sensor(storage, status=dg.DefaultSensorStatus.RUNNING) -> dg.SensorDefinition:
-    @dg.sensor(name="real_robot_trials", minimum_interval_seconds=60, default_status=status,
-               asset_selection=[real_robot_results],
-               description="Re-reads the real-robot trial folder when a log file is added, changed or removed.")
+    @dg.sensor(
+        name="real_robot_trials",
+        minimum_interval_seconds=60,
+        default_status=status,
+        asset_selection=[real_robot_results],
+        description="Re-reads the real-robot trial folder when a log file is added, changed or removed.",
+    )
     def real_robot_trials(context: dg.SensorEvaluationContext):
         folder = Path(storage.trials)
         state = {p.name: p.stat().st_mtime_ns for p in sorted(folder.glob("*.jsonl"))} if folder.exists() else {}
@@ -72,8 +82,9 @@ def trial_log_sensor(storage, status=dg.DefaultSensorStatus.RUNNING) -> dg.Senso
             return dg.SkipReason(f"no change in {folder}")
         key = json.dumps(state, sort_keys=True)
         run_key = hashlib.sha256(key.encode()).hexdigest()[:16]
-        return dg.SensorResult(run_requests=[dg.RunRequest(run_key=run_key, asset_selection=[real_robot_results.key])],
-                               cursor=key)
+        return dg.SensorResult(
+            run_requests=[dg.RunRequest(run_key=run_key, asset_selection=[real_robot_results.key])], cursor=key
+        )
 
     return real_robot_trials
 
@@ -114,22 +125,30 @@ def mark_dead_runs_failed(instance: dg.DagsterInstance, grace_s: float = 30.0) -
         pids = run_worker_pids(instance, run.run_id)
         if not pids or time.time() - started < grace_s or any(_alive(p) for p in pids):
             continue
-        instance.report_run_failed(run, f"the run's worker processes {sorted(set(pids))} are gone (killed?); marked failed "
-                                        "by the dead_runs sensor")
+        instance.report_run_failed(
+            run,
+            f"the run's worker processes {sorted(set(pids))} are gone (killed?); marked failed by the dead_runs sensor",
+        )
         failed.append(run.run_id)
     return failed
 
 
 def dead_run_sensor(status=dg.DefaultSensorStatus.RUNNING) -> dg.SensorDefinition:
-    @dg.sensor(name="dead_runs", minimum_interval_seconds=60, default_status=status,
-               description="Marks runs failed whose worker process died without a word (SIGKILL, OOM): with the default "
-                           "run launcher, Dagster's own run monitoring cannot check a worker's health. Local (SQLite) "
-                           "instances only, where a run's pids are this host's.")
+    @dg.sensor(
+        name="dead_runs",
+        minimum_interval_seconds=60,
+        default_status=status,
+        description="Marks runs failed whose worker process died without a word (SIGKILL, OOM): with the default "
+        "run launcher, Dagster's own run monitoring cannot check a worker's health. Local (SQLite) "
+        "instances only, where a run's pids are this host's.",
+    )
     def dead_runs(context: dg.SensorEvaluationContext):
         from dagster._core.storage.runs import SqliteRunStorage
 
         if not isinstance(context.instance.run_storage, SqliteRunStorage):
-            return dg.SkipReason("not a single-host (SQLite) instance: run monitoring of the deployment's launcher applies")
+            return dg.SkipReason(
+                "not a single-host (SQLite) instance: run monitoring of the deployment's launcher applies"
+            )
         failed = mark_dead_runs_failed(context.instance)
         return dg.SkipReason(f"marked {len(failed)} dead run(s) failed: {failed}" if failed else "no dead runs")
 

@@ -43,7 +43,8 @@ class TorchDepthEstimator(DepthEstimator):
         path = Path(weights).expanduser()
         if not path.is_file():
             raise FileNotFoundError(
-                f"depth estimator weights {path} do not exist; weights load from a local path only (nothing is downloaded)"
+                f"depth estimator weights {path} do not exist; weights load from a local path only "
+                "(nothing is downloaded)"
             )
         self.options = options
         self.device = torch.device(device)
@@ -85,8 +86,10 @@ def _module_source(module_name: str) -> Path:
             raise ValueError(f"depth estimator module {module_name!r} is not found on the Python path")
         path = spec.submodule_search_locations
     if not spec.origin or not spec.origin.endswith(".py"):
-        raise ValueError(f"depth estimator module {module_name!r} has no Python source ({spec.origin}); it cannot be "
-                         "checked before import")
+        raise ValueError(
+            f"depth estimator module {module_name!r} has no Python source ({spec.origin}); it cannot be "
+            "checked before import"
+        )
     return Path(spec.origin)
 
 
@@ -96,8 +99,11 @@ def _declares_estimator(source: Path, class_name: str) -> bool:
     import ast
 
     tree = ast.parse(source.read_text(), str(source))
-    bases = {node.name: [b.attr if isinstance(b, ast.Attribute) else getattr(b, "id", "") for b in node.bases]
-             for node in tree.body if isinstance(node, ast.ClassDef)}
+    bases = {
+        node.name: [b.attr if isinstance(b, ast.Attribute) else getattr(b, "id", "") for b in node.bases]
+        for node in tree.body
+        if isinstance(node, ast.ClassDef)
+    }
 
     def derives(name: str, seen: set) -> bool:
         if name.endswith("DepthEstimator") and name not in bases:
@@ -126,8 +132,10 @@ def load_depth_estimator(cfg) -> DepthEstimator:
     if not all(_IDENTIFIER.match(p) for p in [*module_name.split("."), class_name]):
         raise ValueError(f"depth estimator class {cfg['class']!r} must be `package.module:Class` (plain identifiers)")
     if not _declares_estimator(_module_source(module_name), class_name):
-        raise TypeError(f"depth estimator class {cfg['class']!r}: {module_name} defines no class {class_name} derived "
-                        "from DepthEstimator; it was not imported")
+        raise TypeError(
+            f"depth estimator class {cfg['class']!r}: {module_name} defines no class {class_name} derived "
+            "from DepthEstimator; it was not imported"
+        )
     try:
         cls = getattr(importlib.import_module(module_name), class_name)
     except (ImportError, AttributeError) as err:
@@ -143,12 +151,15 @@ def replay_depth(ep: Episode, cameras: list[str], joint_tolerance: float = 1e-3)
     Needs ``ep.meta`` as written by the sim source (``seed``, ``sim.task``, ``sim.condition``,
     ``sim.robot``, ``sim.image_size``) and the recorded actions.
     """
+    # Lazy: only sim datasets replay their scenes, and the benchmark imports robosuite.
     from dexbev.sim.benchmark import BenchmarkEnv
     from dexbev.sim.generate import camera_key
 
     sim = ep.meta.get("sim")
     if not sim or "seed" not in ep.meta:
-        raise ValueError(f"episode {ep.index}: no sim provenance (seed, task, robot) to replay; only sim-born data can be")
+        raise ValueError(
+            f"episode {ep.index}: no sim provenance (seed, task, robot) to replay; only sim-born data can be"
+        )
     if ep.action is None or ep.joint_positions is None:
         raise ValueError(f"episode {ep.index}: a replay needs the recorded actions and joint positions")
     depth = {cam: np.empty((ep.n_frames, *ep.cameras[cam].size), np.float32) for cam in cameras}

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dexbev.geometry.se3 import make_transform
+from dexbev.geometry.se3 import invert_transform, make_transform, transform_points
 
 
 def heading_frame(T_world_x: np.ndarray) -> np.ndarray:
@@ -39,7 +39,6 @@ def roi_frame(roi) -> np.ndarray:
 
 def roi_box_in_bev(roi, T_world_bev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The RoI as an (lo, hi) box in the BEV frame (exact when the BEV frame is the RoI's own)."""
-    from dexbev.geometry.se3 import invert_transform, transform_points
 
     c, size = np.asarray(roi["center"], np.float64), np.asarray(roi["size"], np.float64)
     corners = c + (np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T * size / 2.0)
@@ -53,8 +52,14 @@ def bev_square_box(bev) -> tuple[np.ndarray, np.ndarray]:
     return np.array([-half, -half, float(bev.z_min)]), np.array([half, half, float(bev.z_max)])
 
 
-def suggest_roi(points_world: np.ndarray, distance: float = 0.01, min_height: float = 0.01, max_height: float = 0.4,
-                margin: float = 0.05, seed: int = 0) -> dict:
+def suggest_roi(
+    points_world: np.ndarray,
+    distance: float = 0.01,
+    min_height: float = 0.01,
+    max_height: float = 0.4,
+    margin: float = 0.05,
+    seed: int = 0,
+) -> dict:
     """Suggest an RoI from a world-frame cloud: RANSAC table plane (open3d), then the extent of what stands on it.
 
     Returns ``{center, size, yaw_deg, plane, table_points, object_points}``. The objects are the
@@ -74,7 +79,9 @@ def suggest_roi(points_world: np.ndarray, distance: float = 0.01, min_height: fl
         a, b, c, d = -a, -b, -c, -d
     tilt = np.rad2deg(np.arccos(min(1.0, c / np.linalg.norm([a, b, c]))))
     if tilt > 10.0:
-        raise ValueError(f"suggest_roi: the dominant plane is tilted {tilt:.1f} deg from horizontal; is the world frame z-up?")
+        raise ValueError(
+            f"suggest_roi: the dominant plane is tilted {tilt:.1f} deg from horizontal; is the world frame z-up?"
+        )
     table = pts[inliers]
     height = (pts @ np.array([a, b, c]) + d) / np.linalg.norm([a, b, c])
     lo_xy, hi_xy = table[:, :2].min(axis=0), table[:, :2].max(axis=0)

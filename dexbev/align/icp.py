@@ -73,7 +73,11 @@ def register(
     T = np.eye(4)
     for dist in max_distance:
         result = reg.registration_icp(
-            src, dst, dist, T, reg.TransformationEstimationPointToPlane(),
+            src,
+            dst,
+            dist,
+            T,
+            reg.TransformationEstimationPointToPlane(),
             reg.ICPConvergenceCriteria(relative_fitness=1e-7, relative_rmse=1e-7, max_iteration=max_iterations),
         )
         T = np.asarray(result.transformation)
@@ -90,16 +94,30 @@ def refine_extrinsics(views: dict, reference: str, cameras: list[str], cfg, box=
     for cam in cameras:
         source = cloud_in_bev(*views[cam], box=box)
         if len(source) < 100 or len(target) < 100:
-            raise ValueError(f"ICP: too few points to register '{cam}' to '{reference}' ({len(source)} and {len(target)})")
+            raise ValueError(
+                f"ICP: too few points to register '{cam}' to '{reference}' ({len(source)} and {len(target)})"
+            )
         T, before, after, n = register(
-            source, target, cfg.voxel_size, cfg.normal_radius, tuple(cfg.max_distance), cfg.max_iterations,
+            source,
+            target,
+            cfg.voxel_size,
+            cfg.normal_radius,
+            tuple(cfg.max_distance),
+            cfg.max_iterations,
             cfg.evaluate_distance,
         )
         applied = after[0] > before[0]
         results[cam] = IcpResult(
-            camera=cam, reference=reference, fitness_before=before[0], rmse_before=before[1], fitness_after=after[0],
-            rmse_after=after[1], applied=bool(applied), translation_m=float(np.linalg.norm(T[:3, 3])),
+            camera=cam,
+            reference=reference,
+            fitness_before=before[0],
+            rmse_before=before[1],
+            fitness_after=after[0],
+            rmse_after=after[1],
+            applied=bool(applied),
+            translation_m=float(np.linalg.norm(T[:3, 3])),
             rotation_deg=float(np.rad2deg(Rotation.from_matrix(T[:3, :3]).magnitude())),
-            T_correction=(T if applied else np.eye(4)).tolist(), points=n,
+            T_correction=(T if applied else np.eye(4)).tolist(),
+            points=n,
         )
     return results

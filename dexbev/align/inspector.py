@@ -5,8 +5,9 @@ on a ``frame`` timeline: every camera's coloured point cloud, its frustum (pinho
 the TCP frames and trajectories, the RoI box and the BEV image. A misaligned camera shows as a
 cloud that does not overlap the others; correct it with ``cameras.<name>.extrinsic_override``
 in the dataset config (a nudge ``{translation: [x, y, z], rotation_deg: [rx, ry, rz]}``: turn the camera
-about its own centre, then move it, both along the world axes; or an absolute ``T_world_cam``), rerun the aligned stage and the inspector, and look again. The
-override is recorded in the aligned store's provenance and named in the recording.
+about its own centre, then move it, both along the world axes; or an absolute ``T_world_cam``), rerun the
+aligned stage and the inspector, and look again. The override is recorded in the aligned store's provenance
+and named in the recording.
 """
 
 from __future__ import annotations
@@ -27,7 +28,11 @@ def _grid(cfg: DictConfig) -> BevGrid:
 
 
 def _views(ep, f: int) -> list[CameraView]:
-    return [CameraView(c.rgb[f], c.depth[f], c.K[f], c.T_ref_cam[f], n) for n, c in ep.cameras.items() if c.depth is not None]
+    return [
+        CameraView(c.rgb[f], c.depth[f], c.K[f], c.T_ref_cam[f], n)
+        for n, c in ep.cameras.items()
+        if c.depth is not None
+    ]
 
 
 def _roi_box(store: EpisodeStore, T_world_bev: np.ndarray):
@@ -39,8 +44,14 @@ def _roi_box(store: EpisodeStore, T_world_bev: np.ndarray):
     return c, np.asarray(roi["size"], np.float64) / 2.0, float(roi.get("yaw_deg", 0.0) or 0.0) - heading
 
 
-def write_inspection(cfg: DictConfig, store: EpisodeStore, out_dir: str | Path, episode: int = 0,
-                     frame_stride: int = 5, max_points: int = 20000) -> dict:
+def write_inspection(
+    cfg: DictConfig,
+    store: EpisodeStore,
+    out_dir: str | Path,
+    episode: int = 0,
+    frame_stride: int = 5,
+    max_points: int = 20000,
+) -> dict:
     """Write ``<name>.rrd`` and ``<name>_preview.png`` for one episode of an aligned store."""
     import rerun as rr
 
@@ -56,8 +67,12 @@ def write_inspection(cfg: DictConfig, store: EpisodeStore, out_dir: str | Path, 
         rec.disconnect()
     roi = _roi_box(store, np.asarray(ep.meta["T_world_bev"]))
     preview = write_preview(cfg, store, ep, out_dir / f"{store.info.name}_preview.png", roi)
-    return {"recording": str(recording), "preview": str(preview), "episode": int(ep.index),
-            "overrides": ep.meta.get("extrinsic_overrides", {})}
+    return {
+        "recording": str(recording),
+        "preview": str(preview),
+        "episode": int(ep.index),
+        "overrides": ep.meta.get("extrinsic_overrides", {}),
+    }
 
 
 def _log_episode(rec, cfg: DictConfig, store: EpisodeStore, ep, frame_stride: int, max_points: int) -> None:
@@ -69,14 +84,24 @@ def _log_episode(rec, cfg: DictConfig, store: EpisodeStore, ep, frame_stride: in
     roi = _roi_box(store, T_world_bev)
     if roi is not None:
         c, half, yaw = roi
-        rec.log("world/roi", rr.Boxes3D(centers=[c], half_sizes=[half], rotation_axis_angles=[rr.RotationAxisAngle([0, 0, 1], degrees=yaw)],
-                                        labels=["RoI"]), static=True)
+        rec.log(
+            "world/roi",
+            rr.Boxes3D(
+                centers=[c],
+                half_sizes=[half],
+                rotation_axis_angles=[rr.RotationAxisAngle([0, 0, 1], degrees=yaw)],
+                labels=["RoI"],
+            ),
+            static=True,
+        )
     notes = [f"dataset {store.info.name}, episode {ep.index}, BEV frame: {store.info.bev.get('frame')}"]
     for cam, o in overrides.items():
         notes.append(f"camera {cam}: manual extrinsic override {o}")
     for cam, r in ep.meta.get("icp", {}).items():
-        notes.append(f"camera {cam}: ICP fitness {r['fitness_before']:.3f} -> {r['fitness_after']:.3f}, "
-                     f"applied={r['applied']} ({r['translation_m'] * 1e3:.1f} mm, {r['rotation_deg']:.2f} deg)")
+        notes.append(
+            f"camera {cam}: ICP fitness {r['fitness_before']:.3f} -> {r['fitness_after']:.3f}, "
+            f"applied={r['applied']} ({r['translation_m'] * 1e3:.1f} mm, {r['rotation_deg']:.2f} deg)"
+        )
     rec.log("notes", rr.TextDocument("\n\n".join(notes), media_type="text/markdown"), static=True)
     tcp = ep.tcp_pose
     arms = store.info.arms
@@ -87,14 +112,26 @@ def _log_episode(rec, cfg: DictConfig, store: EpisodeStore, ep, frame_stride: in
     for f in range(0, ep.n_frames, frame_stride):
         rec.set_time("frame", sequence=int(f))
         for a, arm in enumerate(arms):
-            rec.log(f"world/tcp/{arm}", rr.Transform3D(translation=tcp[f, a, :3], quaternion=rr.Quaternion(xyzw=tcp[f, a, 3:]),
-                                                       axis_length=0.08))
+            rec.log(
+                f"world/tcp/{arm}",
+                rr.Transform3D(
+                    translation=tcp[f, a, :3], quaternion=rr.Quaternion(xyzw=tcp[f, a, 3:]), axis_length=0.08
+                ),
+            )
         for name, c in ep.cameras.items():
             T = c.T_ref_cam[f]
             h, w = c.size
             rec.log(f"world/cameras/{name}", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
-            rec.log(f"world/cameras/{name}", rr.Pinhole(image_from_camera=c.K[f], width=w, height=h,
-                                                        camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.1))
+            rec.log(
+                f"world/cameras/{name}",
+                rr.Pinhole(
+                    image_from_camera=c.K[f],
+                    width=w,
+                    height=h,
+                    camera_xyz=rr.ViewCoordinates.RDF,
+                    image_plane_distance=0.1,
+                ),
+            )
             rec.log(f"world/cameras/{name}/image", rr.Image(c.rgb[f]))
             if c.depth is not None:
                 pts = aligned_vertex_map(c.depth[f], c.K[f], T).reshape(-1, 3)
@@ -134,9 +171,19 @@ def write_preview(cfg: DictConfig, store: EpisodeStore, ep, path: Path, roi) -> 
         col = colors[(k + 2) % 10]
         for ax, (i, j) in ((top, (0, 1)), (side, (0, 2))):
             ax.plot(o[i], o[j], "^", color=col, ms=8)
-            ax.annotate("", xy=(o[i] + 0.15 * z[i], o[j] + 0.15 * z[j]), xytext=(o[i], o[j]),
-                        arrowprops={"arrowstyle": "->", "color": col})
-        top.plot([], [], "^", color=col, label=f"camera {name}" + (" (override)" if name in ep.meta.get("extrinsic_overrides", {}) else ""))
+            ax.annotate(
+                "",
+                xy=(o[i] + 0.15 * z[i], o[j] + 0.15 * z[j]),
+                xytext=(o[i], o[j]),
+                arrowprops={"arrowstyle": "->", "color": col},
+            )
+        top.plot(
+            [],
+            [],
+            "^",
+            color=col,
+            label=f"camera {name}" + (" (override)" if name in ep.meta.get("extrinsic_overrides", {}) else ""),
+        )
         if c.depth is not None:
             pts = aligned_vertex_map(c.depth[0], c.K[0], T).reshape(-1, 3)
             ok = np.isfinite(pts).all(axis=1) & (np.abs(pts[:, :2]).max(axis=1) < half)
@@ -146,7 +193,9 @@ def write_preview(cfg: DictConfig, store: EpisodeStore, ep, path: Path, roi) -> 
         c, h, _ = roi
         top.add_patch(plt.Rectangle((c[0] - h[0], c[1] - h[1]), 2 * h[0], 2 * h[1], fill=False, ec="orange", lw=1.5))
         side.add_patch(plt.Rectangle((c[0] - h[0], c[2] - h[2]), 2 * h[0], 2 * h[2], fill=False, ec="orange", lw=1.5))
-    top.set(xlim=(-half, half), ylim=(-half, half), xlabel="x (m)", ylabel="y (m)", title="top: BEV image, cameras, TCP")
+    top.set(
+        xlim=(-half, half), ylim=(-half, half), xlabel="x (m)", ylabel="y (m)", title="top: BEV image, cameras, TCP"
+    )
     side.set(xlabel="x (m)", ylabel="z (m)", title="side: clouds (x-z), cameras, TCP", aspect="equal")
     top.legend(loc="lower left", fontsize=7)
     fig.suptitle(f"{store.info.name} episode {ep.index}: alignment in the BEV frame ({store.info.bev.get('frame')})")

@@ -23,36 +23,16 @@ from omegaconf import DictConfig, OmegaConf
 from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
+from dexbev.align.depth import load_depth_estimator, replay_depth
 from dexbev.align.frames import bev_square_box, heading_frame, roi_box_in_bev, roi_frame, suggest_roi
 from dexbev.align.icp import cloud_in_bev, refine_extrinsics
 from dexbev.align.timeline import align_timeline, coefficient_of_variation
-from dexbev.config import config_hash
 from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import CameraFrames, Episode
-from dexbev.data.ingest import camera_settings, stage_hash
+from dexbev.data.stages import aligned_hash, camera_settings
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
 from dexbev.geometry.se3 import invert_transform, poses_to_transforms, transforms_to_poses
 from dexbev.robots import Robot, robot_from_config
-
-#: The parts of a dataset config the aligned stage depends on (plus the raw store's hash and ``aligned_bev``).
-ALIGNED_KEYS = ("robot", "alignment", "temporal", "cameras")
-
-
-def aligned_bev(cfg: DictConfig) -> dict:
-    """The BEV settings the aligned stage reads: the frame and the RoI, and the BEV volume only where it
-    crops ICP (no RoI). The raster's resolution and hole filling belong to the BEV cache alone, so
-    changing them rebuilds the cache but not this stage."""
-    bev = OmegaConf.to_container(cfg.bev, resolve=True)
-    used = {"frame": bev.get("frame"), "roi": bev.get("roi")}
-    if bev.get("roi") is None:
-        used.update({k: bev.get(k) for k in ("extent", "z_min", "z_max")})
-    return used
-
-
-def aligned_hash(cfg: DictConfig, raw_hash: str) -> str:
-    # The chunk settings enter through the chunk statistics recorded here; the rest of `cache` does not.
-    chunk = f"chunk={int(cfg.cache.chunk_steps)}x{float(cfg.cache.chunk_spacing_s)}"
-    return stage_hash(cfg, ALIGNED_KEYS, raw_hash, chunk, config_hash(aligned_bev(cfg)))
 
 
 def episode_bev_frame(cfg: DictConfig, ep: Episode, roi: dict | None) -> np.ndarray:
@@ -78,7 +58,9 @@ def dataset_roi(cfg: DictConfig, first: Episode) -> tuple[dict | None, str]:
     static = [name for name, cam in first.cameras.items() if cam.depth is not None and cam.is_static()]
     reference = cfg.alignment.icp.get("reference") or (static[0] if static else None)
     if reference is None or first.cameras[reference].depth is None:
-        raise ValueError(f"dataset '{cfg.name}': an RoI can only be suggested from a static camera with depth; set bev.roi")
+        raise ValueError(
+            f"dataset '{cfg.name}': an RoI can only be suggested from a static camera with depth; set bev.roi"
+        )
     poses, _ = overridden_extrinsics(cfg, first)
     cam = first.cameras[reference]
     roi = suggest_roi(cloud_in_bev([cam.depth[0]], cam.K[0], poses[reference][0]))
@@ -125,9 +107,13 @@ def tcp_in_bev(robot: Robot, ep: Episode, T_bev_world: np.ndarray) -> tuple[np.n
             dp = np.linalg.norm(T_ds[..., :3, 3] - T_base_tcp[..., :3, 3], axis=-1)
             R_err = np.swapaxes(T_ds[..., :3, :3], -1, -2) @ T_base_tcp[..., :3, :3]
             angle = np.rad2deg(Rotation.from_matrix(R_err.reshape(-1, 3, 3)).magnitude()).reshape(dp.shape)
-            report = {"position_mean_m": float(dp.mean()), "position_max_m": float(dp.max()),
-                      "rotation_mean_deg": float(angle.mean()), "rotation_max_deg": float(angle.max()),
-                      "source": "fk"}
+            report = {
+                "position_mean_m": float(dp.mean()),
+                "position_max_m": float(dp.max()),
+                "rotation_mean_deg": float(angle.mean()),
+                "rotation_max_deg": float(angle.max()),
+                "source": "fk",
+            }
         else:
             report = {"source": "fk"}
     elif ep.tcp_pose is not None:
@@ -151,21 +137,33 @@ def align(cfg: DictConfig, raw: EpisodeStore, out_root: str | Path, progress: bo
     missing_depth = [c for c, spec in raw.info.cameras.items() if not spec["depth"]]
     estimator = None
     if missing_depth and depth_mode == "estimator":
-        from dexbev.align.depth import load_depth_estimator
-
         estimator = load_depth_estimator(cfg.alignment.depth.estimator)
     elif depth_mode not in ("none", "sim_replay", "estimator"):
-        raise ValueError(f"dataset '{cfg.name}': alignment.depth.missing must be none, sim_replay or estimator, got {depth_mode!r}")
+        raise ValueError(
+            f"dataset '{cfg.name}': alignment.depth.missing must be none, sim_replay or estimator, got {depth_mode!r}"
+        )
     cameras = {}
     for cam, spec in raw.info.cameras.items():
         filled = not spec["depth"] and depth_mode != "none"
-        cameras[cam] = {**spec, "depth": spec["depth"] or filled,
-                        "depth_source": spec["depth_source"] if not filled else depth_mode}
+        cameras[cam] = {
+            **spec,
+            "depth": spec["depth"] or filled,
+            "depth_source": spec["depth_source"] if not filled else depth_mode,
+        }
     # Every aligned episode has a TCP (FK, else the dataset's EE field) and a base pose in the BEV frame,
     # whatever the raw store had.
-    info = DatasetInfo(**{**raw.info.to_dict(), "stage": "aligned", "cameras": cameras, "episodes": [],
-                          "config_hash": aligned_hash(cfg, raw.info.config_hash), "provenance": {},
-                          "has_tcp_pose": True, "has_base": True})
+    info = DatasetInfo(
+        **{
+            **raw.info.to_dict(),
+            "stage": "aligned",
+            "cameras": cameras,
+            "episodes": [],
+            "config_hash": aligned_hash(cfg, raw.info.config_hash),
+            "provenance": {},
+            "has_tcp_pose": True,
+            "has_base": True,
+        }
+    )
     info.bev = {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin}
     writer = StoreWriter(out_root, info)
     for i in tqdm(range(len(raw)), desc=f"align {cfg.name}", unit="episode", disable=not progress):
@@ -190,7 +188,8 @@ def align_episode(cfg, robot, ep: Episode, roi, estimator, missing_depth: list[s
         raise ValueError(
             f"dataset '{cfg.name}' episode {ep.index}: FK and the dataset's EE field disagree by up to "
             f"{tcp_report['position_max_m'] * 1000:.1f} mm ({tcp_report['rotation_max_deg']:.2f} deg), over "
-            f"alignment.tcp.max_offset_m = {float(limit) * 1000:g} mm; check the robot model, its TCP offset and the joint mapping"
+            f"alignment.tcp.max_offset_m = {float(limit) * 1000:g} mm; check the robot model, its TCP offset and the "
+            "joint mapping"
         )
     cameras = {
         name: CameraFrames(c.rgb, depth.get(name, c.depth), c.K, T_bev_world @ T_world_cam[name])
@@ -200,17 +199,35 @@ def align_episode(cfg, robot, ep: Episode, roi, estimator, missing_depth: list[s
     for cam, result in icp.items():
         cameras[cam].T_ref_cam = np.asarray(result["T_correction"]) @ cameras[cam].T_ref_cam
     spatial = Episode(
-        index=ep.index, timestamps=ep.timestamps, tasks=ep.tasks, gripper=ep.gripper, cameras=cameras,
-        joint_positions=ep.joint_positions, tcp_pose=tcp, T_ref_base=T_bev_world @ ep.T_ref_base, action=ep.action,
-        object_pose=None if ep.object_pose is None else transforms_to_poses(T_bev_world @ poses_to_transforms(ep.object_pose)),
+        index=ep.index,
+        timestamps=ep.timestamps,
+        tasks=ep.tasks,
+        gripper=ep.gripper,
+        cameras=cameras,
+        joint_positions=ep.joint_positions,
+        tcp_pose=tcp,
+        T_ref_base=T_bev_world @ ep.T_ref_base,
+        action=ep.action,
+        object_pose=None
+        if ep.object_pose is None
+        else transforms_to_poses(T_bev_world @ poses_to_transforms(ep.object_pose)),
         meta=dict(ep.meta),
     )
     aligned, stats = align_timeline(spatial, cfg.temporal, int(cfg.cache.chunk_steps), float(cfg.cache.chunk_spacing_s))
-    aligned.meta.update({
-        "T_world_bev": T_world_bev.tolist(), "tcp_offset": tcp_report, "icp": icp, "extrinsic_overrides": overrides,
-        "depth": depth_record, "temporal": {k: v for k, v in stats.items() if not k.startswith("chunk_lengths")},
-        "chunk_lengths": {"before": stats["chunk_lengths_before"].tolist(), "after": stats["chunk_lengths_after"].tolist()},
-    })
+    aligned.meta.update(
+        {
+            "T_world_bev": T_world_bev.tolist(),
+            "tcp_offset": tcp_report,
+            "icp": icp,
+            "extrinsic_overrides": overrides,
+            "depth": depth_record,
+            "temporal": {k: v for k, v in stats.items() if not k.startswith("chunk_lengths")},
+            "chunk_lengths": {
+                "before": stats["chunk_lengths_before"].tolist(),
+                "after": stats["chunk_lengths_after"].tolist(),
+            },
+        }
+    )
     return aligned.validate(f"aligned {cfg.name}")
 
 
@@ -220,8 +237,6 @@ def _fill_depth(cfg, ep: Episode, estimator, missing: list[str]) -> tuple[dict[s
     if not missing or mode == "none":
         return {}, {}
     if mode == "sim_replay":
-        from dexbev.align.depth import replay_depth
-
         depth, drift = replay_depth(ep, missing)
         return depth, {"mode": "sim_replay", "cameras": missing, "joint_drift_rad": drift}
     depth = {cam: estimator.predict_batch(ep.cameras[cam].rgb, ep.cameras[cam].K).astype(np.float32) for cam in missing}
@@ -239,8 +254,10 @@ def _icp(cfg, cameras: dict[str, CameraFrames], roi, T_world_bev) -> dict:
     if reference is None or not targets:
         return {}
     frames = list(icp_cfg.frames)
-    views = {c: ([cameras[c].depth[f] for f in frames], cameras[c].K[frames[0]], cameras[c].T_ref_cam[frames[0]])
-             for c in [reference, *targets]}
+    views = {
+        c: ([cameras[c].depth[f] for f in frames], cameras[c].K[frames[0]], cameras[c].T_ref_cam[frames[0]])
+        for c in [reference, *targets]
+    }
     box = None
     if icp_cfg.crop_to_roi:
         box = roi_box_in_bev(roi, T_world_bev) if roi else bev_square_box(cfg.bev)
@@ -269,7 +286,9 @@ def summarise(entries: list[dict]) -> dict:
         "tcp_offset": {
             "position_max_m": float(max(t["position_max_m"] for t in tcp)),
             "rotation_max_deg": float(max(t["rotation_max_deg"] for t in tcp)),
-        } if tcp else {},
+        }
+        if tcp
+        else {},
         "extrinsic_overrides": sorted({cam for m in eps for cam in m["extrinsic_overrides"]}),
         "warnings": [w for m in eps for w in m.get("warnings", [])],
     }
@@ -278,7 +297,8 @@ def summarise(entries: list[dict]) -> dict:
 def _icp_summary(results: list[dict]) -> dict:
     applied = [r for r in results if r["applied"]]
     return {
-        "episodes": len(results), "applied": len(applied),
+        "episodes": len(results),
+        "applied": len(applied),
         "fitness_before_mean": float(np.mean([r["fitness_before"] for r in results])),
         "fitness_after_mean": float(np.mean([r["fitness_after"] for r in results])),
         "rmse_after_mean_m": float(np.mean([r["rmse_after"] for r in results])),

@@ -76,9 +76,20 @@ def select_frames(ep: Episode, keep: np.ndarray) -> Episode:
     def sub(a):
         return None if a is None else a[keep]
 
-    cameras = {name: CameraFrames(c.rgb[keep], sub(c.depth), c.K[keep], c.T_ref_cam[keep]) for name, c in ep.cameras.items()}
+    cameras = {
+        name: CameraFrames(c.rgb[keep], sub(c.depth), c.K[keep], c.T_ref_cam[keep]) for name, c in ep.cameras.items()
+    }
     return Episode(
-        index=ep.index, timestamps=ep.timestamps[keep], tasks=[ep.tasks[i] for i in keep], gripper=ep.gripper[keep],
-        cameras=cameras, joint_positions=sub(ep.joint_positions), tcp_pose=sub(ep.tcp_pose), T_ref_base=sub(ep.T_ref_base),
-        action=sub(ep.action), tau=sub(ep.tau), object_pose=sub(ep.object_pose), meta=dict(ep.meta),
+        index=ep.index,
+        timestamps=ep.timestamps[keep],
+        tasks=[ep.tasks[i] for i in keep],
+        gripper=ep.gripper[keep],
+        cameras=cameras,
+        joint_positions=sub(ep.joint_positions),
+        tcp_pose=sub(ep.tcp_pose),
+        T_ref_base=sub(ep.T_ref_base),
+        action=sub(ep.action),
+        tau=sub(ep.tau),
+        object_pose=sub(ep.object_pose),
+        meta=dict(ep.meta),
     )

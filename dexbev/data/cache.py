@@ -32,26 +32,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tqdm import tqdm
 
-from dexbev.config import config_hash
 from dexbev.data.checks import check_dataset_config
+from dexbev.data.stages import CACHE_FORMAT, cache_hash
 from dexbev.data.store import EpisodeStore
+from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, bev_from_views, scale_intrinsics
+from dexbev.geometry.se3 import matrix_to_rot6d, quat_to_matrix
 from dexbev.io import PartialDir, write_json
 from dexbev.layout import STATE_DIM, pack_state
-
-#: Bumped whenever what a shard holds changes (2: T_bev_base, object_state), so old caches are rebuilt.
-CACHE_FORMAT = "dexbev-bev-cache/2"
-CACHE_KEYS = ("cache", "bev")
-#: Keys that change how a cache is built, not what it holds.
-EXECUTION_KEYS = ("workers",)
-
-
-def cache_hash(cfg: DictConfig, aligned_hash: str) -> str:
-    content = {k: v for k, v in OmegaConf.to_container(cfg.cache, resolve=True).items() if k not in EXECUTION_KEYS}
-    return config_hash({"cache": content, "bev": OmegaConf.to_container(cfg.bev, resolve=True), "format": CACHE_FORMAT},
-                       aligned_hash)
+from dexbev.temporal import resample
 
 
 @dataclass(frozen=True)
@@ -78,10 +69,16 @@ class CacheSpec:
         """field -> (dtype, per-sample shape)."""
         R, (h, w), M = self.resolution, self.view_size, self.chunk_steps
         out = {
-            "bev_rgb": ("uint8", (R, R, 3)), "bev_height": ("float16", (R, R)),
-            "proprio": ("float32", (STATE_DIM,)), "arm_mask": ("bool", (2,)), "actions": ("float32", (M, STATE_DIM)),
+            "bev_rgb": ("uint8", (R, R, 3)),
+            "bev_height": ("float16", (R, R)),
+            "proprio": ("float32", (STATE_DIM,)),
+            "arm_mask": ("bool", (2,)),
+            "actions": ("float32", (M, STATE_DIM)),
             "T_bev_base": ("float32", (4, 4)),
-            "task_id": ("int32", ()), "episode_index": ("int32", ()), "frame_index": ("int32", ()), "tau": ("float64", ()),
+            "task_id": ("int32", ()),
+            "episode_index": ("int32", ()),
+            "frame_index": ("int32", ()),
+            "tau": ("float64", ()),
         }
         if self.n_objects:
             out["object_state"] = ("float32", (9 * self.n_objects,))
@@ -99,17 +96,27 @@ def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
     """What every shard of this dataset's cache holds."""
     c = cfg.cache
     return CacheSpec(
-        aligned_root=str(aligned.root), extent=float(cfg.bev.extent), resolution=int(cfg.bev.resolution),
-        z_min=float(cfg.bev.z_min), z_max=float(cfg.bev.z_max), fill=int(cfg.bev.get("fill", 0) or 0), chunk_steps=int(c.chunk_steps),
-        chunk_spacing=float(c.chunk_spacing_s), sample_spacing=None if c.sample_spacing_s is None else float(c.sample_spacing_s),
-        view_size=tuple(int(x) for x in c.view_size), views=bool(c.views), cameras=tuple(aligned.info.cameras),
+        aligned_root=str(aligned.root),
+        extent=float(cfg.bev.extent),
+        resolution=int(cfg.bev.resolution),
+        z_min=float(cfg.bev.z_min),
+        z_max=float(cfg.bev.z_max),
+        fill=int(cfg.bev.get("fill", 0) or 0),
+        chunk_steps=int(c.chunk_steps),
+        chunk_spacing=float(c.chunk_spacing_s),
+        sample_spacing=None if c.sample_spacing_s is None else float(c.sample_spacing_s),
+        view_size=tuple(int(x) for x in c.view_size),
+        views=bool(c.views),
+        cameras=tuple(aligned.info.cameras),
         depth_cameras=tuple(k for k, v in aligned.info.cameras.items() if v["depth"]),
-        tasks=tuple(sorted({e["task"] for e in aligned.info.episodes})), n_objects=len(aligned.info.objects),
+        tasks=tuple(sorted({e["task"] for e in aligned.info.episodes})),
+        n_objects=len(aligned.info.objects),
     )
 
 
-def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, workers: int | None = None,
-                progress: bool = True) -> dict:
+def build_cache(
+    cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, workers: int | None = None, progress: bool = True
+) -> dict:
     """Build (or resume) the BEV cache of an aligned store; returns the cache index (``cache.json``)."""
     check_dataset_config(cfg)
     c = cfg.cache
@@ -134,8 +141,13 @@ def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, wo
         else:
             todo.append(i)
     workers = int(c.workers if workers is None else workers)
-    bar = tqdm(total=len(aligned.info.episodes), initial=len(shards), desc=f"bev cache {cfg.name}", unit="episode",
-               disable=not progress)
+    bar = tqdm(
+        total=len(aligned.info.episodes),
+        initial=len(shards),
+        desc=f"bev cache {cfg.name}",
+        unit="episode",
+        disable=not progress,
+    )
     if workers <= 1 or len(todo) <= 1:
         for i in todo:
             meta = build_shard(spec, i, str(shards_dir))
@@ -152,10 +164,21 @@ def build_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, wo
                 bar.update(1)
     bar.close()
     index = {
-        "format": CACHE_FORMAT, "name": cfg.name, "config_hash": key, "aligned_hash": aligned.info.config_hash,
-        "robot": aligned.info.robot, "arms": aligned.info.arms, "tasks": list(tasks), "objects": list(aligned.info.objects),
-        "grid": {"extent": spec.extent, "resolution": spec.resolution, "z_min": spec.z_min, "z_max": spec.z_max,
-                 "fill": spec.fill},
+        "format": CACHE_FORMAT,
+        "name": cfg.name,
+        "config_hash": key,
+        "aligned_hash": aligned.info.config_hash,
+        "robot": aligned.info.robot,
+        "arms": aligned.info.arms,
+        "tasks": list(tasks),
+        "objects": list(aligned.info.objects),
+        "grid": {
+            "extent": spec.extent,
+            "resolution": spec.resolution,
+            "z_min": spec.z_min,
+            "z_max": spec.z_max,
+            "fill": spec.fill,
+        },
         "chunk": {"steps": spec.chunk_steps, "spacing_s": spec.chunk_spacing},
         "cameras": {cam: {"depth": cam in spec.depth_cameras, "size": list(spec.view_size)} for cam in spec.cameras},
         "fields": {k: {"dtype": d, "shape": list(s)} for k, (d, s) in spec.fields().items()},
@@ -177,8 +200,6 @@ def sample_frames(tau: np.ndarray, spacing: float | None) -> np.ndarray:
 
 def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     """Compute and write one episode's shard; returns its ``shard.json`` record."""
-    from dexbev.geometry import BevGrid, CameraView, bev_from_views
-    from dexbev.temporal import resample
 
     store = EpisodeStore(spec.aligned_root)
     ep = store.read(i)
@@ -189,8 +210,11 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     grid = BevGrid(spec.extent, spec.resolution, spec.z_min, spec.z_max, spec.fill)
     h, w = spec.view_size
     for j, f in enumerate(frames):
-        views = [CameraView(cam.rgb[f], cam.depth[f], cam.K[f], cam.T_ref_cam[f], name)
-                 for name, cam in ep.cameras.items() if cam.depth is not None]
+        views = [
+            CameraView(cam.rgb[f], cam.depth[f], cam.K[f], cam.T_ref_cam[f], name)
+            for name, cam in ep.cameras.items()
+            if cam.depth is not None
+        ]
         if views:
             bev = bev_from_views(views, grid)
             out["bev_rgb"][j] = bev.rgb
@@ -199,7 +223,9 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
             out["bev_height"][j] = np.nan
         if spec.views:
             for name, cam in ep.cameras.items():
-                view = view_sample(cam.rgb[f], None if cam.depth is None else cam.depth[f], cam.K[f], cam.T_ref_cam[f], (h, w))
+                view = view_sample(
+                    cam.rgb[f], None if cam.depth is None else cam.depth[f], cam.K[f], cam.T_ref_cam[f], (h, w)
+                )
                 for key, value in view.items():
                     out[f"{name}.{key}"][j] = value
     p, q, g = ep.tcp_pose[..., :3], ep.tcp_pose[..., 3:], ep.gripper
@@ -221,8 +247,10 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     for key in [k for k in out if k.endswith(".vertex")] + ["bev_height"]:
         if np.isinf(out[key]).any():  # float16 overflows past 65504 m
             f = int(frames[np.flatnonzero(np.isinf(out[key]).reshape(n, -1).any(axis=1))[0]])
-            raise ValueError(f"{spec.aligned_root} episode {ep.index} frame {f}: {key} overflows float16 (a point over "
-                             "65 km from the BEV origin); check the camera extrinsics' units")
+            raise ValueError(
+                f"{spec.aligned_root} episode {ep.index} frame {f}: {key} overflows float16 (a point over "
+                "65 km from the BEV origin); check the camera extrinsics' units"
+            )
     final = Path(shards_dir) / f"episode_{ep.index:06d}"
     tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -236,18 +264,20 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     return meta
 
 
-def view_sample(rgb: np.ndarray, depth: np.ndarray | None, K: np.ndarray, T_bev_cam: np.ndarray, size: tuple[int, int]) -> dict:
+def view_sample(
+    rgb: np.ndarray, depth: np.ndarray | None, K: np.ndarray, T_bev_cam: np.ndarray, size: tuple[int, int]
+) -> dict:
     """One camera frame as the cache (and the policy) sees it at ``size`` (h, w): ``rgb`` (area-resized),
     ``K`` (scaled), ``T_bev_cam``, and ``vertex`` (BEV frame, from nearest-resized depth) when it has depth."""
     import cv2
-
-    from dexbev.geometry import aligned_vertex_map, scale_intrinsics
 
     h, w = size
     K_small = scale_intrinsics(K, rgb.shape[:2], (h, w))
     out = {"rgb": cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA), "K": K_small, "T_bev_cam": T_bev_cam}
     if depth is not None:
-        out["vertex"] = aligned_vertex_map(cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST), K_small, T_bev_cam)
+        out["vertex"] = aligned_vertex_map(
+            cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST), K_small, T_bev_cam
+        )
     return out
 
 
@@ -262,7 +292,6 @@ def bev_vertex_map(height: np.ndarray, cell_centers: tuple[np.ndarray, np.ndarra
 
 def object_state(object_pose: np.ndarray) -> np.ndarray:
     """(..., K, 7) poses -> (..., 9K) ``[x, y, z, r6d]`` per object: the privileged-state policy's input."""
-    from dexbev.geometry.se3 import matrix_to_rot6d, quat_to_matrix
 
     pose = np.asarray(object_pose, np.float64)
     per_object = np.concatenate([pose[..., :3], matrix_to_rot6d(quat_to_matrix(pose[..., 3:]))], axis=-1)
@@ -277,4 +306,3 @@ def load_cache_index(root: str | Path) -> dict:
     if index.get("format") != CACHE_FORMAT:
         raise ValueError(f"{path}: format {index.get('format')!r}, expected {CACHE_FORMAT!r}")
     return index
-

@@ -27,7 +27,6 @@ from dexbev.geometry.camera import R_GL_CV, check_intrinsics
 from dexbev.geometry.se3 import check_transform, invert_transform
 
 
-
 @dataclass
 class Calibration:
     """One camera's calibration in the OpenCV convention."""
@@ -45,7 +44,8 @@ class Calibration:
     def check_size(self, height: int, width: int, where: str) -> None:
         if self.image_size is not None and tuple(self.image_size) != (height, width):
             raise ValueError(
-                f"{where}: calibration {self.provenance.get('file', '')} is for {self.image_size[1]}x{self.image_size[0]} "
+                f"{where}: calibration {self.provenance.get('file', '')} is for "
+                f"{self.image_size[1]}x{self.image_size[0]} "
                 f"images, but the frames are {width}x{height}"
             )
 
@@ -59,8 +59,10 @@ def load_calibration(path: str | Path, convention: str | None = None) -> Calibra
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise ValueError(f"{path}: bad calibration: not a text file (byte {err.start} is not UTF-8); expected OpenCV "
-                         "FileStorage YAML, ROS CameraInfo YAML, or plain YAML/JSON") from None
+        raise ValueError(
+            f"{path}: bad calibration: not a text file (byte {err.start} is not UTF-8); expected OpenCV "
+            "FileStorage YAML, ROS CameraInfo YAML, or plain YAML/JSON"
+        ) from None
     provenance = {"file": str(path), "sha256": hashlib.sha256(raw).hexdigest()[:16], "conversions": []}
     try:
         if text.lstrip().startswith("%YAML") or "!!opencv-matrix" in text:
@@ -91,7 +93,12 @@ def calibration_from_camera_info(msg, source: str = "CameraInfo") -> Calibration
     """A ROS 2 ``sensor_msgs/CameraInfo`` message (decoded, e.g. from MCAP) as a ``Calibration``."""
     K = np.asarray(msg.k, np.float64).reshape(3, 3)
     dist = np.asarray(msg.d, np.float64) if len(msg.d) else None
-    provenance = {"file": source, "format": "ros_camera_info_msg", "distortion_model": msg.distortion_model, "conversions": []}
+    provenance = {
+        "file": source,
+        "format": "ros_camera_info_msg",
+        "distortion_model": msg.distortion_model,
+        "conversions": [],
+    }
     _check_distortion_model(msg.distortion_model)
     size = (int(msg.height), int(msg.width)) if msg.height and msg.width else None
     return _validated(Calibration(K, dist, size, None, provenance), source)
@@ -104,7 +111,9 @@ def _validated(calib: Calibration, where: str) -> Calibration:
     if calib.dist is not None:
         calib.dist = np.asarray(calib.dist, np.float64).reshape(-1)
         if len(calib.dist) not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(calib.dist)):
-            raise ValueError(f"{where}: distortion coefficients must be 4, 5, 8, 12 or 14 finite numbers, got {calib.dist}")
+            raise ValueError(
+                f"{where}: distortion coefficients must be 4, 5, 8, 12 or 14 finite numbers, got {calib.dist}"
+            )
     calib.provenance["distortion"] = None if calib.dist is None else calib.dist.tolist()
     return calib
 
@@ -127,11 +136,13 @@ def _from_opencv_filestorage(path: Path, provenance: dict) -> Calibration:
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     except (cv2.error, SystemError) as err:  # a truncated or malformed file fails inside OpenCV's parser
-        raise ValueError(f"OpenCV FileStorage could not parse the file (truncated or malformed?): "
-                         f"{' '.join(str(err).split())[:300]}") from None
+        raise ValueError(
+            f"OpenCV FileStorage could not parse the file (truncated or malformed?): {' '.join(str(err).split())[:300]}"
+        ) from None
     if not fs.isOpened():
         raise ValueError("OpenCV could not parse the file")
     try:
+
         def read(*names):
             for name in names:
                 node = fs.getNode(name)
@@ -165,22 +176,32 @@ def _from_opencv_filestorage(path: Path, provenance: dict) -> Calibration:
         provenance["conversions"].append("T_cam_world inverted to T_world_cam")
     size = (int(h), int(w)) if h > 0 and w > 0 else None
     return Calibration(
-        _matrix(K, 3, 3, "camera_matrix"), None if dist is None else dist.reshape(-1), size,
-        None if T is None else _matrix(T, 4, 4, "T_world_cam"), provenance,
+        _matrix(K, 3, 3, "camera_matrix"),
+        None if dist is None else dist.reshape(-1),
+        size,
+        None if T is None else _matrix(T, 4, 4, "T_world_cam"),
+        provenance,
     )
 
 
 def _from_ros_yaml(data: dict, provenance: dict) -> Calibration:
     if not isinstance(data["camera_matrix"], dict) or "data" not in data["camera_matrix"]:
-        raise ValueError("camera_matrix must be a mapping with `rows`, `cols` and `data` (the 9 entries of K, row-major)")
+        raise ValueError(
+            "camera_matrix must be a mapping with `rows`, `cols` and `data` (the 9 entries of K, row-major)"
+        )
     K = _matrix(data["camera_matrix"]["data"], 3, 3, "camera_matrix")
     _check_distortion_model(data.get("distortion_model", "plumb_bob"))
     provenance["distortion_model"] = data.get("distortion_model")
     d = data.get("distortion_coefficients", {}).get("data")
     size = (int(data["image_height"]), int(data["image_width"])) if "image_height" in data else None
     T = data.get("T_world_cam")
-    return Calibration(K, None if not d else np.asarray(d, np.float64), size, None if T is None else _matrix(T, 4, 4, "T_world_cam"),
-                       provenance)
+    return Calibration(
+        K,
+        None if not d else np.asarray(d, np.float64),
+        size,
+        None if T is None else _matrix(T, 4, 4, "T_world_cam"),
+        provenance,
+    )
 
 
 def _from_plain(data: dict, provenance: dict, convention: str | None) -> Calibration:
@@ -216,6 +237,9 @@ def undistort_frames(rgb: np.ndarray, depth: np.ndarray | None, calib: Calibrati
     out_depth = None
     if depth is not None:
         out_depth = np.stack(
-            [cv2.remap(d, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0) for d in depth]
+            [
+                cv2.remap(d, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+                for d in depth
+            ]
         )
     return out_rgb, out_depth

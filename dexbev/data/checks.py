@@ -1,4 +1,4 @@
-"""Checks of a dataset config's values, before any stage reads data with them.
+"""Dataset configs composed and checked: a config's values are checked before any stage reads data with them.
 
 A wrong value (``cache.chunk_steps: 0``, ``depth_scale: abc``, a 2-element ``rotation_deg``) is an
 error that names the config and the key, instead of a ``cv2.error`` or silently wrong data later.
@@ -7,8 +7,12 @@ error that names the config and the key, instead of a ``cv2.error`` or silently 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
+
+from dexbev.config import conf_dir, load_named_config
 
 #: Keys of ``cameras.<name>`` in a dataset config.
 CAMERA_KEYS = {"calibration", "convention", "depth_scale", "mount", "extrinsic_override", "icp"}
@@ -68,7 +72,9 @@ def check_dataset_config(cfg: DictConfig, where: str | None = None) -> DictConfi
     if depth.get("plausible_m") is not None:
         lo, hi = _vector(where, "alignment.depth.plausible_m", depth["plausible_m"], 2, positive=True)
         if lo >= hi:
-            raise ConfigError(f"{where}: alignment.depth.plausible_m must be [low, high] with low < high, got {[lo, hi]}")
+            raise ConfigError(
+                f"{where}: alignment.depth.plausible_m must be [low, high] with low < high, got {[lo, hi]}"
+            )
     tcp = ((data.get("alignment") or {}).get("tcp")) or {}
     if tcp.get("max_offset_m") is not None:
         _number(where, "alignment.tcp.max_offset_m", tcp["max_offset_m"], positive=True)
@@ -92,8 +98,10 @@ def _check_camera(where: str, cam: str, settings: dict) -> None:
             raise ConfigError(f"{where}: {prefix}.extrinsic_override must be a mapping, got {override!r}")
         unknown = sorted(set(override) - {"T_world_cam", "translation", "rotation_deg"})
         if unknown:
-            raise ConfigError(f"{where}: {prefix}.extrinsic_override has unknown keys {unknown} "
-                              "(known: T_world_cam, or translation + rotation_deg)")
+            raise ConfigError(
+                f"{where}: {prefix}.extrinsic_override has unknown keys {unknown} "
+                "(known: T_world_cam, or translation + rotation_deg)"
+            )
         if override.get("T_world_cam") is not None:
             T = override["T_world_cam"]
             if not isinstance(T, (list, tuple)) or len(T) != 4:
@@ -103,3 +111,10 @@ def _check_camera(where: str, cam: str, settings: dict) -> None:
         for key in ("translation", "rotation_deg"):
             if override.get(key) is not None:
                 _vector(where, f"{prefix}.extrinsic_override.{key}", override[key], 3)
+
+
+def load_dataset_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
+    """Compose ``conf/dataset/<name>.yaml`` (with its robot, BEV, temporal, alignment and cache groups), its
+    values checked (``check_dataset_config``)."""
+    cfg = load_named_config("dataset", name, overrides, conf)
+    return check_dataset_config(cfg, f"{Path(conf or conf_dir()) / 'dataset' / f'{name}.yaml'}")

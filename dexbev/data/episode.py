@@ -1,8 +1,8 @@
-"""The canonical episode: one in-memory layout for raw and aligned episodes, and its Arrow schema.
+"""The canonical episode: one in-memory layout for raw and aligned episodes, and its validation.
 
 Every source (LeRobot, MCAP, sim) produces ``Episode`` objects, every alignment stage maps
 episodes to episodes, and the store writes each one as a Parquet file with the schema below
-(``docs/data.md`` documents the columns). Frame names follow DESIGN.md §3: the raw stage keeps
+(``dexbev.data.arrow``; ``docs/data.md`` documents the columns). Frame names follow DESIGN.md §3: the raw stage keeps
 poses in the dataset's *world* frame, the aligned stage in the *BEV* frame, and the column names
 say which (``agentview.T_world_cam`` vs ``agentview.T_bev_cam``).
 """
@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-import pyarrow as pa
 
-from dexbev.geometry.se3 import check_quaternion, check_transform
 from dexbev.geometry.camera import check_intrinsics
+from dexbev.geometry.se3 import check_quaternion, check_transform
 
 Stage = Literal["raw", "aligned"]
 #: The frame poses are expressed in, per stage.
@@ -57,7 +56,9 @@ class Episode:
     gripper: np.ndarray  # (T, A) in [0 open, 1 closed]
     cameras: dict[str, CameraFrames]
     joint_positions: np.ndarray | None = None  # (T, J) radians / metres, in the robot's joint order
-    tcp_pose: np.ndarray | None = None  # (T, A, 7): raw = the dataset's own EE field (base frame); aligned = FK (BEV frame)
+    tcp_pose: np.ndarray | None = (
+        None  # (T, A, 7): raw = the dataset's own EE field (base frame); aligned = FK (BEV frame)
+    )
     T_ref_base: np.ndarray | None = None  # (T, 4, 4) robot base pose in the reference frame
     action: np.ndarray | None = None  # (T, D) the source's own action vector, kept for reference
     tau: np.ndarray | None = None  # (T,) speed-normalised time (aligned stage only)
@@ -77,7 +78,7 @@ class Episode:
         text = f"{source} episode {self.index}".strip()
         return text if frame is None else f"{text} frame {frame}"
 
-    def validate(self, source: str = "", depth_range_m: tuple[float, float] = (0.01, 20.0)) -> "Episode":
+    def validate(self, source: str = "", depth_range_m: tuple[float, float] = (0.01, 20.0)) -> Episode:
         """Check the conventions; a ``ValueError`` names the source, episode, frame and rule broken."""
         n = self.n_frames
         t = np.asarray(self.timestamps, dtype=np.float64)
@@ -89,16 +90,21 @@ class Episode:
             if not np.isfinite(t[f]):
                 raise ValueError(f"{self.where(f, source)}: timestamp {t[f]!r} is not finite")
             raise ValueError(
-                f"{self.where(f, source)}: timestamps are not monotonic ({t[f]!r} s follows {t[f - 1]!r} s at frame {f - 1})"
+                f"{self.where(f, source)}: timestamps are not monotonic "
+                f"({t[f]!r} s follows {t[f - 1]!r} s at frame {f - 1})"
             )
         _check_rows(self, "tasks", len(self.tasks), n, source)
         _check_shape(self, "gripper", self.gripper, (n, None), source)
         if self.joint_positions is not None:
             _check_shape(self, "joint_positions", self.joint_positions, (n, None), source)
-            _check_magnitude(self, "joint position", np.abs(self.joint_positions), MAX_JOINT_VALUE, "rad (or m)", source)
+            _check_magnitude(
+                self, "joint position", np.abs(self.joint_positions), MAX_JOINT_VALUE, "rad (or m)", source
+            )
         if self.tcp_pose is not None:
             _check_shape(self, "tcp_pose", self.tcp_pose, (n, self.n_arms, 7), source)
-            _check_magnitude(self, "tcp_pose position", np.linalg.norm(self.tcp_pose[..., :3], axis=-1), MAX_POSITION_M, "m", source)
+            _check_magnitude(
+                self, "tcp_pose position", np.linalg.norm(self.tcp_pose[..., :3], axis=-1), MAX_POSITION_M, "m", source
+            )
             norms = np.linalg.norm(self.tcp_pose[..., 3:], axis=-1)
             bad = np.argwhere(np.abs(norms - 1.0) > 1e-3)
             if len(bad):
@@ -108,12 +114,16 @@ class Episode:
             _check_shape(self, "T_ref_base", self.T_ref_base, (n, 4, 4), source)
             for f in _distinct_frames(self.T_ref_base):
                 check_transform(self.T_ref_base[f], f"{self.where(f, source)} base pose")
-            _check_magnitude(self, "base position", np.linalg.norm(self.T_ref_base[:, :3, 3], axis=-1), MAX_POSITION_M, "m", source)
+            _check_magnitude(
+                self, "base position", np.linalg.norm(self.T_ref_base[:, :3, 3], axis=-1), MAX_POSITION_M, "m", source
+            )
         if self.tau is not None:
             _check_shape(self, "tau", self.tau, (n,), source)
         if self.object_pose is not None:
             _check_shape(self, "object_pose", self.object_pose, (n, None, 7), source)
-            _check_magnitude(self, "object position", np.linalg.norm(self.object_pose[..., :3], axis=-1), MAX_POSITION_M, "m", source)
+            _check_magnitude(
+                self, "object position", np.linalg.norm(self.object_pose[..., :3], axis=-1), MAX_POSITION_M, "m", source
+            )
         if not self.cameras:
             raise ValueError(f"{self.where(None, source)}: no cameras")
         for name, cam in self.cameras.items():
@@ -133,8 +143,10 @@ def _check_magnitude(ep, what, values, limit, unit, source):
     if len(bad):
         f = int(bad[0][0])
         value = float(np.asarray(values)[tuple(bad[0])])
-        raise ValueError(f"{ep.where(f, source)}: {what} {value:.6g} {unit} exceeds {limit:g} {unit}; "
-                         "is the unit wrong (mm, degrees) or the field mis-mapped?")
+        raise ValueError(
+            f"{ep.where(f, source)}: {what} {value:.6g} {unit} exceeds {limit:g} {unit}; "
+            "is the unit wrong (mm, degrees) or the field mis-mapped?"
+        )
 
 
 def _check_rows(ep, what, got, n, source):
@@ -164,15 +176,21 @@ def _check_camera(ep: Episode, name: str, cam: CameraFrames, n: int, source: str
                 "depth must be pixel-aligned with its image"
             )
         if not np.issubdtype(cam.depth.dtype, np.floating):
-            raise ValueError(f"{where}: depth must be float metres, got {cam.depth.dtype} (set the camera's depth_scale)")
+            raise ValueError(
+                f"{where}: depth must be float metres, got {cam.depth.dtype} (set the camera's depth_scale)"
+            )
         check_depth_unit(cam.depth, where, depth_range_m)
     if cam.K.shape != (n, 3, 3) or cam.T_ref_cam.shape != (n, 4, 4):
-        raise ValueError(f"{where}: K and T_ref_cam must be (T, 3, 3) and (T, 4, 4), got {cam.K.shape}, {cam.T_ref_cam.shape}")
+        raise ValueError(
+            f"{where}: K and T_ref_cam must be (T, 3, 3) and (T, 4, 4), got {cam.K.shape}, {cam.T_ref_cam.shape}"
+        )
     for f in _distinct_frames(cam.K):
         check_intrinsics(cam.K[f], f"{ep.where(f, source)} camera '{name}' K", (h, w))
     for f in _distinct_frames(cam.T_ref_cam):
         check_transform(cam.T_ref_cam[f], f"{ep.where(f, source)} camera '{name}' extrinsics")
-    _check_magnitude(ep, f"camera '{name}' position", np.linalg.norm(cam.T_ref_cam[:, :3, 3], axis=-1), MAX_POSITION_M, "m", source)
+    _check_magnitude(
+        ep, f"camera '{name}' position", np.linalg.norm(cam.T_ref_cam[:, :3, 3], axis=-1), MAX_POSITION_M, "m", source
+    )
 
 
 def check_depth_unit(depth: np.ndarray, where: str, depth_range_m=(0.01, 20.0)) -> None:
@@ -186,14 +204,20 @@ def check_depth_unit(depth: np.ndarray, where: str, depth_range_m=(0.01, 20.0)) 
     valid = np.isfinite(d) & (d > 0)
     counts = valid.reshape(len(d), -1).sum(axis=1)
     if not counts.any():
-        raise ValueError(f"{where}: no valid depth in any frame (every value is NaN, zero or negative); "
-                         "map no depth for this camera to use its vertex spectrum instead")
+        raise ValueError(
+            f"{where}: no valid depth in any frame (every value is NaN, zero or negative); "
+            "map no depth for this camera to use its vertex spectrum instead"
+        )
     medians = np.nanmedian(np.where(valid, d, np.nan).reshape(len(d), -1)[counts > 0], axis=1)
     frames = np.flatnonzero(counts > 0)
     bad = np.flatnonzero((medians < lo) | (medians > hi))
     if len(bad):
         f, median = int(frames[bad[0]]), float(medians[bad[0]])
-        hint = " It looks like millimetres labelled as metres; set the camera's depth_scale (e.g. 0.001)." if median > hi else ""
+        hint = (
+            " It looks like millimetres labelled as metres; set the camera's depth_scale (e.g. 0.001)."
+            if median > hi
+            else ""
+        )
         raise ValueError(
             f"{where} frame {f}: median depth {median:.4g} m is outside the plausible range [{lo:g}, {hi:g}] m.{hint}"
         )
@@ -210,191 +234,3 @@ def depth_warnings(depth: np.ndarray, where: str) -> list[str]:
     if negative:
         out.append(f"{where}: {negative} negative depth values (invalid; treated as holes)")
     return out
-
-
-# ----------------------------------------------------------------------------------------------
-# Arrow schema
-
-
-def _fsl(type_, n: int) -> pa.DataType:
-    return pa.list_(type_, n)
-
-
-def episode_schema(
-    stage: Stage,
-    cameras: dict[str, dict],
-    n_arms: int,
-    n_joints: int | None,
-    action_dim: int | None,
-    has_tcp_pose: bool,
-    has_base: bool,
-    n_objects: int = 0,
-) -> pa.Schema:
-    """The Arrow schema of one episode file. ``cameras`` maps name -> ``{"height", "width", "depth"}``.
-
-    Images are raw bytes (row-major, ``uint8`` RGB / ``float32`` depth, shape from the dataset
-    info); Parquet's zstd compresses them. Matrices are row-major fixed-size lists.
-    """
-    ref = REFERENCE_FRAME[stage]
-    fields = [
-        pa.field("episode_index", pa.int32(), nullable=False),
-        pa.field("frame_index", pa.int32(), nullable=False),
-        pa.field("timestamp", pa.float64(), nullable=False),
-        pa.field("task", pa.string(), nullable=False),
-        pa.field("gripper", _fsl(pa.float64(), n_arms), nullable=False),
-    ]
-    if n_joints:
-        fields.append(pa.field("joint_positions", _fsl(pa.float64(), n_joints), nullable=False))
-    if has_tcp_pose:
-        name = "tcp_pose_base" if stage == "raw" else "tcp_pose_bev"
-        fields.append(pa.field(name, _fsl(_fsl(pa.float64(), 7), n_arms), nullable=False))
-    if has_base:
-        fields.append(pa.field(f"T_{ref}_base", _fsl(pa.float64(), 16), nullable=False))
-    if action_dim:
-        fields.append(pa.field("action", _fsl(pa.float32(), action_dim), nullable=False))
-    if stage == "aligned":
-        fields.append(pa.field("tau", pa.float64(), nullable=False))
-    if n_objects:
-        fields.append(pa.field(f"object_pose_{ref}", _fsl(_fsl(pa.float64(), 7), n_objects), nullable=False))
-    for cam, spec in cameras.items():
-        fields.append(pa.field(f"{cam}.rgb", pa.binary(), nullable=False))
-        if spec.get("depth"):
-            fields.append(pa.field(f"{cam}.depth", pa.binary(), nullable=False))
-        fields.append(pa.field(f"{cam}.K", _fsl(pa.float64(), 9), nullable=False))
-        fields.append(pa.field(f"{cam}.T_{ref}_cam", _fsl(pa.float64(), 16), nullable=False))
-    return pa.schema(fields)
-
-
-def _fixed(values: np.ndarray, type_: pa.DataType) -> pa.Array:
-    """A (T, ...) array as a (nested) fixed-size list column."""
-    n = len(values)
-    flat = pa.array(np.ascontiguousarray(values).reshape(-1), type=_leaf_type(type_))
-    arr = flat
-    for size in reversed(_list_sizes(type_)):
-        arr = pa.FixedSizeListArray.from_arrays(arr, size)
-    assert len(arr) == n
-    return arr
-
-
-def _leaf_type(t: pa.DataType) -> pa.DataType:
-    while pa.types.is_fixed_size_list(t):
-        t = t.value_type
-    return t
-
-
-def _list_sizes(t: pa.DataType) -> list[int]:
-    sizes = []
-    while pa.types.is_fixed_size_list(t):
-        sizes.append(t.list_size)
-        t = t.value_type
-    return sizes
-
-
-def _unfixed(column: pa.ChunkedArray | pa.Array, shape: tuple[int, ...], dtype) -> np.ndarray:
-    arr = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
-    while pa.types.is_fixed_size_list(arr.type):
-        arr = arr.flatten()
-    return arr.to_numpy(zero_copy_only=False).astype(dtype, copy=False).reshape((-1, *shape))
-
-
-def episode_to_table(ep: Episode, stage: Stage, schema: pa.Schema) -> pa.Table:
-    """Encode an episode as a table of the given schema (one row per frame)."""
-    ref = REFERENCE_FRAME[stage]
-    n = ep.n_frames
-    columns = {
-        "episode_index": pa.array(np.full(n, ep.index, np.int32)),
-        "frame_index": pa.array(np.arange(n, dtype=np.int32)),
-        "timestamp": pa.array(np.asarray(ep.timestamps, np.float64)),
-        "task": pa.array(list(ep.tasks), pa.string()),
-    }
-
-    def put(name, values):
-        columns[name] = _fixed(np.asarray(values), schema.field(name).type)
-
-    put("gripper", ep.gripper)
-    if "joint_positions" in schema.names:
-        put("joint_positions", ep.joint_positions)
-    tcp_name = "tcp_pose_base" if stage == "raw" else "tcp_pose_bev"
-    if tcp_name in schema.names:
-        put(tcp_name, ep.tcp_pose)
-    if f"T_{ref}_base" in schema.names:
-        put(f"T_{ref}_base", ep.T_ref_base.reshape(n, 16))
-    if "action" in schema.names:
-        put("action", ep.action)
-    if "tau" in schema.names:
-        columns["tau"] = pa.array(np.asarray(ep.tau, np.float64))
-    if f"object_pose_{ref}" in schema.names:
-        put(f"object_pose_{ref}", ep.object_pose)
-    for cam, frames in ep.cameras.items():
-        columns[f"{cam}.rgb"] = pa.array([np.ascontiguousarray(im).tobytes() for im in frames.rgb], pa.binary())
-        if f"{cam}.depth" in schema.names:
-            columns[f"{cam}.depth"] = pa.array(
-                [np.ascontiguousarray(d, np.float32).tobytes() for d in frames.depth], pa.binary()
-            )
-        put(f"{cam}.K", frames.K.reshape(n, 9))
-        put(f"{cam}.T_{ref}_cam", frames.T_ref_cam.reshape(n, 16))
-    missing = set(schema.names) - set(columns)
-    if missing:
-        raise ValueError(f"episode {ep.index}: no data for columns {sorted(missing)}")
-    dropped = _fields_without_column(ep, stage, schema)
-    if dropped:
-        raise ValueError(
-            f"episode {ep.index}: the {stage} store's schema has no column for {dropped}, which the episode carries; "
-            "the dataset info must declare every field its episodes hold (writing it would silently drop data)"
-        )
-    return pa.table([columns[name] for name in schema.names], schema=schema)
-
-
-def _fields_without_column(ep: Episode, stage: Stage, schema: pa.Schema) -> list[str]:
-    """The columns an episode has data for that the schema lacks."""
-    ref = REFERENCE_FRAME[stage]
-    carried = {
-        "joint_positions": ep.joint_positions, ("tcp_pose_base" if stage == "raw" else "tcp_pose_bev"): ep.tcp_pose,
-        f"T_{ref}_base": ep.T_ref_base, "action": ep.action, "tau": ep.tau, f"object_pose_{ref}": ep.object_pose,
-    }
-    for cam, frames in ep.cameras.items():
-        carried[f"{cam}.rgb"] = frames.rgb
-        carried[f"{cam}.depth"] = frames.depth
-    return sorted(name for name, values in carried.items() if values is not None and name not in schema.names)
-
-
-def table_to_episode(table: pa.Table, stage: Stage, cameras: dict[str, dict], n_arms: int, meta: dict) -> Episode:
-    """Decode a table written by ``episode_to_table``."""
-    ref = REFERENCE_FRAME[stage]
-    n = table.num_rows
-    names = set(table.column_names)
-
-    def col(name, shape, dtype=np.float64):
-        return _unfixed(table.column(name), shape, dtype) if name in names else None
-
-    cams = {}
-    for cam, spec in cameras.items():
-        h, w = int(spec["height"]), int(spec["width"])
-        rgb = np.frombuffer(b"".join(table.column(f"{cam}.rgb").to_pylist()), np.uint8).reshape(n, h, w, 3)
-        depth = None
-        if f"{cam}.depth" in names:
-            depth = np.frombuffer(b"".join(table.column(f"{cam}.depth").to_pylist()), np.float32).reshape(n, h, w)
-        cams[cam] = CameraFrames(rgb, depth, col(f"{cam}.K", (3, 3)), col(f"{cam}.T_{ref}_cam", (4, 4)))
-    tcp = col("tcp_pose_base" if stage == "raw" else "tcp_pose_bev", (n_arms, 7))
-    objects = None
-    if f"object_pose_{ref}" in names:
-        objects = col(f"object_pose_{ref}", (table.schema.field(f"object_pose_{ref}").type.list_size, 7))
-    base = col(f"T_{ref}_base", (4, 4))
-    action = col("action", (table.schema.field("action").type.list_size,), np.float32) if "action" in names else None
-    joints = None
-    if "joint_positions" in names:
-        joints = col("joint_positions", (table.schema.field("joint_positions").type.list_size,))
-    return Episode(
-        index=int(table.column("episode_index")[0].as_py()),
-        timestamps=table.column("timestamp").to_numpy(),
-        tasks=table.column("task").to_pylist(),
-        gripper=col("gripper", (n_arms,)),
-        cameras=cams,
-        joint_positions=joints,
-        tcp_pose=tcp,
-        T_ref_base=base,
-        action=action,
-        tau=table.column("tau").to_numpy() if "tau" in names else None,
-        object_pose=objects,
-        meta=dict(meta),
-    )

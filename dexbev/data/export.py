@@ -34,12 +34,20 @@ def export_features(store: EpisodeStore) -> dict:
         "action": {"dtype": "float32", "shape": (20,), "names": STATE_NAMES},
     }
     if info.joint_names:
-        features["observation.joint_positions"] = {"dtype": "float32", "shape": (len(info.joint_names),), "names": info.joint_names}
+        features["observation.joint_positions"] = {
+            "dtype": "float32",
+            "shape": (len(info.joint_names),),
+            "names": info.joint_names,
+        }
     if info.action_dim:
         features["action.source"] = {"dtype": "float32", "shape": (info.action_dim,), "names": None}
     for cam, spec in info.cameras.items():
         h, w = spec["height"], spec["width"]
-        features[f"observation.images.{cam}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        features[f"observation.images.{cam}"] = {
+            "dtype": "image",
+            "shape": (h, w, 3),
+            "names": ["height", "width", "channels"],
+        }
         if spec["depth"]:
             features[f"observation.depth.{cam}"] = {"dtype": "float32", "shape": (h, w), "names": ["height", "width"]}
         features[f"observation.camera.{cam}.K"] = {"dtype": "float64", "shape": (3, 3), "names": None}
@@ -61,8 +69,14 @@ def export_lerobot(store: EpisodeStore, out_root: str | Path, repo_id: str | Non
     tmp = root.with_name(f".{root.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.parent.mkdir(parents=True, exist_ok=True)
-    dataset = LeRobotDataset.create(repo_id, fps=int(round(info.fps)), features=export_features(store), root=tmp,
-                                    robot_type=info.robot, use_videos=False)
+    dataset = LeRobotDataset.create(
+        repo_id,
+        fps=int(round(info.fps)),
+        features=export_features(store),
+        root=tmp,
+        robot_type=info.robot,
+        use_videos=False,
+    )
     episodes = []
     for ep in store:
         state, mask = pack_state(ep.tcp_pose[..., :3], ep.tcp_pose[..., 3:], ep.gripper)
@@ -94,9 +108,16 @@ def export_lerobot(store: EpisodeStore, out_root: str | Path, repo_id: str | Non
         shutil.rmtree(images)
     alignment = {
         "format": "dexbev-alignment/1",
-        "dataset": info.name, "robot": info.robot, "arms": info.arms, "config_hash": info.config_hash,
-        "frames": {"poses": "bev", "cameras": "OpenCV (x right, y down, z forward), K with pixel centres at integers",
-                   "quaternions": "[x, y, z, w]", "state_layout": "per arm [x, y, z, r6d(6), gripper], 2 slots"},
+        "dataset": info.name,
+        "robot": info.robot,
+        "arms": info.arms,
+        "config_hash": info.config_hash,
+        "frames": {
+            "poses": "bev",
+            "cameras": "OpenCV (x right, y down, z forward), K with pixel centres at integers",
+            "quaternions": "[x, y, z, w]",
+            "state_layout": "per arm [x, y, z, r6d(6), gripper], 2 slots",
+        },
         "bev": info.bev,
         "calibration": {cam: spec["calibration"] for cam, spec in info.cameras.items()},
         "cameras": info.cameras,

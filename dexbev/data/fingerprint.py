@@ -37,7 +37,9 @@ def source_fingerprint(cfg: DictConfig) -> dict:
         out["info_json"] = hashlib.sha256(info.read_bytes()).hexdigest() if info.is_file() else None
         out["files"] = _tree(root, ("meta", "data", "videos")) if root.is_dir() else None
     elif kind == "mcap":
-        files = sorted({Path(p) for pat in source.get("files") or [] for p in glob.glob(str(Path(str(pat)).expanduser()))})
+        files = sorted(
+            {Path(p) for pat in source.get("files") or [] for p in glob.glob(str(Path(str(pat)).expanduser()))}
+        )
         out["mcap"] = [_stat(p) for p in files if p.is_file()]
     calibrations = {}
     for cam, settings in (cfg.get("cameras") or {}).items():
@@ -54,15 +56,3 @@ def fingerprint_digest(cfg: DictConfig, fingerprint: dict | None = None) -> str:
     """The hash of ``source_fingerprint(cfg)`` (or of ``fingerprint``, when the caller has it already)."""
     data = source_fingerprint(cfg) if fingerprint is None else fingerprint
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def dataset_version(cfg: DictConfig, fingerprint: dict | None = None) -> str:
-    """The identity of a dataset as the graph sees it: the hash of its last stage (the BEV cache), which
-    chains the aligned and raw stages' hashes and the source's fingerprint. A config edit that changes no
-    stage's hash (a comment, the number of workers) leaves it, and so the graph, alone."""
-    from dexbev.align.stage import aligned_hash
-    from dexbev.data.cache import cache_hash
-    from dexbev.data.ingest import RAW_KEYS, stage_hash
-
-    raw = stage_hash(cfg, RAW_KEYS, fingerprint_digest(cfg, fingerprint))
-    return cache_hash(cfg, aligned_hash(cfg, raw))

@@ -11,44 +11,25 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tqdm import tqdm
 
-from dexbev.config import config_hash
 from dexbev.data.calibration import Calibration, load_calibration, undistort_frames
 from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import Episode, depth_warnings
+from dexbev.data.stages import camera_settings, raw_hash
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
+from dexbev.geometry.se3 import poses_to_transforms
 from dexbev.names import check_name
 from dexbev.robots import Robot, robot_from_config
 
-#: The parts of a dataset config the raw stage depends on.
-RAW_KEYS = ("name", "source", "robot", "cameras")
 #: Depth beyond this is no sensor's reading (a corrupt log, a wrong scale): it is made a hole.
 MAX_DEPTH_M = 1000.0
 
 
-#: Source settings that change how the raw stage runs, not what it writes (left out of its hash).
-SOURCE_EXECUTION_KEYS = ("workers",)
-
-
-def stage_hash(cfg: DictConfig, keys, *upstream: str) -> str:
-    """The hash of the config sections a stage reads (and of its upstream stage's hash)."""
-    data = OmegaConf.to_container(cfg, resolve=True)
-    if isinstance(data.get("source"), dict):
-        data["source"] = {k: v for k, v in data["source"].items() if k not in SOURCE_EXECUTION_KEYS}
-    return config_hash({k: data.get(k) for k in keys}, *upstream)
-
-
-def raw_hash(cfg: DictConfig) -> str:
-    """The raw stage's identity: the config sections it reads and the fingerprint of the source's files."""
-    from dexbev.data.fingerprint import fingerprint_digest
-
-    return stage_hash(cfg, RAW_KEYS, fingerprint_digest(cfg))
-
-
 def make_source(cfg: DictConfig, robot: Robot, work_dir: Path):
     kind = cfg.source.get("type")
+    # Lazy: each source pulls its own heavy stack (lerobot and torch, mcap, robosuite); a dataset loads one.
     if kind == "lerobot":
         from dexbev.data.sources.lerobot import LeRobotSource
 
@@ -62,10 +43,6 @@ def make_source(cfg: DictConfig, robot: Robot, work_dir: Path):
 
         return McapSource(cfg.source, robot)
     raise ValueError(f"dataset '{cfg.name}': source.type must be lerobot, mcap or sim, got {kind!r}")
-
-
-def camera_settings(cfg: DictConfig, camera: str) -> DictConfig:
-    return (cfg.get("cameras") or {}).get(camera) or OmegaConf.create({})
 
 
 def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress: bool = True) -> EpisodeStore:
@@ -90,16 +67,28 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
             **spec,
             "depth_source": "sensor" if spec["depth"] else "none",
             "depth_scale": depth_scale[cam],
-            "calibration": calib.provenance if calib else {"format": "per-frame dataset fields", "source": source.location},
+            "calibration": calib.provenance
+            if calib
+            else {"format": "per-frame dataset fields", "source": source.location},
             "undistorted": bool(calib and calib.distorted),
             "mount": mounts[cam],
         }
     facts = source.describe()
     info = DatasetInfo(
-        name=cfg.name, stage="raw", robot=robot.name, arms=robot.arm_names, fps=source.fps, cameras=cameras,
-        source={"type": cfg.source.type, "location": source.location}, config_hash=key,
-        joint_names=facts["joint_names"], action_dim=facts["action_dim"], has_tcp_pose=facts["has_tcp_pose"],
-        has_base=facts["has_base"], objects=facts.get("objects", []), depth_scale=depth_scale,
+        name=cfg.name,
+        stage="raw",
+        robot=robot.name,
+        arms=robot.arm_names,
+        fps=source.fps,
+        cameras=cameras,
+        source={"type": cfg.source.type, "location": source.location},
+        config_hash=key,
+        joint_names=facts["joint_names"],
+        action_dim=facts["action_dim"],
+        has_tcp_pose=facts["has_tcp_pose"],
+        has_base=facts["has_base"],
+        objects=facts.get("objects", []),
+        depth_scale=depth_scale,
     )
     writer = StoreWriter(out_root, info)
     plausible = tuple(cfg.alignment.depth.plausible_m) if cfg.get("alignment") else (0.01, 20.0)
@@ -132,8 +121,11 @@ def _mask_invalid_depth(ep: Episode, location: str) -> list[str]:
         absurd = frames.depth > MAX_DEPTH_M
         if absurd.any():
             f = int(np.flatnonzero(absurd.reshape(len(absurd), -1).any(axis=1))[0])
-            warnings.append(f"{where}: {int(absurd.sum())} depth values over {MAX_DEPTH_M:g} m (max {float(frames.depth[absurd].max()):.3g} m, "
-                            f"first in frame {f}) are corrupt and were made holes")
+            warnings.append(
+                f"{where}: {int(absurd.sum())} depth values over {MAX_DEPTH_M:g} m "
+                f"(max {float(frames.depth[absurd].max()):.3g} m, "
+                f"first in frame {f}) are corrupt and were made holes"
+            )
         bad = absurd | (frames.depth < 0)
         if bad.any():
             frames.depth = np.where(bad, np.float32(np.nan), frames.depth)
@@ -145,8 +137,10 @@ def _log_warnings(ep: Episode, location: str) -> list[str]:
     if not t:
         return []
     state = "corrupt (CRC mismatch)" if t.get("corrupt") else "truncated"
-    return [f"{ep.meta.get('file', location)} episode {ep.index}: log {state}; kept {t['messages']} messages from "
-            f"{t['bytes_read']} of {t['file_size']} bytes"]
+    return [
+        f"{ep.meta.get('file', location)} episode {ep.index}: log {state}; kept {t['messages']} messages from "
+        f"{t['bytes_read']} of {t['file_size']} bytes"
+    ]
 
 
 def _calibrations(cfg: DictConfig, specs: dict) -> dict[str, Calibration]:
@@ -159,8 +153,10 @@ def _calibrations(cfg: DictConfig, specs: dict) -> dict[str, Calibration]:
             out[cam] = calib
     unknown = set(cfg.get("cameras") or {}) - set(specs)
     if unknown:
-        raise ValueError(f"dataset '{cfg.name}': `cameras` configures {sorted(unknown)}, which the source does not have "
-                         f"(it has {sorted(specs)})")
+        raise ValueError(
+            f"dataset '{cfg.name}': `cameras` configures {sorted(unknown)}, which the source does not have "
+            f"(it has {sorted(specs)})"
+        )
     return out
 
 
@@ -186,14 +182,15 @@ def _mount(cfg: DictConfig, camera: str, robot: Robot) -> str:
     mount = str(camera_settings(cfg, camera).get("mount", "world"))
     kind, _, arm = mount.partition(":")
     if kind not in ("world", "base", "tcp") or (arm and arm not in robot.arms):
-        raise ValueError(f"dataset '{cfg.name}' camera '{camera}': mount must be world, base or tcp[:<arm>] "
-                         f"(arms {robot.arm_names}), got {mount!r}")
+        raise ValueError(
+            f"dataset '{cfg.name}' camera '{camera}': mount must be world, base or tcp[:<arm>] "
+            f"(arms {robot.arm_names}), got {mount!r}"
+        )
     return f"tcp:{arm or robot.arm_names[0]}" if kind == "tcp" else kind
 
 
 def _T_world_mount(ep: Episode, mount: str, robot: Robot) -> np.ndarray:
     """(T, 4, 4) pose of a camera mount in the world frame: the base, or an arm's TCP (FK, else the EE field)."""
-    from dexbev.geometry.se3 import poses_to_transforms
 
     if mount == "world":
         return np.broadcast_to(np.eye(4), (ep.n_frames, 4, 4))
@@ -210,8 +207,9 @@ def _T_world_mount(ep: Episode, mount: str, robot: Robot) -> np.ndarray:
     return base @ T_base_tcp
 
 
-def _apply_calibration(ep: Episode, calibrations: dict[str, Calibration], mounts: dict[str, str], robot: Robot,
-                       location: str) -> None:
+def _apply_calibration(
+    ep: Episode, calibrations: dict[str, Calibration], mounts: dict[str, str], robot: Robot, location: str
+) -> None:
     for cam, frames in ep.cameras.items():
         calib = calibrations.get(cam)
         if calib is None:
@@ -226,7 +224,9 @@ def _apply_calibration(ep: Episode, calibrations: dict[str, Calibration], mounts
         if calib.T_world_cam is not None:  # for a mounted camera, the file's extrinsics are T_mount_cam
             frames.T_ref_cam = _T_world_mount(ep, mounts[cam], robot) @ calib.T_world_cam
         elif not np.all(np.isfinite(frames.T_ref_cam)):
-            raise ValueError(f"{location} episode {ep.index} camera '{cam}': calibration {calib.provenance['file']} has no "
-                             "extrinsics and the data has none")
+            raise ValueError(
+                f"{location} episode {ep.index} camera '{cam}': calibration {calib.provenance['file']} has no "
+                "extrinsics and the data has none"
+            )
         if calib.distorted:
             frames.rgb, frames.depth = undistort_frames(frames.rgb, frames.depth, calib)

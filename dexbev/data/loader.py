@@ -11,8 +11,8 @@ memory maps). Task ids are re-indexed over the union of the caches' task lists (
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import torch
@@ -29,8 +29,14 @@ class BevCacheDataset(torch.utils.data.Dataset):
     the (R, R, 3) BEV vertex map built from the height map and the grid; ``embodiment=True`` adds
     ``embodiment_id``, the index of the cache's robot in ``robots`` (the sorted union over the caches)."""
 
-    def __init__(self, roots: Sequence[str | Path] | str | Path, views: bool = False, bev_vertex: bool = False,
-                 fields: Sequence[str] | None = None, embodiment: bool = False):
+    def __init__(
+        self,
+        roots: Sequence[str | Path] | str | Path,
+        views: bool = False,
+        bev_vertex: bool = False,
+        fields: Sequence[str] | None = None,
+        embodiment: bool = False,
+    ):
         roots = [roots] if isinstance(roots, (str, Path)) else list(roots)
         if not roots:
             raise ValueError("BevCacheDataset: no cache roots given")
@@ -86,14 +92,27 @@ class BevCacheDataset(torch.utils.data.Dataset):
         return out
 
 
-def make_dataloader(dataset: BevCacheDataset, batch_size: int = 64, shuffle: bool = True, num_workers: int = 2,
-                    seed: int = 0, drop_last: bool = True, sampler=None) -> torch.utils.data.DataLoader:
+def make_dataloader(
+    dataset: BevCacheDataset,
+    batch_size: int = 64,
+    shuffle: bool = True,
+    num_workers: int = 2,
+    seed: int = 0,
+    drop_last: bool = True,
+    sampler=None,
+) -> torch.utils.data.DataLoader:
     """The recipe: worker processes each open their own memory maps (they are inherited copy-on-write),
     ``persistent_workers`` keeps them across epochs, and a seeded generator makes the order reproducible.
     A ``sampler`` (e.g. ``DistributedSampler`` under torchrun) replaces the shuffling."""
     generator = torch.Generator().manual_seed(seed)
     return torch.utils.data.DataLoader(
-        dataset, batch_size=batch_size, shuffle=shuffle and sampler is None, sampler=sampler, num_workers=num_workers,
+        dataset,
+        batch_size=batch_size,
+        shuffle=shuffle and sampler is None,
+        sampler=sampler,
+        num_workers=num_workers,
         drop_last=drop_last,
-        persistent_workers=num_workers > 0, prefetch_factor=4 if num_workers > 0 else None, generator=generator,
+        persistent_workers=num_workers > 0,
+        prefetch_factor=4 if num_workers > 0 else None,
+        generator=generator,
     )

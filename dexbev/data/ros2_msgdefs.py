@@ -21,7 +21,8 @@ JOINT_STATE = _with_deps(
 )
 
 IMAGE = _with_deps(
-    "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n",
+    "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\n"
+    "uint8[] data\n",
     ("std_msgs/Header", _HEADER),
     ("builtin_interfaces/Time", _TIME),
 )
@@ -31,12 +32,18 @@ CAMERA_INFO = _with_deps(
     "float64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nsensor_msgs/RegionOfInterest roi\n",
     ("std_msgs/Header", _HEADER),
     ("builtin_interfaces/Time", _TIME),
-    ("sensor_msgs/RegionOfInterest", "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"),
+    (
+        "sensor_msgs/RegionOfInterest",
+        "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n",
+    ),
 )
 
 TF_MESSAGE = _with_deps(
     "geometry_msgs/TransformStamped[] transforms\n",
-    ("geometry_msgs/TransformStamped", "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n"),
+    (
+        "geometry_msgs/TransformStamped",
+        "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n",
+    ),
     ("std_msgs/Header", _HEADER),
     ("builtin_interfaces/Time", _TIME),
     ("geometry_msgs/Transform", "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n"),

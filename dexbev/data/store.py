@@ -22,7 +22,8 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from dexbev.data.episode import Episode, Stage, episode_schema, episode_to_table, table_to_episode
+from dexbev.data.arrow import episode_schema, episode_to_table, table_to_episode
+from dexbev.data.episode import Episode, Stage
 from dexbev.io import DiskFullError, PartialDir, atomic_path, write_json
 
 FORMAT = "dexbev-episodes/1"
@@ -54,8 +55,14 @@ class DatasetInfo:
 
     def schema(self) -> pa.Schema:
         return episode_schema(
-            self.stage, self.cameras, len(self.arms), len(self.joint_names or []) or None, self.action_dim,
-            self.has_tcp_pose, self.has_base, len(self.objects),
+            self.stage,
+            self.cameras,
+            len(self.arms),
+            len(self.joint_names or []) or None,
+            self.action_dim,
+            self.has_tcp_pose,
+            self.has_base,
+            len(self.objects),
         )
 
     @property
@@ -66,8 +73,8 @@ class DatasetInfo:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "DatasetInfo":
-        known = {f for f in cls.__dataclass_fields__}
+    def from_dict(cls, d: dict) -> DatasetInfo:
+        known = set(cls.__dataclass_fields__)
         return cls(**{k: v for k, v in d.items() if k in known})
 
 

@@ -76,8 +76,21 @@ def scatter_depth(depth, rgb, row_coef, col_coef, const, keys, res, q_max):
     k0, k1, k2 = const[0], const[1], const[2]
     for v in range(h):
         _project_row(
-            depth[v], u_f32, row_coef[v, 0], row_coef[v, 1], row_coef[v, 2], c0, c1, c2, k0, k1, k2,
-            res32, q_max32, cells, qs,
+            depth[v],
+            u_f32,
+            row_coef[v, 0],
+            row_coef[v, 1],
+            row_coef[v, 2],
+            c0,
+            c1,
+            c2,
+            k0,
+            k1,
+            k2,
+            res32,
+            q_max32,
+            cells,
+            qs,
         )
         rgb_row = rgb[v]
         for u in range(w):

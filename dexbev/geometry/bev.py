@@ -20,9 +20,9 @@ except within one rounding step of a cell edge.)
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
-from typing import Sequence
 
 import numpy as np
 
@@ -44,10 +44,15 @@ class BevGrid:
     fill: int = 0
 
     @classmethod
-    def from_config(cls, bev) -> "BevGrid":
+    def from_config(cls, bev) -> BevGrid:
         """The grid of a ``bev`` config section (a mapping with extent, resolution, z_min, z_max, fill)."""
-        return cls(float(bev["extent"]), int(bev["resolution"]), float(bev["z_min"]), float(bev["z_max"]),
-                   int(bev.get("fill", 0) or 0))
+        return cls(
+            float(bev["extent"]),
+            int(bev["resolution"]),
+            float(bev["z_min"]),
+            float(bev["z_max"]),
+            int(bev.get("fill", 0) or 0),
+        )
 
     def __post_init__(self):
         if not (np.isfinite(self.extent) and self.extent > 0):

@@ -35,11 +35,15 @@ def check_intrinsics(K, name: str = "K", size: tuple[int, int] | None = None) ->
     if size is not None:
         h, w = size
         if max(K[0, 0], K[1, 1]) > 1000.0 * max(h, w):
-            raise ValueError(f"{name}: focal length fx={K[0, 0]:g}, fy={K[1, 1]:g} px is implausible for a {w}x{h} image "
-                             "(over 1000x its size); check the calibration's units")
+            raise ValueError(
+                f"{name}: focal length fx={K[0, 0]:g}, fy={K[1, 1]:g} px is implausible for a {w}x{h} image "
+                "(over 1000x its size); check the calibration's units"
+            )
         if not (-w <= K[0, 2] <= 2 * w and -h <= K[1, 2] <= 2 * h):
-            raise ValueError(f"{name}: principal point ({K[0, 2]:g}, {K[1, 2]:g}) lies more than an image away from "
-                             f"the {w}x{h} image")
+            raise ValueError(
+                f"{name}: principal point ({K[0, 2]:g}, {K[1, 2]:g}) lies more than an image away from "
+                f"the {w}x{h} image"
+            )
     return K
 
 
@@ -134,9 +138,7 @@ class CameraView:
     def __post_init__(self):
         rgb = np.asarray(self.rgb)
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(
-                f"view '{self.name}': rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}"
-            )
+            raise ValueError(f"view '{self.name}': rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
         object.__setattr__(self, "rgb", np.ascontiguousarray(rgb))
         if self.depth is not None:
             depth = check_depth(self.depth, f"view '{self.name}' depth")

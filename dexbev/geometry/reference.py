@@ -6,7 +6,7 @@ speed-up over it. It sorts instead of z-buffering, so it shares no code path wit
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -37,9 +37,7 @@ def check_transform(T, name: str = "T", tol: float = RIGID_TOL) -> np.ndarray:
     R = T[:3, :3]
     ortho_err = np.abs(R.T @ R - np.eye(3)).max()
     if ortho_err > tol:
-        raise ValueError(
-            f"{name}: rotation block is not orthonormal (max |R^T R - I| = {ortho_err:.3g} > {tol:g})"
-        )
+        raise ValueError(f"{name}: rotation block is not orthonormal (max |R^T R - I| = {ortho_err:.3g} > {tol:g})")
     det = np.linalg.det(R)
     if abs(det - 1.0) > tol:
         raise ValueError(f"{name}: rotation block has det {det:.6f}, expected +1 (a reflection?)")

@@ -38,7 +38,7 @@ def _translate_state(x: torch.Tensor, delta: torch.Tensor, mask: torch.Tensor | 
     x = x.clone()
     for s in range(0, STATE_DIM, ARM_DIM):
         d = delta if mask is None else delta * mask[:, s // ARM_DIM, None]
-        x[..., s:s + 3] += d[:, None] if x.dim() == 3 else d
+        x[..., s : s + 3] += d[:, None] if x.dim() == 3 else d
     return x
 
 
@@ -63,7 +63,7 @@ def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torc
         if "object_state" in batch:
             obj = batch["object_state"].clone()
             for k in range(0, obj.shape[-1], 9):
-                obj[:, k:k + 3] += delta
+                obj[:, k : k + 3] += delta
             out["object_state"] = obj
         for key, fill in (("bev_rgb", 0), ("bev_height", float("nan")), ("bev_vertex", float("nan"))):
             if key in batch:
@@ -85,11 +85,16 @@ def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torc
     if max_px > 0:
         for cam in sorted({k[:-4] for k in batch if k.endswith(".rgb")}):
             shifts = torch.randint(-max_px, max_px + 1, (b, 2), generator=generator)  # (down, right) pixels
-            out[f"{cam}.rgb"] = torch.stack([_shift(out[f"{cam}.rgb"][i], int(dy), int(dx), "edge")
-                                             for i, (dy, dx) in enumerate(shifts.tolist())])
+            out[f"{cam}.rgb"] = torch.stack(
+                [_shift(out[f"{cam}.rgb"][i], int(dy), int(dx), "edge") for i, (dy, dx) in enumerate(shifts.tolist())]
+            )
             if f"{cam}.vertex" in out:
-                out[f"{cam}.vertex"] = torch.stack([_shift(out[f"{cam}.vertex"][i], int(dy), int(dx), float("nan"))
-                                                    for i, (dy, dx) in enumerate(shifts.tolist())])
+                out[f"{cam}.vertex"] = torch.stack(
+                    [
+                        _shift(out[f"{cam}.vertex"][i], int(dy), int(dx), float("nan"))
+                        for i, (dy, dx) in enumerate(shifts.tolist())
+                    ]
+                )
             if f"{cam}.K" in out:
                 K = out[f"{cam}.K"].clone()
                 K[:, 0, 2] += shifts[:, 1].to(K.dtype)

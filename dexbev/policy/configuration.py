@@ -99,11 +99,15 @@ class PolicyConfig:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
         if self.backbone == "resnet18" and (self.patch not in (8, 16) or self.bev_patch not in (8, 16)):
-            raise ValueError(f"the resnet18 backbone gives tokens at stride 8 or 16; patch and bev_patch must be 8 or 16, "
-                             f"got {self.patch} and {self.bev_patch}")
+            raise ValueError(
+                f"the resnet18 backbone gives tokens at stride 8 or 16; patch and bev_patch must be 8 or 16, "
+                f"got {self.patch} and {self.bev_patch}"
+            )
         if self.encoder == "state" and self.object_dim <= 0:
-            raise ValueError("the state encoder needs the privileged object state (object_dim > 0): a dataset recorded "
-                             "with the simulator's object poses (observation.object_pose)")
+            raise ValueError(
+                "the state encoder needs the privileged object state (object_dim > 0): a dataset recorded "
+                "with the simulator's object poses (observation.object_pose)"
+            )
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -112,7 +116,7 @@ class PolicyConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "PolicyConfig":
+    def from_dict(cls, d: dict) -> PolicyConfig:
         d = dict(d)
         for key in TUPLE_KEYS:
             if key in d:
@@ -121,8 +125,18 @@ class PolicyConfig:
 
 
 #: Fields stored as lists in checkpoints and configs, tuples in the dataclass.
-TUPLE_KEYS = ("channels", "height_range", "time_beta", "cameras", "depth_cameras", "view_size", "tasks", "roi_bounds",
-              "spectrum_range", "embodiments")
+TUPLE_KEYS = (
+    "channels",
+    "height_range",
+    "time_beta",
+    "cameras",
+    "depth_cameras",
+    "view_size",
+    "tasks",
+    "roi_bounds",
+    "spectrum_range",
+    "embodiments",
+)
 
 
 def _lists(x):

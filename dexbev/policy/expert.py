@@ -20,8 +20,10 @@ class FlowExpert(nn.Module):
         self.cfg = cfg
         a_dim = cfg.chunk_steps * cfg.state_dim
         self.net = nn.Sequential(
-            nn.Linear(a_dim + cfg.width + 1, 2 * cfg.width), nn.SiLU(),
-            nn.Linear(2 * cfg.width, 2 * cfg.width), nn.SiLU(),
+            nn.Linear(a_dim + cfg.width + 1, 2 * cfg.width),
+            nn.SiLU(),
+            nn.Linear(2 * cfg.width, 2 * cfg.width),
+            nn.SiLU(),
             nn.Linear(2 * cfg.width, a_dim),
         )
         a, b = cfg.time_beta
@@ -46,10 +48,14 @@ class FlowExpert(nn.Module):
         return (err * weight).sum() / weight.sum().clamp_min(1.0)
 
     @torch.inference_mode()
-    def sample(self, c: torch.Tensor, generator: torch.Generator | None = None, noise_scale: float = 1.0) -> torch.Tensor:
+    def sample(
+        self, c: torch.Tensor, generator: torch.Generator | None = None, noise_scale: float = 1.0
+    ) -> torch.Tensor:
         """Euler integration of the flow from ``noise_scale`` times Gaussian noise (1: as trained; 0: from the
         noise's mean, a deterministic chunk; in between, a lower sampling temperature)."""
-        a = noise_scale * torch.randn(c.shape[0], self.cfg.chunk_steps * self.cfg.state_dim, generator=generator, device=c.device)
+        a = noise_scale * torch.randn(
+            c.shape[0], self.cfg.chunk_steps * self.cfg.state_dim, generator=generator, device=c.device
+        )
         n = self.cfg.flow_steps
         for k in range(n):
             sigma = torch.full((c.shape[0],), k / n, device=c.device)

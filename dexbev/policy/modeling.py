@@ -57,14 +57,14 @@ class FlowPolicy(nn.Module):
         """(B, M, 20) absolute chunk -> normalised (B, M*20), positions relative to the current state."""
         rel = actions.clone()
         for s in range(0, self.cfg.state_dim, ARM_DIM):
-            rel[..., s:s + 3] = actions[..., s:s + 3] - proprio[:, None, s:s + 3]
+            rel[..., s : s + 3] = actions[..., s : s + 3] - proprio[:, None, s : s + 3]
         return (rel.flatten(1) - self.action_mean) / self.action_std
 
     def absolute(self, normalised, proprio) -> torch.Tensor:
         rel = (normalised * self.action_std + self.action_mean).view(-1, self.cfg.chunk_steps, self.cfg.state_dim)
         out = rel.clone()
         for s in range(0, self.cfg.state_dim, ARM_DIM):
-            out[..., s:s + 3] = rel[..., s:s + 3] + proprio[:, None, s:s + 3]
+            out[..., s : s + 3] = rel[..., s : s + 3] + proprio[:, None, s : s + 3]
         return out
 
     def forward(self, batch: dict) -> torch.Tensor:

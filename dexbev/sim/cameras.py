@@ -28,9 +28,7 @@ def camera_intrinsics(model: mujoco.MjModel, camera_name: str, width: int, heigh
     """The OpenCV ``K`` of a MuJoCo camera rendered at ``width`` x ``height``."""
     cam = camera_id(model, camera_name)
     if np.any(model.cam_sensorsize[cam] > 0):
-        raise ValueError(
-            f"camera {camera_name!r} uses sensorsize/focal intrinsics; only fovy cameras are supported"
-        )
+        raise ValueError(f"camera {camera_name!r} uses sensorsize/focal intrinsics; only fovy cameras are supported")
     fy = (height / 2.0) / np.tan(np.deg2rad(model.cam_fovy[cam]) / 2.0)
     return np.array([[fy, 0.0, (width - 1) / 2.0], [0.0, fy, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
 
@@ -103,7 +101,9 @@ class RgbdRenderer:
     def render(self, data: mujoco.MjData, camera_name: str, segmentation: bool = False) -> RgbdFrame:
         self._gl.make_current()
         self._camera.fixedcamid = camera_id(self.model, camera_name)
-        mujoco.mjv_updateScene(self.model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        mujoco.mjv_updateScene(
+            self.model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene
+        )
         flags = self._scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0

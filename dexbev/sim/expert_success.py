@@ -24,8 +24,15 @@ from dexbev.sim.benchmark import BenchmarkEnv, load_benchmark, rollout
 from dexbev.sim.experts import ScriptedExpert
 from dexbev.sim.perturbation import CONDITIONS
 
-DEFAULTS = {"tasks": ["lift", "stack", "two_arm_lift"], "robots": None, "conditions": list(CONDITIONS),
-            "n_episodes": 20, "seed": 0, "out": "outputs/expert_success.jsonl", "report": None}
+DEFAULTS = {
+    "tasks": ["lift", "stack", "two_arm_lift"],
+    "robots": None,
+    "conditions": list(CONDITIONS),
+    "n_episodes": 20,
+    "seed": 0,
+    "out": "outputs/expert_success.jsonl",
+    "report": None,
+}
 
 
 def evaluate(tasks, robots, conditions, n_episodes: int, seed: int, out: Path) -> list[dict]:

@@ -8,8 +8,9 @@ and temporal alignment has real work to do.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -150,7 +151,12 @@ class ScriptedExpert:
             # Grasp across each handle bar: the jaw line along the line between the two handles.
             across = (h[1] - h[0]) / np.linalg.norm(h[1] - h[0])
             jaw = {0: across, 1: across}
-            handles = lambda offset: lambda st: {0: np.asarray(st["handle0_xpos"]) + offset * up, 1: np.asarray(st["handle1_xpos"]) + offset * up}  # noqa: E731
+            handles = lambda offset: (
+                lambda st: {
+                    0: np.asarray(st["handle0_xpos"]) + offset * up,
+                    1: np.asarray(st["handle1_xpos"]) + offset * up,
+                }
+            )  # noqa: E731
             lifted = {0: h[0] + 0.25 * up, 1: h[1] + 0.25 * up}
             return [
                 Waypoint(handles(0.10), {0: OPEN, 1: OPEN}, tol=0.02, jaw=jaw),

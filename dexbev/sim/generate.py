@@ -21,9 +21,13 @@ process writes.
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import os
 import shutil
 import sys
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -48,7 +52,11 @@ def dataset_features(env: BenchmarkEnv) -> dict:
     h, w = env.image_size
     n_arms = len(env.robot.arms)
     features = {
-        "observation.state": {"dtype": "float32", "shape": (len(env.robot.joint_names),), "names": env.robot.joint_names},
+        "observation.state": {
+            "dtype": "float32",
+            "shape": (len(env.robot.joint_names),),
+            "names": env.robot.joint_names,
+        },
         "observation.gripper": {"dtype": "float32", "shape": (n_arms,), "names": env.robot.arm_names},
         "observation.tcp_pose": {
             "dtype": "float64",
@@ -58,13 +66,20 @@ def dataset_features(env: BenchmarkEnv) -> dict:
         "observation.T_world_base": {"dtype": "float64", "shape": (4, 4), "names": None},
         "action": {"dtype": "float32", "shape": (env.env.action_dim,), "names": None},
         # The simulator's object poses (world frame): the privileged-state policy's input, never the vision policies'.
-        "observation.object_pose": {"dtype": "float64", "shape": (len(env.spec.objects), 7),
-                                    "names": {"objects": list(env.spec.objects), "pose": ["x", "y", "z", "qx", "qy", "qz", "qw"]}},
+        "observation.object_pose": {
+            "dtype": "float64",
+            "shape": (len(env.spec.objects), 7),
+            "names": {"objects": list(env.spec.objects), "pose": ["x", "y", "z", "qx", "qy", "qz", "qw"]},
+        },
         "next.success": {"dtype": "bool", "shape": (1,), "names": None},
     }
     for cam in env.cameras:
         key = camera_key(cam)
-        features[f"observation.images.{key}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        features[f"observation.images.{key}"] = {
+            "dtype": "image",
+            "shape": (h, w, 3),
+            "names": ["height", "width", "channels"],
+        }
         features[f"observation.depth.{key}"] = {"dtype": "float32", "shape": (h, w), "names": ["height", "width"]}
         features[f"observation.camera.{key}.K"] = {"dtype": "float64", "shape": (3, 3), "names": None}
         features[f"observation.camera.{key}.T_world_cam"] = {"dtype": "float64", "shape": (4, 4), "names": None}
@@ -78,7 +93,9 @@ def frame_from(env: BenchmarkEnv, obs: dict, action: np.ndarray, success: bool) 
         "observation.gripper": np.array([obs["gripper"][a] for a in env.robot.arms], np.float32),
         "observation.tcp_pose": tcp,
         "observation.T_world_base": obs["T_world_base"],
-        "observation.object_pose": np.stack([np.concatenate(transform_to_pose(obs["object_poses"][o])) for o in env.spec.objects]),
+        "observation.object_pose": np.stack(
+            [np.concatenate(transform_to_pose(obs["object_poses"][o])) for o in env.spec.objects]
+        ),
         "action": np.asarray(action, np.float32),
         "next.success": np.array([success]),
         "task": obs["instruction"],
@@ -102,8 +119,13 @@ def run_episode(env: BenchmarkEnv, expert: ScriptedExpert, seed: int, condition:
         next_obs, success = env.step(action)
         frames.append(frame_from(env, obs, action, success))
         obs = next_obs
-    return {"frames": frames, "success": bool(success), "steps": env.steps, "speed_factor": expert.speed,
-            "perturbation": env.perturbation.to_dict()}
+    return {
+        "frames": frames,
+        "success": bool(success),
+        "steps": env.steps,
+        "speed_factor": expert.speed,
+        "perturbation": env.perturbation.to_dict(),
+    }
 
 
 _WORKER: dict = {}
@@ -117,6 +139,21 @@ def _worker_init(task: str, robot: str, image_size):
 
 def _worker_episode(seed: int, condition: str) -> dict:
     return run_episode(_WORKER["env"], _WORKER["expert"], seed, condition)
+
+
+@contextmanager
+def _datasets_bars_off():
+    """lerobot's writer runs a `datasets` pass with a bar of its own per episode; the generator's bar says
+    enough. Their previous state is restored after."""
+    from datasets.utils import are_progress_bars_disabled, disable_progress_bars, enable_progress_bars
+
+    was = are_progress_bars_disabled()
+    disable_progress_bars()
+    try:
+        yield
+    finally:
+        if not was:
+            enable_progress_bars()
 
 
 def generate(cfg: DictConfig) -> Path:
@@ -135,59 +172,89 @@ def generate(cfg: DictConfig) -> Path:
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.parent.mkdir(parents=True, exist_ok=True)
 
-    episodes = []
     image_size = tuple(cfg.image_size) if cfg.image_size else None
-    workers = max(1, int(cfg.get("workers", 1) or 1))
-    with BenchmarkEnv(cfg.task, robot, image_size=image_size) as env:
+    with BenchmarkEnv(cfg.task, robot, image_size=image_size) as env, warnings.catch_warnings():
+        # lerobot histograms the boolean success flag as uint8, and says so at every episode.
+        warnings.filterwarnings("ignore", message="Converting input from bool to", category=RuntimeWarning)
         dataset = LeRobotDataset.create(
-            repo_id, fps=int(env.spec.control_freq), features=dataset_features(env), root=tmp,
-            robot_type=robot, use_videos=False,
+            repo_id,
+            fps=int(env.spec.control_freq),
+            features=dataset_features(env),
+            root=tmp,
+            robot_type=robot,
+            use_videos=False,
         )
-        expert = ScriptedExpert(cfg.task, env.arm_order)
-        seeds = list(range(cfg.seed, cfg.seed + cfg.n_episodes * cfg.max_attempts_per_episode))
-        bar = tqdm(total=cfg.n_episodes, desc=f"{repo_id}", unit="episode")
-        pool = None
-        if workers > 1:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
+        episodes = _record(cfg, env, dataset, repo_id, image_size)
+        with _datasets_bars_off():
+            dataset.finalize()
+    return _commit(cfg, repo_id, tmp, root, episodes)
 
-            pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_worker_init,
-                                       initargs=(cfg.task, robot, image_size))
-        try:
-            while seeds and len([e for e in episodes if e["kept"]]) < cfg.n_episodes:
-                round_seeds, seeds = seeds[:workers], seeds[workers:]
-                if pool is None:
-                    results = [run_episode(env, expert, s, cfg.condition) for s in round_seeds]
-                else:
-                    results = list(pool.map(_worker_episode, round_seeds, [cfg.condition] * len(round_seeds)))
-                for seed, result in zip(round_seeds, results):
-                    if len([e for e in episodes if e["kept"]]) >= cfg.n_episodes:
-                        break
-                    kept = result["success"] or bool(cfg.keep_failed)
-                    if kept:
-                        for frame in result["frames"]:
-                            dataset.add_frame(frame)
+
+def _record(cfg: DictConfig, env: BenchmarkEnv, dataset, repo_id: str, image_size) -> list[dict]:
+    """Run expert episodes (``workers`` at a time) until ``n_episodes`` are kept; each kept one is saved to
+    ``dataset``. Returns one record per attempt."""
+    episodes = []
+    workers = max(1, int(cfg.get("workers", 1) or 1))
+    expert = ScriptedExpert(cfg.task, env.arm_order)
+    seeds = list(range(cfg.seed, cfg.seed + cfg.n_episodes * cfg.max_attempts_per_episode))
+    bar = tqdm(total=cfg.n_episodes, desc=f"{repo_id}", unit="episode")
+    pool = None
+    if workers > 1:
+        pool = ProcessPoolExecutor(
+            workers,
+            mp_context=mp.get_context("spawn"),
+            initializer=_worker_init,
+            initargs=(cfg.task, cfg.robot.name, image_size),
+        )
+    try:
+        while seeds and len([e for e in episodes if e["kept"]]) < cfg.n_episodes:
+            round_seeds, seeds = seeds[:workers], seeds[workers:]
+            if pool is None:
+                results = [run_episode(env, expert, s, cfg.condition) for s in round_seeds]
+            else:
+                results = list(pool.map(_worker_episode, round_seeds, [cfg.condition] * len(round_seeds)))
+            for seed, result in zip(round_seeds, results):
+                if len([e for e in episodes if e["kept"]]) >= cfg.n_episodes:
+                    break
+                kept = result["success"] or bool(cfg.keep_failed)
+                if kept:
+                    for frame in result["frames"]:
+                        dataset.add_frame(frame)
+                    with _datasets_bars_off():
                         dataset.save_episode()
-                        bar.update(1)
-                    episodes.append({
-                        "episode_index": int(dataset.meta.total_episodes - 1) if kept else None, "seed": seed, "kept": kept,
+                    bar.update(1)
+                episodes.append(
+                    {
+                        "episode_index": int(dataset.meta.total_episodes - 1) if kept else None,
+                        "seed": seed,
+                        "kept": kept,
                         **{k: result[k] for k in ("success", "steps", "speed_factor", "perturbation")},
-                    })
-        finally:
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
-        bar.close()
-        dataset.finalize()
+                    }
+                )
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    bar.close()
+    return episodes
+
+
+def _commit(cfg: DictConfig, repo_id: str, tmp: Path, root: Path, episodes: list[dict]) -> Path:
+    """Check enough episodes were kept, write the attempt log and the config beside the dataset, and move it
+    into place."""
     images = tmp / "images"  # lerobot's staging folder for PNGs; empty once they are in the parquet files
     if images.exists() and not any(p.is_file() for p in images.rglob("*")):
         shutil.rmtree(images)
     kept = [e for e in episodes if e["kept"]]
     if len(kept) < cfg.n_episodes:
-        raise RuntimeError(f"{repo_id}: only {len(kept)} of {cfg.n_episodes} episodes succeeded in {len(episodes)} attempts")
+        raise RuntimeError(
+            f"{repo_id}: only {len(kept)} of {cfg.n_episodes} episodes succeeded in {len(episodes)} attempts"
+        )
     with open(tmp / "meta" / "dexbev_episodes.jsonl", "w") as f:
         for e in episodes:
             f.write(json.dumps(e) + "\n")
-    (tmp / "meta" / "dexbev_generate.json").write_text(json.dumps(OmegaConf.to_container(cfg, resolve=True), indent=2) + "\n")
+    (tmp / "meta" / "dexbev_generate.json").write_text(
+        json.dumps(OmegaConf.to_container(cfg, resolve=True), indent=2) + "\n"
+    )
     if root.exists():
         shutil.rmtree(root)
     os.replace(tmp, root)

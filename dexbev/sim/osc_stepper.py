@@ -57,13 +57,18 @@ class OscStepper:
             for arm in (a for a in robot.arms if robot._enabled_parts.get(a, False)):  # as robosuite runs them
                 c = robot.part_controllers[arm]
                 actuators = np.asarray(robot._ref_actuators_indexes_dict[arm])
-                self.arms.append(_Arm(
-                    controller=c,
-                    ref_site=self.model.site(c.ref_name).id,
-                    center_site=self.model.site(f"{c.naming_prefix}{c.part_name}_center").id,
-                    qpos_index=np.asarray(c.qpos_index), qvel_index=np.asarray(c.qvel_index), actuators=actuators,
-                    ctrl_low=self.model.actuator_ctrlrange[actuators, 0].copy(),
-                    ctrl_high=self.model.actuator_ctrlrange[actuators, 1].copy()))
+                self.arms.append(
+                    _Arm(
+                        controller=c,
+                        ref_site=self.model.site(c.ref_name).id,
+                        center_site=self.model.site(f"{c.naming_prefix}{c.part_name}_center").id,
+                        qpos_index=np.asarray(c.qpos_index),
+                        qvel_index=np.asarray(c.qvel_index),
+                        actuators=actuators,
+                        ctrl_low=self.model.actuator_ctrlrange[actuators, 0].copy(),
+                        ctrl_high=self.model.actuator_ctrlrange[actuators, 1].copy(),
+                    )
+                )
 
     @staticmethod
     def unsupported(env) -> str | None:
@@ -144,7 +149,8 @@ class OscStepper:
         else:
             wrench = np.dot(lambda_full, np.concatenate([desired_force, desired_torque]))
         torques = np.dot(J_full.T, wrench) + d.qfrc_bias[qv]
-        torques += self._nullspace(mass_matrix, nullspace_matrix, c.initial_joint,
-                                   np.array(d.qpos[arm.qpos_index]), np.array(d.qvel[qv]))
+        torques += self._nullspace(
+            mass_matrix, nullspace_matrix, c.initial_joint, np.array(d.qpos[arm.qpos_index]), np.array(d.qvel[qv])
+        )
         c.torques = torques
         return torques

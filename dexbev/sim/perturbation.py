@@ -46,7 +46,9 @@ class RigidMutation:
 
     @property
     def T(self) -> np.ndarray:
-        return make_transform(Rotation.from_euler("xyz", self.rotation_deg, degrees=True).as_matrix(), self.translation_m)
+        return make_transform(
+            Rotation.from_euler("xyz", self.rotation_deg, degrees=True).as_matrix(), self.translation_m
+        )
 
 
 @dataclass

@@ -63,7 +63,8 @@ class TabletopScene:
     <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
   </visual>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.32 0.34 0.38" rgb2="0.26 0.28 0.31" width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.32 0.34 0.38" rgb2="0.26 0.28 0.31"
+             width="256" height="256"/>
     <material name="floor" texture="grid" texrepeat="8 8"/>
   </asset>
   <worldbody>
@@ -86,7 +87,10 @@ def _geom_xml(s: Shape) -> str:
     size = " ".join(f"{v:.6g}" for v in s.size)
     pos = " ".join(f"{v:.6g}" for v in s.pos)
     rgba = " ".join(f"{v:.4g}" for v in s.rgba)
-    return f'    <geom name="{s.name}" type="{s.kind}" size="{size}" pos="{pos}" euler="0 0 {s.yaw_deg:.6g}" rgba="{rgba}"/>'
+    return (
+        f'    <geom name="{s.name}" type="{s.kind}" size="{size}" pos="{pos}" euler="0 0 {s.yaw_deg:.6g}" '
+        f'rgba="{rgba}"/>'
+    )
 
 
 def orbit_camera(name: str, target, azimuth_deg: float, elevation_deg: float, distance: float, fovy_deg=58.0) -> Camera:
@@ -100,7 +104,9 @@ def orbit_camera(name: str, target, azimuth_deg: float, elevation_deg: float, di
 TABLE_HEIGHT = 0.75
 
 
-def demo_tabletop(cameras: dict[str, tuple[float, float, float]], fovy_deg: float = 58.0, width=640, height=480) -> TabletopScene:
+def demo_tabletop(
+    cameras: dict[str, tuple[float, float, float]], fovy_deg: float = 58.0, width=640, height=480
+) -> TabletopScene:
     """A table with six objects; ``cameras`` maps names to (azimuth deg, elevation deg, distance m)."""
     h = TABLE_HEIGHT
     shapes = (

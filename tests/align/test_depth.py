@@ -44,7 +44,10 @@ def _assert_same_depth(a, b):
 def test_aligned_stage_fills_missing_depth_by_sim_replay(sim_storage, sim_cfg, tmp_path):
     _, out = sim_storage
     raw = _without_depth(out["raw"], "agentview", tmp_path / "raw")
-    cfg = replace_sections(sim_cfg, alignment={**dict(sim_cfg.alignment), "depth": {**dict(sim_cfg.alignment.depth), "missing": "sim_replay"}})
+    cfg = replace_sections(
+        sim_cfg,
+        alignment={**dict(sim_cfg.alignment), "depth": {**dict(sim_cfg.alignment.depth), "missing": "sim_replay"}},
+    )
     aligned = align(cfg, raw, tmp_path / "aligned", progress=False)
     assert aligned.info.cameras["agentview"]["depth_source"] == "sim_replay"
     ep = aligned.read(0)
@@ -68,8 +71,13 @@ def test_estimator_loads_local_weights_and_fills_depth(sim_storage, sim_cfg, tmp
     _, out = sim_storage
     raw = _without_depth(out["raw"], "agentview", tmp_path / "raw")
     estimator = {"class": "tests.helpers:PlaneDepthEstimator", "weights": str(plane_weights), "options": {}}
-    cfg = replace_sections(sim_cfg, alignment={**dict(sim_cfg.alignment),
-                                               "depth": {**dict(sim_cfg.alignment.depth), "missing": "estimator", "estimator": estimator}})
+    cfg = replace_sections(
+        sim_cfg,
+        alignment={
+            **dict(sim_cfg.alignment),
+            "depth": {**dict(sim_cfg.alignment.depth), "missing": "estimator", "estimator": estimator},
+        },
+    )
     aligned = align(cfg, raw, tmp_path / "aligned", progress=False)
     depth = aligned.read(0).cameras["agentview"].depth
     np.testing.assert_allclose(depth, 0.85, atol=1e-6)

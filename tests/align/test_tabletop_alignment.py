@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 
 from dexbev.align.inspector import write_inspection
 from dexbev.align.stage import align
-from dexbev.config import load_dataset_config, replace_sections
+from dexbev.config import replace_sections
+from dexbev.data.checks import load_dataset_config
 from dexbev.data.export import export_lerobot
 from dexbev.data.ingest import ingest
 from dexbev.geometry import invert_transform
@@ -29,7 +30,9 @@ def tabletop(tmp_path_factory):
     write_tabletop_lerobot(root / "lerobot", frames)
     base = load_dataset_config("sim_lift_panda")
     cfg = replace_sections(
-        base, name="tabletop", source=tabletop_source(root / "lerobot", ["a", "b"]),
+        base,
+        name="tabletop",
+        source=tabletop_source(root / "lerobot", ["a", "b"]),
         bev={**dict(base.bev), "frame": "roi_bottom_center", "roi": "suggest", "z_min": -0.05, "z_max": 1.0},
         cameras={"b": {"extrinsic_override": ERROR}},
     )
@@ -73,8 +76,17 @@ def test_inspector_recording_shows_the_aligned_scene(tabletop, tmp_path):
     out = write_inspection(cfg, aligned, tmp_path)
     rec = rrd.load_recording(out["recording"])
     entities = {c.entity_path for c in rec.schema().component_columns()}
-    for path in ("/world/points/a", "/world/points/b", "/world/cameras/a", "/world/cameras/b/image", "/world/tcp/right",
-                 "/world/tcp_trajectory/right", "/world/roi", "/bev", "/notes"):
+    for path in (
+        "/world/points/a",
+        "/world/points/b",
+        "/world/cameras/a",
+        "/world/cameras/b/image",
+        "/world/tcp/right",
+        "/world/tcp_trajectory/right",
+        "/world/roi",
+        "/bev",
+        "/notes",
+    ):
         assert path in entities
     table = rec.view(index="frame", contents="/world/cameras/b").select().read_all()
     translation = np.asarray(table.column("/world/cameras/b:Transform3D:translation")[0].as_py()[0])
@@ -97,8 +109,9 @@ def test_export_round_trips_through_lerobot(tabletop):
     assert len(ds) == ep.n_frames
     item = ds[1]
     np.testing.assert_allclose(item["observation.camera.b.T_bev_cam"].numpy(), ep.cameras["b"].T_ref_cam[1], atol=1e-6)
-    assert np.array_equal((item["observation.images.a"].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8),
-                          ep.cameras["a"].rgb[1])
+    assert np.array_equal(
+        (item["observation.images.a"].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8), ep.cameras["a"].rgb[1]
+    )
     meta = json.loads((out / "meta" / "dexbev_alignment.json").read_text())
     assert meta["bev"]["frame"] == "roi_bottom_center"
     assert meta["episodes"][0]["T_world_bev"] == ep.meta["T_world_bev"]

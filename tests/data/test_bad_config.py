@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import yaml
 
-from dexbev.config import conf_dir, load_dataset_config, replace_sections
+from dexbev.config import conf_dir, replace_sections
 from dexbev.data.calibration import load_calibration
-from dexbev.data.checks import ConfigError, check_dataset_config
+from dexbev.data.checks import ConfigError, check_dataset_config, load_dataset_config
 from dexbev.data.ingest import ingest
 from dexbev.names import check_storage_root
 from tests.data.test_bad_input import _copy_source, _lerobot_mapping
@@ -18,21 +18,30 @@ from tests.data.test_bad_input import _copy_source, _lerobot_mapping
 K = [[500.0, 0.0, 319.5], [0.0, 500.0, 239.5], [0.0, 0.0, 1.0]]
 
 
-@pytest.mark.parametrize("override, match", [
-    ("cache.chunk_steps=0", r"cache.chunk_steps must be >= 1, got 0"),
-    ("cache.chunk_spacing_s=0", r"cache.chunk_spacing_s must be > 0"),
-    ("cache.view_size=[0,128]", r"cache.view_size\[0\] must be >= 1, got 0"),
-    ("cache.view_size=[128]", r"cache.view_size must be a list of 2 numbers"),
-    ("+cameras.agentview.depth_scale=0", r"cameras.agentview.depth_scale must be > 0, got 0"),
-    ("+cameras.agentview.depth_scale=abc", r"cameras.agentview.depth_scale must be a number, got 'abc'"),
-    ("+cameras.agentview.extrinsic_override.rotation_deg=[1,2]", r"cameras.agentview.extrinsic_override.rotation_deg must be a list of 3 numbers, got \[1, 2\]"),
-    ("+cameras.agentview.extrinsic_override.translation=[0,0,x]", r"cameras.agentview.extrinsic_override.translation\[2\] must be a number, got 'x'"),
-    ("+cameras.agentview.depth_scal=0.001", r"cameras.agentview has unknown keys \['depth_scal'\]"),
-    ("bev.extent=-1", r"bev.extent must be > 0"),
-    ("bev.z_min=2.0", r"bev.z_min \(2.0\) must be below bev.z_max"),
-    ("temporal.v_std=0", r"temporal.v_std must be > 0"),
-    ("alignment.depth.plausible_m=[20,0.01]", r"alignment.depth.plausible_m must be \[low, high\] with low < high"),
-])
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ("cache.chunk_steps=0", r"cache.chunk_steps must be >= 1, got 0"),
+        ("cache.chunk_spacing_s=0", r"cache.chunk_spacing_s must be > 0"),
+        ("cache.view_size=[0,128]", r"cache.view_size\[0\] must be >= 1, got 0"),
+        ("cache.view_size=[128]", r"cache.view_size must be a list of 2 numbers"),
+        ("+cameras.agentview.depth_scale=0", r"cameras.agentview.depth_scale must be > 0, got 0"),
+        ("+cameras.agentview.depth_scale=abc", r"cameras.agentview.depth_scale must be a number, got 'abc'"),
+        (
+            "+cameras.agentview.extrinsic_override.rotation_deg=[1,2]",
+            r"cameras.agentview.extrinsic_override.rotation_deg must be a list of 3 numbers, got \[1, 2\]",
+        ),
+        (
+            "+cameras.agentview.extrinsic_override.translation=[0,0,x]",
+            r"cameras.agentview.extrinsic_override.translation\[2\] must be a number, got 'x'",
+        ),
+        ("+cameras.agentview.depth_scal=0.001", r"cameras.agentview has unknown keys \['depth_scal'\]"),
+        ("bev.extent=-1", r"bev.extent must be > 0"),
+        ("bev.z_min=2.0", r"bev.z_min \(2.0\) must be below bev.z_max"),
+        ("temporal.v_std=0", r"temporal.v_std must be > 0"),
+        ("alignment.depth.plausible_m=[20,0.01]", r"alignment.depth.plausible_m must be \[low, high\] with low < high"),
+    ],
+)
 def test_bad_values_name_the_config_file_and_key(override, match):
     with pytest.raises(ConfigError, match=r"conf/dataset/sim_lift_panda.yaml: " + match):
         load_dataset_config("sim_lift_panda", [override])
@@ -72,7 +81,9 @@ def test_a_robot_config_with_an_unknown_joint_blames_the_robot_config(sim_storag
     robot = yaml.safe_load((conf_dir() / "robot" / "panda.yaml").read_text())
     robot["arms"]["right"]["joints"][0] = "robot0_joint_1"
     cfg = replace_sections(sim_cfg, robot=robot, source=dict(_lerobot_mapping(_copy_source(sim_storage, tmp_path))))
-    with pytest.raises(ValueError, match=r"robot 'panda' \(conf/robot/panda.yaml\): names not in its model: \['robot0_joint_1'\]"):
+    with pytest.raises(
+        ValueError, match=r"robot 'panda' \(conf/robot/panda.yaml\): names not in its model: \['robot0_joint_1'\]"
+    ):
         ingest(cfg, tmp_path / "raw", tmp_path / "work", progress=False)
 
 
@@ -112,10 +123,21 @@ def test_a_truncated_opencv_filestorage(tmp_path):
 
 def test_a_ros_calibration_without_its_data(tmp_path):
     path = tmp_path / "ros.yaml"
-    path.write_text(yaml.safe_dump({"image_width": 640, "image_height": 480, "distortion_model": "plumb_bob",
-                                    "camera_matrix": {"rows": 3, "cols": 3}}))
-    with pytest.raises(ValueError, match=r"ros.yaml: bad calibration \(ros_camera_info_yaml\): camera_matrix must be a mapping "
-                                         r"with `rows`, `cols` and `data`"):
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "image_width": 640,
+                "image_height": 480,
+                "distortion_model": "plumb_bob",
+                "camera_matrix": {"rows": 3, "cols": 3},
+            }
+        )
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"ros.yaml: bad calibration \(ros_camera_info_yaml\): camera_matrix must be a mapping "
+        r"with `rows`, `cols` and `data`",
+    ):
         load_calibration(path)
 
 
@@ -128,7 +150,9 @@ def test_a_calibration_missing_k(tmp_path):
 
 def test_a_focal_length_of_1e300(tmp_path):
     path = tmp_path / "plain.yaml"
-    path.write_text(yaml.safe_dump({"K": [[1e300, 0, 319.5], [0, 1e300, 239.5], [0, 0, 1]], "width": 640, "height": 480}))
+    path.write_text(
+        yaml.safe_dump({"K": [[1e300, 0, 319.5], [0, 1e300, 239.5], [0, 0, 1]], "width": 640, "height": 480})
+    )
     calib = load_calibration(path)  # a file alone does not know the image size; the episode check does
     from tests.data.test_bad_input import _episode
 
@@ -163,8 +187,9 @@ def test_the_sim_generator_takes_paths_as_values(tmp_path):
 def _cli(*args, env=None):
     import os
 
-    return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, timeout=120,
-                          env={**os.environ, **(env or {})})
+    return subprocess.run(
+        [sys.executable, "-m", *args], capture_output=True, text=True, timeout=120, env={**os.environ, **(env or {})}
+    )
 
 
 def test_cli_errors_end_in_one_paragraph_and_debug_shows_the_traceback(tmp_path):
@@ -184,7 +209,9 @@ def test_depth_estimator_modules_are_checked_before_import(tmp_path, monkeypatch
     marker = tmp_path / "imported"
     (tmp_path / "untrusted_net.py").write_text(f"open({str(marker)!r}, 'w').write('ran')\n\nclass Net:\n    pass\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    with pytest.raises(TypeError, match=r"untrusted_net defines no class Net derived from DepthEstimator; it was not imported"):
+    with pytest.raises(
+        TypeError, match=r"untrusted_net defines no class Net derived from DepthEstimator; it was not imported"
+    ):
         load_depth_estimator({"class": "untrusted_net:Net", "weights": "w.pt"})
     assert not marker.exists()
     with pytest.raises(ValueError, match="must be `package.module:Class`"):

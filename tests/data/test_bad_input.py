@@ -5,22 +5,35 @@ import shutil
 import numpy as np
 import pytest
 
-from dexbev.config import load_dataset_config, replace_sections
+from dexbev.config import replace_sections
+from dexbev.data.checks import load_dataset_config
 from dexbev.data.episode import CameraFrames, Episode
 from dexbev.data.ingest import ingest
-from dexbev.paths import DatasetPaths
 from dexbev.data.sources.lerobot import LeRobotSource
 from dexbev.data.store import EpisodeStore, read_parquet
+from dexbev.paths import DatasetPaths
 from dexbev.robots import load_robot
+from tests.helpers import camera_fields
 
 
 def _episode(n=4, h=8, w=8, depth=1.0):
     K = np.array([[10.0, 0, 3.5], [0, 10.0, 3.5], [0, 0, 1]])
-    cam = CameraFrames(np.zeros((n, h, w, 3), np.uint8), np.full((n, h, w), depth, np.float32),
-                       np.broadcast_to(K, (n, 3, 3)).copy(), np.broadcast_to(np.eye(4), (n, 4, 4)).copy())
+    cam = CameraFrames(
+        np.zeros((n, h, w, 3), np.uint8),
+        np.full((n, h, w), depth, np.float32),
+        np.broadcast_to(K, (n, 3, 3)).copy(),
+        np.broadcast_to(np.eye(4), (n, 4, 4)).copy(),
+    )
     pose = np.tile([0.1, 0.0, 0.2, 0.0, 0.0, 0.0, 1.0], (n, 1, 1))
-    return Episode(index=3, timestamps=np.arange(n) * 0.05, tasks=["t"] * n, gripper=np.zeros((n, 1)),
-                   cameras={"front": cam}, tcp_pose=pose, T_ref_base=np.broadcast_to(np.eye(4), (n, 4, 4)).copy())
+    return Episode(
+        index=3,
+        timestamps=np.arange(n) * 0.05,
+        tasks=["t"] * n,
+        gripper=np.zeros((n, 1)),
+        cameras={"front": cam},
+        tcp_pose=pose,
+        T_ref_base=np.broadcast_to(np.eye(4), (n, 4, 4)).copy(),
+    )
 
 
 def test_a_good_episode_validates():
@@ -50,7 +63,9 @@ def test_depth_in_millimetres_labelled_as_metres_is_detected():
 def test_mismatched_image_and_depth_sizes():
     ep = _episode()
     ep.cameras["front"].depth = np.ones((4, 6, 8), np.float32)
-    with pytest.raises(ValueError, match=r"camera 'front': depth has shape \(6, 8\) per frame but the image is \(8, 8\)"):
+    with pytest.raises(
+        ValueError, match=r"camera 'front': depth has shape \(6, 8\) per frame but the image is \(8, 8\)"
+    ):
         ep.validate("data.parquet")
 
 
@@ -80,14 +95,20 @@ def _copy_source(sim_storage, tmp_path):
 def _lerobot_mapping(root, cameras=("agentview",)):
     from omegaconf import OmegaConf
 
-    return OmegaConf.create({
-        "type": "lerobot", "root": str(root),
-        "fields": {"joint_positions": "observation.state", "tcp_pose": None, "T_world_base": "observation.T_world_base",
-                   "action": None},
-        "gripper": {"feature": "observation.gripper"},
-        "cameras": {c: {"rgb": f"observation.images.{c}", "depth": f"observation.depth.{c}",
-                        "K": f"observation.camera.{c}.K", "T_world_cam": f"observation.camera.{c}.T_world_cam"} for c in cameras},
-    })
+    return OmegaConf.create(
+        {
+            "type": "lerobot",
+            "root": str(root),
+            "fields": {
+                "joint_positions": "observation.state",
+                "tcp_pose": None,
+                "T_world_base": "observation.T_world_base",
+                "action": None,
+            },
+            "gripper": {"feature": "observation.gripper"},
+            "cameras": camera_fields(cameras),
+        }
+    )
 
 
 @pytest.mark.parametrize("damage", ["corrupt", "empty"])
@@ -127,7 +148,9 @@ def test_a_failed_rerun_leaves_the_committed_store_intact(sim_storage, sim_cfg, 
 @pytest.mark.parametrize("value", [np.nan, 0.0, -1.0])
 def test_a_camera_without_any_valid_depth_is_an_error(value):
     ep = _episode(depth=value)
-    with pytest.raises(ValueError, match=r"camera 'front': no valid depth in any frame \(every value is NaN, zero or negative\)"):
+    with pytest.raises(
+        ValueError, match=r"camera 'front': no valid depth in any frame \(every value is NaN, zero or negative\)"
+    ):
         ep.validate("data.parquet")
 
 
@@ -154,14 +177,33 @@ def test_millimetre_depth_in_a_late_frame_is_found():
         ep.validate("data.parquet")
 
 
-@pytest.mark.parametrize("what, change, match", [
-    ("camera", lambda ep: ep.cameras["front"].T_ref_cam[:, 0, 3].__setitem__(slice(None), 1e6),
-     r"frame 0: camera 'front' position 1e\+06 m exceeds 100 m"),
-    ("joints", lambda ep: setattr(ep, "joint_positions", np.full((4, 7), 0.1)) or ep.joint_positions.__setitem__((2, 3), 1e4),
-     r"frame 2: joint position 10000 rad \(or m\) exceeds 100"),
-    ("tcp", lambda ep: ep.tcp_pose[:, 0, 2].__setitem__(slice(None), 250.0), r"frame 0: tcp_pose position 250 m exceeds 100 m"),
-    ("base", lambda ep: ep.T_ref_base[:, 1, 3].__setitem__(slice(None), -3e3), r"frame 0: base position 3000 m exceeds 100 m"),
-])
+@pytest.mark.parametrize(
+    "what, change, match",
+    [
+        (
+            "camera",
+            lambda ep: ep.cameras["front"].T_ref_cam[:, 0, 3].__setitem__(slice(None), 1e6),
+            r"frame 0: camera 'front' position 1e\+06 m exceeds 100 m",
+        ),
+        (
+            "joints",
+            lambda ep: (
+                setattr(ep, "joint_positions", np.full((4, 7), 0.1)) or ep.joint_positions.__setitem__((2, 3), 1e4)
+            ),
+            r"frame 2: joint position 10000 rad \(or m\) exceeds 100",
+        ),
+        (
+            "tcp",
+            lambda ep: ep.tcp_pose[:, 0, 2].__setitem__(slice(None), 250.0),
+            r"frame 0: tcp_pose position 250 m exceeds 100 m",
+        ),
+        (
+            "base",
+            lambda ep: ep.T_ref_base[:, 1, 3].__setitem__(slice(None), -3e3),
+            r"frame 0: base position 3000 m exceeds 100 m",
+        ),
+    ],
+)
 def test_absurd_magnitudes_are_errors(what, change, match):
     ep = _episode()
     change(ep)
@@ -173,22 +215,34 @@ def test_fk_and_ee_field_disagreement_fails_behind_an_option(sim_storage, sim_cf
     from dexbev.align.stage import align
 
     _, out = sim_storage
-    strict = replace_sections(sim_cfg, alignment={**dict(sim_cfg.alignment), "tcp": {"compare_dataset_ee": True, "max_offset_m": 1e-5}})
-    with pytest.raises(ValueError, match=r"episode 0: FK and the dataset's EE field disagree by up to 0.\d+ mm .* over "
-                                         r"alignment.tcp.max_offset_m = 0.01 mm"):
+    strict = replace_sections(
+        sim_cfg, alignment={**dict(sim_cfg.alignment), "tcp": {"compare_dataset_ee": True, "max_offset_m": 1e-5}}
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"episode 0: FK and the dataset's EE field disagree by up to 0.\d+ mm .* over "
+        r"alignment.tcp.max_offset_m = 0.01 mm",
+    ):
         align(strict, out["raw"], tmp_path / "aligned", progress=False)
 
 
-@pytest.mark.parametrize("damage, match", [
-    ("data", r"data/chunk-000/file-000.parquet: missing; meta/episodes says episode 0 is stored there"),
-    ("episodes", r"no episode metadata \(meta/episodes/\*/\*.parquet\); the dataset was not finalised"),
-    ("tasks", r"meta/tasks.parquet is missing"),
-    ("info", r"not a LeRobot dataset folder \(no meta/info.json\)"),
-])
+@pytest.mark.parametrize(
+    "damage, match",
+    [
+        ("data", r"data/chunk-000/file-000.parquet: missing; meta/episodes says episode 0 is stored there"),
+        ("episodes", r"no episode metadata \(meta/episodes/\*/\*.parquet\); the dataset was not finalised"),
+        ("tasks", r"meta/tasks.parquet is missing"),
+        ("info", r"not a LeRobot dataset folder \(no meta/info.json\)"),
+    ],
+)
 def test_missing_lerobot_files_are_named_before_lerobot_looks_online(sim_storage, tmp_path, damage, match):
     root = _copy_source(sim_storage, tmp_path)
-    victims = {"data": root / "data" / "chunk-000" / "file-000.parquet", "episodes": root / "meta" / "episodes",
-               "tasks": root / "meta" / "tasks.parquet", "info": root / "meta" / "info.json"}
+    victims = {
+        "data": root / "data" / "chunk-000" / "file-000.parquet",
+        "episodes": root / "meta" / "episodes",
+        "tasks": root / "meta" / "tasks.parquet",
+        "info": root / "meta" / "info.json",
+    }
     victim = victims[damage]
     shutil.rmtree(victim) if victim.is_dir() else victim.unlink()
     with pytest.raises((ValueError, FileNotFoundError), match=match):
@@ -200,7 +254,7 @@ def test_an_unfinalised_lerobot_dataset_is_named(tmp_path):
 
     features = {"observation.state": {"dtype": "float32", "shape": (7,), "names": None}}
     ds = LeRobotDataset.create("lab/unfinished", fps=10, features=features, root=tmp_path / "ds", use_videos=False)
-    for t in range(3):
+    for _ in range(3):
         ds.add_frame({"observation.state": np.zeros(7, np.float32), "task": "x"})
     ds.save_episode()  # the writer crashed before finalize()
     with pytest.raises(FileNotFoundError, match=r"ds: no episode metadata .* not finalised .*finalize\(\)"):
@@ -208,7 +262,7 @@ def test_an_unfinalised_lerobot_dataset_is_named(tmp_path):
 
 
 def test_a_bit_flipped_mcap_chunk_never_reaches_the_store(sim_storage, sim_cfg, tmp_path):
-    from dexbev.data.sources.mcap import write_episode_mcap
+    from dexbev.data.sources.mcap_writer import write_episode_mcap
 
     _, out = sim_storage
     raw_sim = out["raw"]
@@ -221,10 +275,18 @@ def test_a_bit_flipped_mcap_chunk_never_reaches_the_store(sim_storage, sim_cfg, 
     assert at > 0
     data[at + 4 * 100 + 3] ^= 0x60  # the exponent of one float: ~1 m becomes ~8e19 m
     log.write_bytes(bytes(data))
-    source = {"type": "mcap", "files": [str(log)], "world_frame": "world", "base_frame": "base_link", "tolerance_s": 0.01,
-              "topics": {"joint_states": "/joint_states", "task": "/task"},
-              "cameras": {c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"}
-                          for c in raw_sim.info.cameras}}
+    source = {
+        "type": "mcap",
+        "files": [str(log)],
+        "world_frame": "world",
+        "base_frame": "base_link",
+        "tolerance_s": 0.01,
+        "topics": {"joint_states": "/joint_states", "task": "/task"},
+        "cameras": {
+            c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"}
+            for c in raw_sim.info.cameras
+        },
+    }
     cfg = replace_sections(sim_cfg, name="flipped", source=source)
     with pytest.warns(UserWarning, match=r"corrupt log; .*CRC"):
         store = ingest(cfg, tmp_path / "raw", tmp_path / "work", progress=False)

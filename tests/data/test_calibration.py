@@ -41,7 +41,9 @@ def test_opencv_filestorage_written_by_opencv(tmp_path):
 
 def test_ros_camera_info_yaml_and_message(tmp_path):
     data = {
-        "image_width": 640, "image_height": 480, "camera_name": "front",
+        "image_width": 640,
+        "image_height": 480,
+        "camera_name": "front",
         "camera_matrix": {"rows": 3, "cols": 3, "data": K.reshape(-1).tolist()},
         "distortion_model": "plumb_bob",
         "distortion_coefficients": {"rows": 1, "cols": 5, "data": DIST.tolist()},
@@ -68,7 +70,11 @@ def test_plain_json_with_an_opengl_camera(tmp_path):
     T_world_gl = np.eye(4)
     T_world_gl[2, 3] = 1.0
     path = tmp_path / "cam.json"
-    path.write_text(json.dumps({"K": K.tolist(), "T_world_cam": T_world_gl.tolist(), "convention": "opengl", "width": 640, "height": 480}))
+    path.write_text(
+        json.dumps(
+            {"K": K.tolist(), "T_world_cam": T_world_gl.tolist(), "convention": "opengl", "width": 640, "height": 480}
+        )
+    )
     calib = load_calibration(path)
     # In OpenCV axes the optical axis (+z) points down and image y (down) is the world's -y.
     np.testing.assert_allclose(calib.T_world_cam[:3, 2], [0, 0, -1])
@@ -99,7 +105,7 @@ def test_undistortion_moves_pixels_where_opencv_says(tmp_path):
     calib = load_calibration(_plain(tmp_path, dist=DIST.tolist()))
     for u, v in [(150.0, 120.0), (500.0, 380.0), (320.0, 100.0)]:
         img = np.zeros((1, h, w, 3), np.uint8)
-        img[0, int(v) - 1:int(v) + 2, int(u) - 1:int(u) + 2] = 255
+        img[0, int(v) - 1 : int(v) + 2, int(u) - 1 : int(u) + 2] = 255
         depth = np.full((1, h, w), 2.0, np.float32)
         out, out_depth = undistort_frames(img, depth, calib)
         expected = cv2.undistortPoints(np.array([[[u, v]]]), K, DIST, P=K)[0, 0]

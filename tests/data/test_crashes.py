@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from dexbev.config import replace_sections
-from dexbev.data.cache import build_cache, cache_hash
-from dexbev.data.ingest import ingest, raw_hash
+from dexbev.data.cache import build_cache
+from dexbev.data.ingest import ingest
+from dexbev.data.stages import cache_hash, raw_hash
 from dexbev.data.store import EpisodeStore
 from dexbev.io import DiskFullError, PartialDir
 from tests.data.test_bad_input import _copy_source, _lerobot_mapping
@@ -29,7 +30,10 @@ def test_a_killed_writers_temporaries_are_not_committed(lerobot_cfg, tmp_path):
     # What `kill -9` mid-write leaves: a half-written temp episode (atomic_path's name) in the partial folder.
     (partial / "episodes" / ".episode_000001.parquet.k9x2a.tmp.parquet").write_bytes(b"PAR1 half written")
     store = ingest(lerobot_cfg, target, tmp_path / "work", progress=False)
-    assert sorted(p.name for p in (target / "episodes").iterdir()) == ["episode_000000.parquet", "episode_000001.parquet"]
+    assert sorted(p.name for p in (target / "episodes").iterdir()) == [
+        "episode_000000.parquet",
+        "episode_000001.parquet",
+    ]
     frames = duckdb.sql(f"SELECT count(*) FROM '{store.parquet_glob}'").fetchall()[0][0]  # the README's query works
     assert frames == store.info.n_frames
 
@@ -73,8 +77,11 @@ def test_a_full_disk_names_the_file_and_the_partial_folder(lerobot_cfg, tmp_path
         return real(table, where, **kw)
 
     monkeypatch.setattr(store_module.pq, "write_table", write_until_full)
-    with pytest.raises(DiskFullError, match=r"no space left on the device writing .*episode_000001.parquet .*MB free.*"
-                                            r"the partial folder .*\.raw\.partial-\w+ \(\d+\.\d MB\) holds the work done so far"):
+    with pytest.raises(
+        DiskFullError,
+        match=r"no space left on the device writing .*episode_000001.parquet .*MB free.*"
+        r"the partial folder .*\.raw\.partial-\w+ \(\d+\.\d MB\) holds the work done so far",
+    ):
         ingest(lerobot_cfg, tmp_path / "raw", tmp_path / "work", progress=False)
     partial = PartialDir(tmp_path / "raw", raw_hash(lerobot_cfg)).path
     assert [p.name for p in (partial / "episodes").iterdir()] == ["episode_000000.parquet"]  # no temp file left

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from dexbev.config import conf_dir, load_dataset_config
+from dexbev.config import conf_dir
+from dexbev.data.checks import load_dataset_config
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "examples"
 

@@ -6,7 +6,8 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from dexbev.config import load_dataset_config, replace_sections
+from dexbev.config import replace_sections
+from dexbev.data.checks import load_dataset_config
 from dexbev.data.ingest import ingest
 from tests.helpers import through_every_stage
 
@@ -28,15 +29,25 @@ def libero_like(tmp_path_factory):
     features = {
         "observation.state": {"dtype": "float32", "shape": (8,), "names": None},
         "observation.images.image": {"dtype": "image", "shape": (H, W, 3), "names": ["height", "width", "channels"]},
-        "observation.images.wrist_image": {"dtype": "image", "shape": (H, W, 3), "names": ["height", "width", "channels"]},
+        "observation.images.wrist_image": {
+            "dtype": "image",
+            "shape": (H, W, 3),
+            "names": ["height", "width", "channels"],
+        },
         "action": {"dtype": "float32", "shape": (7,), "names": None},
     }
     ds = LeRobotDataset.create("test/libero_like", fps=10, features=features, root=root / "ds", use_videos=False)
     rng = np.random.default_rng(0)
     for t in range(N):
-        ds.add_frame({"observation.state": _state(t), "action": np.zeros(7, np.float32), "task": "put the bowl on the plate",
-                      "observation.images.image": rng.integers(0, 255, (H, W, 3), dtype=np.uint8),
-                      "observation.images.wrist_image": rng.integers(0, 255, (H, W, 3), dtype=np.uint8)})
+        ds.add_frame(
+            {
+                "observation.state": _state(t),
+                "action": np.zeros(7, np.float32),
+                "task": "put the bowl on the plate",
+                "observation.images.image": rng.integers(0, 255, (H, W, 3), dtype=np.uint8),
+                "observation.images.wrist_image": rng.integers(0, 255, (H, W, 3), dtype=np.uint8),
+            }
+        )
     ds.save_episode()
     ds.finalize()
     T_world_front = np.eye(4)
@@ -44,18 +55,37 @@ def libero_like(tmp_path_factory):
     T_world_front[:3, 3] = [1.0, 0.0, 1.0]
     T_tcp_wrist = np.eye(4)
     T_tcp_wrist[:3, 3] = [0.0, 0.05, -0.03]
-    (root / "front.yaml").write_text(yaml.safe_dump({"K": K, "T_world_cam": T_world_front.tolist(), "width": W, "height": H}))
-    (root / "wrist.yaml").write_text(yaml.safe_dump({"K": K, "T_world_cam": T_tcp_wrist.tolist(), "width": W, "height": H}))
+    (root / "front.yaml").write_text(
+        yaml.safe_dump({"K": K, "T_world_cam": T_world_front.tolist(), "width": W, "height": H})
+    )
+    (root / "wrist.yaml").write_text(
+        yaml.safe_dump({"K": K, "T_world_cam": T_tcp_wrist.tolist(), "width": W, "height": H})
+    )
     base = load_dataset_config("sim_lift_panda")
     cfg = replace_sections(
-        base, name="libero_like",
-        source={"type": "lerobot", "root": str(root / "ds"),
-                "gripper": {"feature": "observation.state", "index": 6, "open": 0.04, "closed": 0.0},
-                "fields": {"joint_positions": None, "tcp_pose": "observation.state", "tcp_pose_slice": [0, 6], "tcp_pose_format": "xyz_axis_angle",
-                           "T_world_base": None, "action": "action"},
-                "cameras": {"image": {"rgb": "observation.images.image"}, "wrist_image": {"rgb": "observation.images.wrist_image"}}},
-        cameras={"image": {"calibration": str(root / "front.yaml")},
-                 "wrist_image": {"calibration": str(root / "wrist.yaml"), "mount": "tcp"}},
+        base,
+        name="libero_like",
+        source={
+            "type": "lerobot",
+            "root": str(root / "ds"),
+            "gripper": {"feature": "observation.state", "index": 6, "open": 0.04, "closed": 0.0},
+            "fields": {
+                "joint_positions": None,
+                "tcp_pose": "observation.state",
+                "tcp_pose_slice": [0, 6],
+                "tcp_pose_format": "xyz_axis_angle",
+                "T_world_base": None,
+                "action": "action",
+            },
+            "cameras": {
+                "image": {"rgb": "observation.images.image"},
+                "wrist_image": {"rgb": "observation.images.wrist_image"},
+            },
+        },
+        cameras={
+            "image": {"calibration": str(root / "front.yaml")},
+            "wrist_image": {"calibration": str(root / "wrist.yaml"), "mount": "tcp"},
+        },
         bev={**dict(base.bev), "frame": "robot_base", "roi": None},
     )
     raw = ingest(cfg, root / "raw", root / "work", progress=False)
@@ -96,7 +126,9 @@ def test_rgb_only_views_carry_their_spectrum_inputs_through_every_stage(libero_l
     np.testing.assert_allclose(np.asarray(stages["export"][2]["observation.camera.image.K"]), K, atol=1e-5)
     sample = ds[2]
     assert "image.vertex" not in sample and "image.K" in sample
-    np.testing.assert_allclose(sample["wrist_image.T_bev_cam"].numpy(), aligned.read(0).cameras["wrist_image"].T_ref_cam[2], atol=1e-6)
+    np.testing.assert_allclose(
+        sample["wrist_image.T_bev_cam"].numpy(), aligned.read(0).cameras["wrist_image"].T_ref_cam[2], atol=1e-6
+    )
     scale = cfg.cache.view_size[1] / W
     assert float(sample["image.K"][0, 0]) == pytest.approx(50.0 * scale)
     assert bool(sample["bev_height"].isnan().all())  # no depth anywhere: an empty BEV image

@@ -7,17 +7,26 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from dexbev.config import load_dataset_config, replace_sections
+from dexbev.config import replace_sections
+from dexbev.data.checks import load_dataset_config
 from dexbev.data.ingest import ingest
-from dexbev.data.sources.mcap import McapSource, TruncatedLogWarning, write_episode_mcap
+from dexbev.data.sources.mcap import McapSource
+from dexbev.data.sources.mcap_log import TruncatedLogWarning
+from dexbev.data.sources.mcap_writer import write_episode_mcap
 from dexbev.robots import load_robot
 
 
 def _mcap_source(files, cameras, tolerance=0.01):
     return {
-        "type": "mcap", "files": [str(f) for f in files], "world_frame": "world", "base_frame": "base_link",
-        "tolerance_s": tolerance, "topics": {"joint_states": "/joint_states", "task": "/task"},
-        "cameras": {c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"} for c in cameras},
+        "type": "mcap",
+        "files": [str(f) for f in files],
+        "world_frame": "world",
+        "base_frame": "base_link",
+        "tolerance_s": tolerance,
+        "topics": {"joint_states": "/joint_states", "task": "/task"},
+        "cameras": {
+            c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"} for c in cameras
+        },
     }
 
 
@@ -28,8 +37,12 @@ def logs(sim_storage, tmp_path_factory):
     raw = out["raw"]
     robot = load_robot("panda")
     folder = tmp_path_factory.mktemp("mcap")
-    files = [write_episode_mcap(raw.read(i), folder / f"episode_{i}.mcap", robot, camera_offset_s=0.004, chunk_size=64 * 1024)
-             for i in range(len(raw))]
+    files = [
+        write_episode_mcap(
+            raw.read(i), folder / f"episode_{i}.mcap", robot, camera_offset_s=0.004, chunk_size=64 * 1024
+        )
+        for i in range(len(raw))
+    ]
     return raw, files
 
 
@@ -103,7 +116,7 @@ def test_dataset_config_for_mcap_composes():
 
 
 def test_nearest_pairs_each_query_with_the_closest_message():
-    from dexbev.data.sources.mcap import nearest
+    from dexbev.data.sources.mcap_log import nearest
 
     idx, dt = nearest(np.array([2.0, 0.0, 1.0]), np.array([0.4, 0.6, 5.0, -1.0, 1.0]))
     assert idx.tolist() == [1, 2, 0, 1, 2]

@@ -12,10 +12,10 @@ from scipy.spatial.transform import Rotation
 
 from dexbev.data.cache import build_cache, build_shard, load_cache_index
 from dexbev.data.loader import BevCacheDataset, make_dataloader
-from dexbev.paths import DatasetPaths
 from dexbev.geometry import BevGrid, aligned_vertex_map, invert_transform
 from dexbev.geometry.reference import render_bev_reference
 from dexbev.layout import pack_state
+from dexbev.paths import DatasetPaths
 from dexbev.robots import load_robot
 
 
@@ -39,7 +39,8 @@ def test_stores_are_readable_by_duckdb_and_pyarrow(sim_storage):
         table = pq.read_table(store.episode_files[0])
         assert table.num_rows == store.info.episodes[0]["frames"]
     tau_ok = duckdb.sql(
-        f"SELECT bool_and(d > 0) FROM (SELECT tau - lag(tau) OVER (PARTITION BY episode_index ORDER BY frame_index) AS d "
+        f"SELECT bool_and(d > 0) FROM (SELECT tau - lag(tau) OVER (PARTITION BY episode_index ORDER BY frame_index) "
+        f"AS d "
         f"FROM '{out['aligned'].parquet_glob}') WHERE d IS NOT NULL"
     ).fetchall()[0][0]
     assert tau_ok
@@ -89,7 +90,9 @@ def test_cameras_and_base_are_reexpressed_in_the_bev_frame(sim_storage, sim_cfg)
         np.testing.assert_allclose(T_world_bev[:3, 3], [roi.center[0], roi.center[1], roi.center[2] - roi.size[2] / 2])
         np.testing.assert_allclose(T_world_bev[:3, :3], np.eye(3))
         for cam in r.cameras:
-            np.testing.assert_allclose(a.cameras[cam].T_ref_cam, invert_transform(T_world_bev) @ r.cameras[cam].T_ref_cam, atol=1e-9)
+            np.testing.assert_allclose(
+                a.cameras[cam].T_ref_cam, invert_transform(T_world_bev) @ r.cameras[cam].T_ref_cam, atol=1e-9
+            )
         np.testing.assert_allclose(a.T_ref_base, invert_transform(T_world_bev) @ r.T_ref_base, atol=1e-9)
 
 
@@ -119,14 +122,16 @@ def test_cache_samples_against_independent_references(sim_storage, sim_cfg):
     for f in (0, 10, ep.n_frames - 1):
         s = ds[offset + f]
         assert int(s["task_id"]) == ds.tasks.index(ep.tasks[f])
-        state, mask = pack_state(ep.tcp_pose[f:f + 1, :, :3], ep.tcp_pose[f:f + 1, :, 3:], ep.gripper[f:f + 1])
+        state, mask = pack_state(ep.tcp_pose[f : f + 1, :, :3], ep.tcp_pose[f : f + 1, :, 3:], ep.gripper[f : f + 1])
         np.testing.assert_allclose(s["proprio"].numpy(), state[0], atol=1e-6)
         assert s["arm_mask"].tolist() == [True, False]
         assert not s["actions"][:, 10:].any()  # slot 1 empty for a single arm
         t = np.clip(ep.tau[f] + spacing * np.arange(1, M + 1), ep.tau[0], ep.tau[-1])
         np.testing.assert_allclose(s["actions"][:, :3].numpy(), spline(t), atol=1e-5)
         # The BEV image against the plain numpy (lexsort) rasteriser over the same points.
-        pts = np.concatenate([aligned_vertex_map(c.depth[f], c.K[f], c.T_ref_cam[f]).reshape(-1, 3) for c in ep.cameras.values()])
+        pts = np.concatenate(
+            [aligned_vertex_map(c.depth[f], c.K[f], c.T_ref_cam[f]).reshape(-1, 3) for c in ep.cameras.values()]
+        )
         cols = np.concatenate([c.rgb[f].reshape(-1, 3) for c in ep.cameras.values()])
         ref = render_bev_reference(pts, cols, grid)
         got_h = s["bev_height"].numpy().astype(np.float32)
@@ -163,7 +168,8 @@ def test_cache_build_resumes_after_a_crash(sim_storage, sim_cfg, tmp_path):
     aligned = out["aligned"]
     target = tmp_path / "cache"
     # A crashed build: one shard finished in the partial folder, no index.
-    from dexbev.data.cache import cache_hash, cache_spec
+    from dexbev.data.cache import cache_spec
+    from dexbev.data.stages import cache_hash
 
     key = cache_hash(sim_cfg, aligned.info.config_hash)
     partial = tmp_path / f".cache.partial-{key}" / "shards"
@@ -182,8 +188,7 @@ def test_cache_build_resumes_after_a_crash(sim_storage, sim_cfg, tmp_path):
 def test_stage_hashes_follow_what_each_stage_reads(sim_cfg):
     from omegaconf import OmegaConf
 
-    from dexbev.align.stage import aligned_hash
-    from dexbev.data.ingest import raw_hash
+    from dexbev.data.stages import aligned_hash, raw_hash
 
     edited = OmegaConf.merge(sim_cfg, {"temporal": {"v_std": 0.2}})
     assert raw_hash(edited) == raw_hash(sim_cfg)

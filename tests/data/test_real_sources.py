@@ -11,7 +11,7 @@ import pytest
 
 from dexbev.config import replace_sections
 from dexbev.data.ingest import ingest
-from dexbev.data.sources.mcap import write_episode_mcap
+from dexbev.data.sources.mcap_writer import write_episode_mcap
 from dexbev.data.store import DatasetInfo, StoreWriter
 from dexbev.robots import load_robot
 from tests.helpers import FRANKA_NAMES, lab_lerobot_source, through_every_stage, write_lab_lerobot
@@ -58,19 +58,39 @@ def test_mcap_without_ee_field_with_driver_names_and_a_gripper_topic(sim_storage
     _, out = sim_storage
     raw_sim = out["raw"]
     robot = load_robot("panda")
-    files = [write_episode_mcap(raw_sim.read(i), tmp_path / "logs" / f"ep{i}.mcap", robot, joint_names=FRANKA_NAMES,
-                                gripper_topic="/franka_gripper/joint_states", depth_encoding="16UC1")
-             for i in range(len(raw_sim))]
+    files = [
+        write_episode_mcap(
+            raw_sim.read(i),
+            tmp_path / "logs" / f"ep{i}.mcap",
+            robot,
+            joint_names=FRANKA_NAMES,
+            gripper_topic="/franka_gripper/joint_states",
+            depth_encoding="16UC1",
+        )
+        for i in range(len(raw_sim))
+    ]
     source = {
-        "type": "mcap", "files": [str(f) for f in files], "world_frame": "world", "base_frame": "base_link",
-        "tolerance_s": 0.01, "topics": {"joint_states": "/joint_states", "task": "/task"},
+        "type": "mcap",
+        "files": [str(f) for f in files],
+        "world_frame": "world",
+        "base_frame": "base_link",
+        "tolerance_s": 0.01,
+        "topics": {"joint_states": "/joint_states", "task": "/task"},
         "joint_map": {k: v for k, v in FRANKA_NAMES.items() if k.startswith("robot0_")},
-        "gripper": {"topic": "/franka_gripper/joint_states", "joint": "panda_finger_joint1", "open": 0.04, "closed": 0.0},
-        "cameras": {c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"}
-                    for c in raw_sim.info.cameras},
+        "gripper": {
+            "topic": "/franka_gripper/joint_states",
+            "joint": "panda_finger_joint1",
+            "open": 0.04,
+            "closed": 0.0,
+        },
+        "cameras": {
+            c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"}
+            for c in raw_sim.info.cameras
+        },
     }
-    cfg = replace_sections(sim_cfg, name="lab_mcap", source=source,
-                           cameras={c: {"depth_scale": 0.001} for c in raw_sim.info.cameras})
+    cfg = replace_sections(
+        sim_cfg, name="lab_mcap", source=source, cameras={c: {"depth_scale": 0.001} for c in raw_sim.info.cameras}
+    )
     raw = ingest(cfg, tmp_path / "raw", tmp_path / "work", progress=False)
     assert not raw.info.has_tcp_pose
     for i in range(len(raw)):
@@ -90,9 +110,18 @@ def test_an_episode_field_the_schema_lacks_is_an_error(tmp_path):
     from tests.data.test_bad_input import _episode
 
     ep = _episode(n)
-    info = DatasetInfo(name="x", stage="raw", robot="panda", arms=["right"], fps=10.0,
-                       cameras={"front": {"height": 8, "width": 8, "depth": True}}, source={}, config_hash="h",
-                       has_tcp_pose=False, has_base=True)
+    info = DatasetInfo(
+        name="x",
+        stage="raw",
+        robot="panda",
+        arms=["right"],
+        fps=10.0,
+        cameras={"front": {"height": 8, "width": 8, "depth": True}},
+        source={},
+        config_hash="h",
+        has_tcp_pose=False,
+        has_base=True,
+    )
     writer = StoreWriter(tmp_path / "raw", info)
     with pytest.raises(ValueError, match=r"episode 3: the raw store's schema has no column for \['tcp_pose_base'\]"):
         writer.write(ep)

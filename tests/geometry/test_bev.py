@@ -110,7 +110,9 @@ def test_fused_views_agree_with_the_reference_on_rendered_depth(rendered_box_vie
     top = np.full(224 * 224, -np.inf)
     np.maximum.at(top, cell, z)
     near_top = z >= top[cell] - 1e-5
-    code = lambda cells, rgb: cells * (1 << 24) + (rgb[:, 0].astype(np.int64) << 16) + (rgb[:, 1].astype(np.int64) << 8) + rgb[:, 2]  # noqa: E731
+    code = lambda cells, rgb: (
+        cells * (1 << 24) + (rgb[:, 0].astype(np.int64) << 16) + (rgb[:, 1].astype(np.int64) << 8) + rgb[:, 2]
+    )  # noqa: E731
     occupied = np.flatnonzero(fast.occupancy.ravel())
     chosen = code(occupied, fast.rgb.reshape(-1, 3)[occupied])
     candidates = code(cell[near_top], c[near_top])

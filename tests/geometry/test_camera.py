@@ -3,14 +3,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dexbev.geometry import (
-    CameraView,
-    aligned_vertex_map,
-    backproject,
-    check_intrinsics,
-    look_at,
-    scale_intrinsics,
-)
+from dexbev.geometry import CameraView, aligned_vertex_map, backproject, check_intrinsics, look_at, scale_intrinsics
 from tests.helpers import BOXES, box_scene, random_orbit_cameras, render_scene
 
 K = np.array([[500.0, 0.0, 319.5], [0.0, 480.0, 239.5], [0.0, 0.0, 1.0]])
@@ -69,7 +62,9 @@ def test_look_at_points_the_optical_axis_at_the_target():
     ],
 )
 def test_camera_view_rejects_bad_input_and_names_the_view(kwargs, message):
-    args = dict(rgb=np.zeros((10, 10, 3), np.uint8), depth=np.ones((10, 10), np.float32), K=np.eye(3), T_bev_cam=np.eye(4))
+    args = dict(
+        rgb=np.zeros((10, 10, 3), np.uint8), depth=np.ones((10, 10), np.float32), K=np.eye(3), T_bev_cam=np.eye(4)
+    )
     args.update(kwargs)
     with pytest.raises(ValueError, match=message) as err:
         CameraView(**args, name="wrist_left")

@@ -82,7 +82,9 @@ def test_bad_transforms_are_named(T, message):
     assert "episode 3 frame 17 T_world_cam" in str(err.value)
 
 
-@pytest.mark.parametrize("q, message", [([0, 0, 0, 0], "norm 0"), ([0, 0, 0, 1.5], "norm 1.5"), ([0, np.nan, 0, 1], "NaN")])
+@pytest.mark.parametrize(
+    "q, message", [([0, 0, 0, 0], "norm 0"), ([0, 0, 0, 1.5], "norm 1.5"), ([0, np.nan, 0, 1], "NaN")]
+)
 def test_bad_quaternions(q, message):
     with pytest.raises(ValueError, match=message):
         quat_to_matrix(q)

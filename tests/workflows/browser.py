@@ -15,8 +15,17 @@ import urllib.request
 from pathlib import Path
 
 #: Flags from the machine notes: without the background-networking ones, Chromium keeps dialling out.
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", "--window-size=1600,1000"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=1600,1000",
+]
 
 
 def chromium() -> str | None:
@@ -26,8 +35,12 @@ def chromium() -> str | None:
 def page_text(url: str, expect: list[str], timeout: float = 90.0, screenshot: Path | None = None) -> str:
     """Open ``url``, wait until every string of ``expect`` is in the page's text (or ``timeout``); return the text."""
     profile = tempfile.mkdtemp(prefix="chromium-")
-    proc = subprocess.Popen([chromium(), *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0", "about:blank"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [chromium(), *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0", "about:blank"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         port_file = Path(profile) / "DevToolsActivePort"
         deadline = time.time() + 30
@@ -64,7 +77,9 @@ async def _drive(ws_url, url, expect, timeout, screenshot) -> str:
         await call("Page.navigate", url=url)
         deadline, text = time.time() + timeout, ""
         while time.time() < deadline:
-            result = await call("Runtime.evaluate", expression="document.body ? document.body.innerText : ''", returnByValue=True)
+            result = await call(
+                "Runtime.evaluate", expression="document.body ? document.body.innerText : ''", returnByValue=True
+            )
             text = result.get("result", {}).get("value", "")
             if all(e in text for e in expect):
                 break

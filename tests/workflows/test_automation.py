@@ -9,12 +9,11 @@ import shutil
 import dagster as dg
 import pytest
 import yaml
-
 from dagster._core.definitions.data_version import DATA_VERSION_TAG
 
+from assets.resources import Hydra
 from dexbev.config import conf_dir
 from workflows.definitions import build_definitions
-from assets.resources import Hydra
 
 
 def _experiment(conf, name, datasets):
@@ -41,7 +40,9 @@ def conf(tmp_path):
 def _defs(conf, tmp_path):
     from assets.resources import Storage
 
-    return build_definitions(resources={"hydra": Hydra(conf_dir=str(conf)), "storage": Storage(root=str(tmp_path / "store"))})
+    return build_definitions(
+        resources={"hydra": Hydra(conf_dir=str(conf)), "storage": Storage(root=str(tmp_path / "store"))}
+    )
 
 
 def _requested(result, defs) -> dict[str, set]:
@@ -58,7 +59,9 @@ def _report(instance, key: str | dg.AssetKey, partition=None, version: str | Non
     key = dg.AssetKey.from_user_string(key) if isinstance(key, str) else key
     _report.count += 1
     version = version or f"v{_report.count}"
-    instance.report_runless_asset_event(dg.AssetMaterialization(key, partition=partition, tags={DATA_VERSION_TAG: version}))
+    instance.report_runless_asset_event(
+        dg.AssetMaterialization(key, partition=partition, tags={DATA_VERSION_TAG: version})
+    )
 
 
 _report.count = 0
@@ -134,7 +137,10 @@ def test_adding_a_dataset_requests_its_chain_and_the_experiments_that_list_it(se
     _, instance, cursor, sensor_cursor = settled
     text = (conf / "dataset" / "sim_lift_panda.yaml").read_text()
     (conf / "dataset" / "sim_lift_kinova.yaml").write_text(
-        text.replace("robot@robot: panda", "robot@robot: kinova3").replace("name: sim_lift_panda", "name: sim_lift_kinova"))
+        text.replace("robot@robot: panda", "robot@robot: kinova3").replace(
+            "name: sim_lift_panda", "name: sim_lift_kinova"
+        )
+    )
     _experiment(conf, "with_kinova", ["sim_lift_panda", "sim_lift_kinova"])
     defs = _defs(conf, tmp_path)  # the code location reloads and finds the new experiment
     sync = _sync_partitions(instance, defs, sensor_cursor)
@@ -143,9 +149,13 @@ def test_adding_a_dataset_requests_its_chain_and_the_experiments_that_list_it(se
     requested, ticks = _until_quiet(defs, instance, cursor)
     conditions = {"official", "camera", "layout", "camera+layout"}
     assert requested == {
-        "dataset_config": {"sim_lift_kinova"}, "raw_episodes": {"sim_lift_kinova"},
-        "aligned_episodes": {"sim_lift_kinova"}, "bev_cache": {"sim_lift_kinova"},
-        "training_run/with_kinova": {None}, "sim_evaluation/with_kinova": conditions, "results_db": {None},
+        "dataset_config": {"sim_lift_kinova"},
+        "raw_episodes": {"sim_lift_kinova"},
+        "aligned_episodes": {"sim_lift_kinova"},
+        "bev_cache": {"sim_lift_kinova"},
+        "training_run/with_kinova": {None},
+        "sim_evaluation/with_kinova": conditions,
+        "results_db": {None},
     }
 
 
@@ -163,14 +173,19 @@ def _assert_exactly_the_chain_reruns(defs, instance, cursor, sensor_cursor, data
     dataset's chain, the experiment that lists it and the results views. Returns the sensor's new cursor."""
     sync = _sync_partitions(instance, defs, sensor_cursor)
     assert [(r.partition_key, [k.to_user_string() for k in r.asset_selection]) for r in sync.run_requests] == [
-        (dataset, ["dataset_config"])]
+        (dataset, ["dataset_config"])
+    ]
     # The sensor's run re-materialises that config; automation then takes its chain and its experiments.
     _report(instance, "dataset_config", dataset)
     requested, _ = _until_quiet(defs, instance, cursor)
     conditions = {"official", "camera", "layout", "camera+layout"}
     assert requested == {
-        "raw_episodes": {dataset}, "aligned_episodes": {dataset}, "bev_cache": {dataset},
-        f"training_run/{experiment}": {None}, f"sim_evaluation/{experiment}": conditions, "results_db": {None},
+        "raw_episodes": {dataset},
+        "aligned_episodes": {dataset},
+        "bev_cache": {dataset},
+        f"training_run/{experiment}": {None},
+        f"sim_evaluation/{experiment}": conditions,
+        "results_db": {None},
     }
     return sync.cursor
 
@@ -214,7 +229,10 @@ def test_appending_an_episode_to_a_lerobot_source_reruns_exactly_its_chain(conf,
     _lerobot_episode(LeRobotDataset.create("lab/pick", fps=10, features=features, root=root, use_videos=False), 3)
     text = (conf / "dataset" / "sim_lift_panda.yaml").read_text().split("\nname:")[0]
     (conf / "dataset" / "lab_pick.yaml").write_text(
-        text + f"\nname: lab_pick\nsource: {{type: lerobot, root: '{root}', fields: {{joint_positions: observation.state}}}}\n")
+        text
+        + f"\nname: lab_pick\nsource: {{type: lerobot, root: '{root}', "
+        + "fields: {joint_positions: observation.state}}\n"
+    )
     _experiment(conf, "lab_only", ["lab_pick"])
     datasets = ["sim_lift_panda", "sim_lift_ur5e", "lab_pick"]
     defs = _defs(conf, tmp_path)
@@ -240,8 +258,9 @@ def test_an_experiment_listing_an_unknown_dataset_does_not_load(conf, tmp_path):
 def test_the_raw_hash_follows_the_source_files(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from dexbev.config import load_dataset_config, replace_sections
-    from dexbev.data.ingest import raw_hash
+    from dexbev.config import replace_sections
+    from dexbev.data.checks import load_dataset_config
+    from dexbev.data.stages import raw_hash
 
     root = tmp_path / "ds"
     features = {"observation.state": {"dtype": "float32", "shape": (7,), "names": None}}

@@ -24,7 +24,17 @@ def test_cli_materialises_one_partition(sim_storage, tmp_path):
     with dg.DagsterInstance.from_config(str(home)) as instance:
         instance.add_dynamic_partitions("dataset", ["sim_lift_panda"])
     dagster = Path(sys.executable).parent / "dagster"
-    cmd = [str(dagster), "asset", "materialize", "-m", "workflows.definitions", "--select", "bev_cache", "--partition", "sim_lift_panda"]
+    cmd = [
+        str(dagster),
+        "asset",
+        "materialize",
+        "-m",
+        "workflows.definitions",
+        "--select",
+        "bev_cache",
+        "--partition",
+        "sim_lift_panda",
+    ]
     result = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     with dg.DagsterInstance.from_config(str(home)) as instance:

@@ -23,9 +23,20 @@ def test_a_killed_run_is_marked_failed(tmp_path):
     with dg.DagsterInstance.from_config(str(home)) as instance:
         assert instance.run_monitoring_enabled
         instance.add_dynamic_partitions("dataset", ["sim_lift_panda"])
-    cmd = [str(Path(sys.executable).parent / "dagster"), "asset", "materialize", "-m", "workflows.definitions",
-           "--select", "raw_episodes", "--partition", "sim_lift_panda"]  # generates sim demos: long enough to kill
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    cmd = [
+        str(Path(sys.executable).parent / "dagster"),
+        "asset",
+        "materialize",
+        "-m",
+        "workflows.definitions",
+        "--select",
+        "raw_episodes",
+        "--partition",
+        "sim_lift_panda",
+    ]  # generates sim demos: long enough to kill
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
         deadline = time.time() + 180
         run_id = None
@@ -33,8 +44,10 @@ def test_a_killed_run_is_marked_failed(tmp_path):
             time.sleep(0.5)
             with dg.DagsterInstance.from_config(str(home)) as instance:
                 for run in instance.get_runs():
-                    if run.status == dg.DagsterRunStatus.STARTED and instance.get_records_for_run(
-                            run.run_id, of_type=dg.DagsterEventType.STEP_START).records:
+                    if (
+                        run.status == dg.DagsterRunStatus.STARTED
+                        and instance.get_records_for_run(run.run_id, of_type=dg.DagsterEventType.STEP_START).records
+                    ):
                         run_id = run.run_id
         assert run_id, "the run never started its step"
         with dg.DagsterInstance.from_config(str(home)) as instance:
@@ -47,4 +60,3 @@ def test_a_killed_run_is_marked_failed(tmp_path):
         assert mark_dead_runs_failed(instance, grace_s=0) == [run_id]
         assert instance.get_run_by_id(run_id).status == dg.DagsterRunStatus.FAILURE
         assert mark_dead_runs_failed(instance, grace_s=0) == []
-

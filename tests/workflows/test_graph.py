@@ -7,16 +7,23 @@ import json
 import dagster as dg
 import duckdb
 
-from workflows.definitions import build_definitions
 from assets.resources import Hydra, Storage
+from workflows.definitions import build_definitions
 
 RESULT_MODELS = ("dexbev", "dexbev_bev", "ablation_2d", "state")
 #: The result experiments, the fixed-camera test (trained on official demos) and the single-change probes of
 #: docs/results.md.
-RESULT_EXPERIMENTS = (*(f"result_{m}" for m in RESULT_MODELS),
-                      "official_dexbev", "official_dexbev_bev", "official_ablation_2d",
-                      "probe_dexbev_no_bev", "probe_ablation_bev_frame", "probe_ablation_strided", "probe_ablation_no_wrist",
-                      "probe_dexbev_no_wrist")
+RESULT_EXPERIMENTS = (
+    *(f"result_{m}" for m in RESULT_MODELS),
+    "official_dexbev",
+    "official_dexbev_bev",
+    "official_ablation_2d",
+    "probe_dexbev_no_bev",
+    "probe_ablation_bev_frame",
+    "probe_ablation_strided",
+    "probe_ablation_no_wrist",
+    "probe_dexbev_no_wrist",
+)
 EXPECTED_DEPS = {
     "dataset_config": set(),
     "raw_episodes": {"dataset_config"},
@@ -29,9 +36,16 @@ EXPECTED_DEPS = {
     **{f"training_run/{e}": {"bev_cache"} for e in RESULT_EXPERIMENTS},
     **{f"sim_evaluation/{e}": {f"training_run/{e}"} for e in RESULT_EXPERIMENTS},
     "real_robot_results": set(),
-    "results_db": {"aligned_episodes", "bev_cache", "real_robot_results", "training_run/demo", "sim_evaluation/demo",
-                   "training_run/ladder_state", "sim_evaluation/ladder_state",
-                   *(f"{stage}/{e}" for e in RESULT_EXPERIMENTS for stage in ("training_run", "sim_evaluation"))},
+    "results_db": {
+        "aligned_episodes",
+        "bev_cache",
+        "real_robot_results",
+        "training_run/demo",
+        "sim_evaluation/demo",
+        "training_run/ladder_state",
+        "sim_evaluation/ladder_state",
+        *(f"{stage}/{e}" for e in RESULT_EXPERIMENTS for stage in ("training_run", "sim_evaluation")),
+    },
     "tabletop_demo_bev": set(),
 }
 
@@ -43,7 +57,9 @@ def _defs(tmp_path, **hydra):
 def test_asset_keys_deps_and_automation(tmp_path):
     defs = _defs(tmp_path)
     graph = defs.get_repository_def().asset_graph
-    deps = {k.to_user_string(): {p.to_user_string() for p in graph.get(k).parent_keys} for k in graph.get_all_asset_keys()}
+    deps = {
+        k.to_user_string(): {p.to_user_string() for p in graph.get(k).parent_keys} for k in graph.get_all_asset_keys()
+    }
     assert deps == EXPECTED_DEPS
     for key in ("raw_episodes", "aligned_episodes", "bev_cache", "training_run/demo"):
         condition = graph.get(dg.AssetKey.from_user_string(key)).automation_condition
@@ -61,17 +77,22 @@ def test_select_syntax_names_the_chain(tmp_path):
     one_layer = dg.AssetSelection.from_string('key:"raw_episodes"+1').resolve(graph)
     assert {k.to_user_string() for k in one_layer} == {"raw_episodes", "aligned_episodes"}
     downstream = dg.AssetSelection.from_string("key:bev_cache+").resolve(graph)
-    assert {k.to_user_string() for k in downstream} == {"bev_cache", "training_run/demo", "sim_evaluation/demo", "results_db",
-                                                        "training_run/ladder_state", "sim_evaluation/ladder_state",
-                                                        *(f"{s}/{e}" for e in RESULT_EXPERIMENTS
-                                                          for s in ("training_run", "sim_evaluation"))}
+    assert {k.to_user_string() for k in downstream} == {
+        "bev_cache",
+        "training_run/demo",
+        "sim_evaluation/demo",
+        "results_db",
+        "training_run/ladder_state",
+        "sim_evaluation/ladder_state",
+        *(f"{s}/{e}" for e in RESULT_EXPERIMENTS for s in ("training_run", "sim_evaluation")),
+    }
 
 
 def test_nightly_schedule_yields_one_request_per_partition(tmp_path):
     defs = _defs(tmp_path)
     schedule = defs.get_schedule_def("nightly_evaluation")
     with dg.instance_for_test() as instance:
-        when = datetime.datetime(2026, 12, 15, 3, 0, tzinfo=datetime.timezone.utc)
+        when = datetime.datetime(2026, 12, 15, 3, 0, tzinfo=datetime.UTC)
         requests = list(schedule(dg.build_schedule_context(instance=instance, scheduled_execution_time=when)))
     assert sorted(r.partition_key for r in requests) == sorted(["official", "camera", "layout", "camera+layout"])
     assert all([k.to_user_string() for k in r.asset_selection] == ["sim_evaluation/demo"] for r in requests)
@@ -83,7 +104,9 @@ def test_trial_log_sensor_fires_on_new_logs_only(tmp_path):
     sensor = defs.get_sensor_def("real_robot_trials")
     with dg.instance_for_test() as instance:
         (tmp_path / "trials").mkdir()
-        (tmp_path / "trials" / "day1.jsonl").write_text(json.dumps({"experiment": "demo", "trial": 1, "success": True}) + "\n")
+        (tmp_path / "trials" / "day1.jsonl").write_text(
+            json.dumps({"experiment": "demo", "trial": 1, "success": True}) + "\n"
+        )
         first = sensor(dg.build_sensor_context(instance=instance, definitions=defs))
         assert len(first.run_requests) == 1
         again = sensor(dg.build_sensor_context(instance=instance, cursor=first.cursor, definitions=defs))
@@ -95,17 +118,27 @@ def test_data_chain_checks_and_results_db_materialise(sim_storage, tmp_path):
     from tests.conftest import SIM_OVERRIDES
 
     storage, _ = sim_storage
-    defs = build_definitions(resources={"storage": Storage(root=str(storage)), "hydra": Hydra(dataset_overrides=SIM_OVERRIDES)})
+    defs = build_definitions(
+        resources={"storage": Storage(root=str(storage)), "hydra": Hydra(dataset_overrides=SIM_OVERRIDES)}
+    )
     instance = dg.DagsterInstance.ephemeral()
     instance.add_dynamic_partitions("dataset", ["sim_lift_panda"])
     job = defs.resolve_implicit_global_asset_job_def()
     keys = [dg.AssetKey(k) for k in ("dataset_config", "raw_episodes", "aligned_episodes", "bev_cache")]
     result = job.execute_in_process(instance=instance, partition_key="sim_lift_panda", asset_selection=keys)
     assert result.success
-    checks = {e.asset_check_evaluation_data.check_name: e.asset_check_evaluation_data.passed
-              for e in result.all_events if e.event_type_value == "ASSET_CHECK_EVALUATION"}
-    assert checks == {"calibration_sanity": True, "timelines_monotonic": True, "bev_view_invariance": True,
-                      "cache_rows_match_aligned_frames": True, "actions_finite": True}
+    checks = {
+        e.asset_check_evaluation_data.check_name: e.asset_check_evaluation_data.passed
+        for e in result.all_events
+        if e.event_type_value == "ASSET_CHECK_EVALUATION"
+    }
+    assert checks == {
+        "calibration_sanity": True,
+        "timelines_monotonic": True,
+        "bev_view_invariance": True,
+        "cache_rows_match_aligned_frames": True,
+        "actions_finite": True,
+    }
     meta = result.asset_materializations_for_node("aligned_episodes")[0].metadata
     assert meta["chunk_cv_after"].value < meta["chunk_cv_before"].value
     assert meta["alignment_preview"].value.startswith("![alignment preview](data:image/png;base64,")
@@ -113,7 +146,9 @@ def test_data_chain_checks_and_results_db_materialise(sim_storage, tmp_path):
     assert version is not None
     # (real_robot_results, results_db): the views answer SQL, the real-robot table exists empty.
     (storage / "trials").mkdir(exist_ok=True)
-    out = job.execute_in_process(instance=instance, asset_selection=[dg.AssetKey("real_robot_results"), dg.AssetKey("results_db")])
+    out = job.execute_in_process(
+        instance=instance, asset_selection=[dg.AssetKey("real_robot_results"), dg.AssetKey("results_db")]
+    )
     assert out.success
     db = defs.resources["results"].path
     with duckdb.connect(db, read_only=True) as con:

@@ -46,8 +46,19 @@ def postgres():
     pg = BIN[-1]
     try:
         _as_postgres([f"{pg}/initdb", "-D", str(data), "--auth=trust", "-U", "postgres"])
-        _as_postgres([f"{pg}/pg_ctl", "-D", str(data), "-l", str(root / "pg.log"), "-w",
-                      "-o", f"-p {port} -k {root} -c listen_addresses=127.0.0.1", "start"])
+        _as_postgres(
+            [
+                f"{pg}/pg_ctl",
+                "-D",
+                str(data),
+                "-l",
+                str(root / "pg.log"),
+                "-w",
+                "-o",
+                f"-p {port} -k {root} -c listen_addresses=127.0.0.1",
+                "start",
+            ]
+        )
         try:
             _as_postgres([f"{pg}/createdb", "-h", "127.0.0.1", "-p", str(port), "-U", "postgres", "dagster"])
             yield port
@@ -63,18 +74,27 @@ def test_one_materialisation_on_a_postgres_instance(postgres, tmp_path, monkeypa
 
     home = tmp_path / "home"
     home.mkdir()
-    template = (os.path.dirname(__file__) + "/../../deploy/dagster-postgres.yaml")
+    template = os.path.dirname(__file__) + "/../../deploy/dagster-postgres.yaml"
     (home / "dagster.yaml").write_text(open(template).read())
-    for var, value in {"DAGSTER_PG_HOST": "127.0.0.1", "DAGSTER_PG_PORT": str(postgres), "DAGSTER_PG_USER": "postgres",
-                       "DAGSTER_PG_PASSWORD": "", "DAGSTER_PG_DB": "dagster"}.items():
+    for var, value in {
+        "DAGSTER_PG_HOST": "127.0.0.1",
+        "DAGSTER_PG_PORT": str(postgres),
+        "DAGSTER_PG_USER": "postgres",
+        "DAGSTER_PG_PASSWORD": "",
+        "DAGSTER_PG_DB": "dagster",
+    }.items():
         monkeypatch.setenv(var, value)
     instance = dg.DagsterInstance.from_config(str(home))
     try:
         assert type(instance.run_storage).__name__ == "PostgresRunStorage"
         instance.add_dynamic_partitions("dataset", ["sim_lift_panda"])
         start = time.perf_counter()
-        result = dg.materialize([dataset_config], instance=instance, partition_key="sim_lift_panda",
-                                resources={"hydra": Hydra(), "storage": Storage(root=str(tmp_path / "store"))})
+        result = dg.materialize(
+            [dataset_config],
+            instance=instance,
+            partition_key="sim_lift_panda",
+            resources={"hydra": Hydra(), "storage": Storage(root=str(tmp_path / "store"))},
+        )
         assert result.success
         event = instance.get_latest_materialization_event(dg.AssetKey("dataset_config"))
         assert event is not None and event.asset_materialization.partition == "sim_lift_panda"

@@ -46,13 +46,23 @@ def _stop(proc: subprocess.Popen, grace: float = 20.0) -> None:
 @pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed (make test-slow installs it)")
 def test_dagster_dev_serves_the_asset_graph(tmp_path):
     port = _free_port()
-    env = {**os.environ, "DAGSTER_HOME": str(tmp_path / "home"), "DEXBEV_STORAGE": str(tmp_path / "store"),
-           "DEXBEV_SENSORS": "stopped"}
+    env = {
+        **os.environ,
+        "DAGSTER_HOME": str(tmp_path / "home"),
+        "DEXBEV_STORAGE": str(tmp_path / "store"),
+        "DEXBEV_SENSORS": "stopped",
+    }
     (tmp_path / "home").mkdir()
     (tmp_path / "home" / "dagster.yaml").write_text("telemetry:\n  enabled: false\n")
     dagster = Path(sys.executable).parent / "dagster"
-    proc = subprocess.Popen([str(dagster), "dev", "-h", "127.0.0.1", "-p", str(port)], cwd=ROOT, env=env,
-                            stdout=open(tmp_path / "dagster_dev.log", "wb"), stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen(
+        [str(dagster), "dev", "-h", "127.0.0.1", "-p", str(port)],
+        cwd=ROOT,
+        env=env,
+        stdout=open(tmp_path / "dagster_dev.log", "wb"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     try:
         deadline = time.time() + 180
         while True:
@@ -61,10 +71,14 @@ def test_dagster_dev_serves_the_asset_graph(tmp_path):
                 break
             except OSError:
                 if time.time() > deadline or proc.poll() is not None:
-                    raise AssertionError("dagster dev did not come up:\n" + (tmp_path / "dagster_dev.log").read_text()[-3000:])
+                    raise AssertionError(
+                        "dagster dev did not come up:\n" + (tmp_path / "dagster_dev.log").read_text()[-3000:]
+                    ) from None
                 time.sleep(1)
         data = ["dataset_config", "raw_episodes", "aligned_episodes", "bev_cache"]
-        text = page_text(f"http://127.0.0.1:{port}/locations/dexbev/asset-groups/data", data, screenshot=tmp_path / "data.png")
+        text = page_text(
+            f"http://127.0.0.1:{port}/locations/dexbev/asset-groups/data", data, screenshot=tmp_path / "data.png"
+        )
         assert all(name in text for name in data), text[:2000]
         # The catalog lists the per-experiment keys by their prefixes.
         catalog = ["training_run", "sim_evaluation", "real_robot_results", "results_db"]

@@ -18,7 +18,8 @@ The dataset config maps features to meanings (``source.fields`` and ``source.cam
         object_pose: null                    # (K, 7) privileged object poses, world frame (sim-born data)
       base_pose: null
       joint_map: {}                          # model joint <- the dataset's joint name (dexbev.data.sources.mapping)
-      gripper: null                          # per arm {joint | feature, index, open, closed}; null: the model's gripper joint
+      gripper: null                          # per arm {joint | feature, index, open, closed};
+                                             # null: the model's gripper joint
       cameras:
         front: {rgb: observation.images.front, depth: null, K: null, T_world_cam: null}
 
@@ -61,15 +62,21 @@ class LeRobotSource:
         fields = source.get("fields") or {}
         gone = sorted({"gripper", "gripper_slice", "gripper_range"} & {k for k, v in fields.items() if v is not None})
         if gone:
-            raise ValueError(f"{self.root}: source.fields.{gone[0]} is gone; map the gripper with source.gripper "
-                             "({feature, index, open, closed} or {joint}, docs/data.md)")
-        self.fields = {k: fields.get(k) for k in ("joint_positions", "tcp_pose", "T_world_base", "action", "object_pose")}
+            raise ValueError(
+                f"{self.root}: source.fields.{gone[0]} is gone; map the gripper with source.gripper "
+                "({feature, index, open, closed} or {joint}, docs/data.md)"
+            )
+        self.fields = {
+            k: fields.get(k) for k in ("joint_positions", "tcp_pose", "T_world_base", "action", "object_pose")
+        }
         self.joint_map = joint_map(source, robot, str(self.root))
         self.grippers = gripper_sources(source, robot, self.joint_map, str(self.root))
         self.tcp_slice = fields.get("tcp_pose_slice")
         self.tcp_format = str(fields.get("tcp_pose_format", "xyz_quat_xyzw"))
         if self.tcp_format not in POSE_FORMATS:
-            raise ValueError(f"{self.root}: tcp_pose_format must be one of {sorted(POSE_FORMATS)}, got {self.tcp_format!r}")
+            raise ValueError(
+                f"{self.root}: tcp_pose_format must be one of {sorted(POSE_FORMATS)}, got {self.tcp_format!r}"
+            )
         self.camera_fields = {name: dict(spec) for name, spec in (source.get("cameras") or {}).items()}
         self._check_features()
         self._joint_index = self._resolve_joints()
@@ -105,7 +112,9 @@ class LeRobotSource:
     def describe(self) -> dict:
         return {
             "joint_names": self.robot.joint_names if self._joint_index is not None else None,
-            "action_dim": int(np.prod(self.features[self.fields["action"]]["shape"])) if self.fields["action"] else None,
+            "action_dim": int(np.prod(self.features[self.fields["action"]]["shape"]))
+            if self.fields["action"]
+            else None,
             "has_tcp_pose": bool(self.fields["tcp_pose"]),
             "has_base": True,
             "objects": self._object_names(),
@@ -149,13 +158,17 @@ class LeRobotSource:
         size = int(np.prod(self.features[key]["shape"]))
         if (self.cfg.get("fields") or {}).get("joint_order") == "positional":
             if size < len(wanted):
-                raise ValueError(f"{self.root}: feature {key!r} has {size} entries, fewer than the robot "
-                                 f"'{self.robot.name}' joints {wanted}")
+                raise ValueError(
+                    f"{self.root}: feature {key!r} has {size} entries, fewer than the robot "
+                    f"'{self.robot.name}' joints {wanted}"
+                )
             return np.arange(len(wanted))
         names = self._state_names(key)
         if not names:
-            raise ValueError(f"{self.root}: feature {key!r} has no joint names in meta/info.json; map them with "
-                             "source.fields.joint_order: positional if its first entries are the model's joints in order")
+            raise ValueError(
+                f"{self.root}: feature {key!r} has no joint names in meta/info.json; map them with "
+                "source.fields.joint_order: positional if its first entries are the model's joints in order"
+            )
         return joint_indices(names, self.robot, self.joint_map, f"{self.root} feature {key!r}")
 
     def read(self, index: int) -> Episode:
@@ -176,7 +189,9 @@ class LeRobotSource:
         if self.fields["T_world_base"]:
             base = stack(self.fields["T_world_base"]).reshape(len(items), 4, 4)
         else:
-            base = np.broadcast_to(np.asarray(self.cfg.get("base_pose") or np.eye(4), np.float64), (len(items), 4, 4)).copy()
+            base = np.broadcast_to(
+                np.asarray(self.cfg.get("base_pose") or np.eye(4), np.float64), (len(items), 4, 4)
+            ).copy()
         cameras = {name: self._camera(items, name, spec) for name, spec in self.camera_fields.items()}
         objects = None
         if self.fields["object_pose"]:
@@ -202,10 +217,14 @@ class LeRobotSource:
             raise ValueError(f"{where}: no gripper feature (source.gripper.feature) and no joint state to read it from")
         names = None if g.feature else self._state_names(key)
         if not g.feature and not names:
-            raise ValueError(f"{where}: {key!r} has no joint names, so the gripper joint {g.joint!r} cannot be found; "
-                             "set source.gripper {feature, index, open, closed}")
-        values = [pick_entry(np.asarray(it[key]).reshape(-1), names, g, position, f"{where} frame {k} feature {key!r}")
-                  for k, it in enumerate(items)]
+            raise ValueError(
+                f"{where}: {key!r} has no joint names, so the gripper joint {g.joint!r} cannot be found; "
+                "set source.gripper {feature, index, open, closed}"
+            )
+        values = [
+            pick_entry(np.asarray(it[key]).reshape(-1), names, g, position, f"{where} frame {k} feature {key!r}")
+            for k, it in enumerate(items)
+        ]
         return g.normalise(values, f"{where} feature {key!r}")
 
     def _camera(self, items, name, spec) -> CameraFrames:
@@ -215,7 +234,11 @@ class LeRobotSource:
             depth = np.stack([np.asarray(it[spec["depth"]]) for it in items])
             depth = depth.reshape(depth.shape[0], *depth.shape[-2:]) if depth.ndim == 4 else depth
         n = len(items)
-        K = np.stack([np.asarray(it[spec["K"]], np.float64) for it in items]) if spec.get("K") else np.full((n, 3, 3), np.nan)
+        K = (
+            np.stack([np.asarray(it[spec["K"]], np.float64) for it in items])
+            if spec.get("K")
+            else np.full((n, 3, 3), np.nan)
+        )
         T = (
             np.stack([np.asarray(it[spec["T_world_cam"]], np.float64) for it in items])
             if spec.get("T_world_cam")
@@ -239,23 +262,30 @@ def check_lerobot_files(root: Path) -> None:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"{info_path}: not valid JSON ({err})") from None
     if info.get("codebase_version") != "v3.0":
-        raise ValueError(f"{info_path}: codebase_version {info.get('codebase_version')!r}; this reader needs LeRobot v3.0 "
-                         "(convert older datasets with lerobot's convert_dataset_v21_to_v30)")
+        raise ValueError(
+            f"{info_path}: codebase_version {info.get('codebase_version')!r}; this reader needs LeRobot v3.0 "
+            "(convert older datasets with lerobot's convert_dataset_v21_to_v30)"
+        )
     if not (root / "meta" / "tasks.parquet").exists():
         raise FileNotFoundError(f"{root}: meta/tasks.parquet is missing")
     episode_files = sorted((root / "meta" / "episodes").rglob("*.parquet"))
     if not episode_files:
-        raise FileNotFoundError(f"{root}: no episode metadata (meta/episodes/*/*.parquet); the dataset was not finalised "
-                                "(its writer must call dataset.finalize()) or the folder was deleted")
+        raise FileNotFoundError(
+            f"{root}: no episode metadata (meta/episodes/*/*.parquet); the dataset was not finalised "
+            "(its writer must call dataset.finalize()) or the folder was deleted"
+        )
     for path in [root / "meta" / "tasks.parquet", *episode_files]:
         read_parquet(path, columns=[])
     import pyarrow as pa
 
-    episodes = pa.concat_tables([read_parquet(p, columns=["episode_index", "data/chunk_index", "data/file_index"])
-                                 for p in episode_files])
+    episodes = pa.concat_tables(
+        [read_parquet(p, columns=["episode_index", "data/chunk_index", "data/file_index"]) for p in episode_files]
+    )
     template = str(info.get("data_path", "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"))
     needed: dict[Path, int] = {}
-    for e, c, f in zip(*(episodes.column(k).to_pylist() for k in ("episode_index", "data/chunk_index", "data/file_index"))):
+    for e, c, f in zip(
+        *(episodes.column(k).to_pylist() for k in ("episode_index", "data/chunk_index", "data/file_index"))
+    ):
         needed.setdefault(root / template.format(chunk_index=int(c), file_index=int(f)), int(e))
     for path, episode in sorted(needed.items()):
         if not path.exists():
@@ -272,7 +302,9 @@ def pose7(raw: np.ndarray, fmt: str, where: str) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     if raw.shape[-1] != POSE_FORMATS[fmt]:
-        raise ValueError(f"{where}: tcp_pose has {raw.shape[-1]} entries per arm; format {fmt} needs {POSE_FORMATS[fmt]}")
+        raise ValueError(
+            f"{where}: tcp_pose has {raw.shape[-1]} entries per arm; format {fmt} needs {POSE_FORMATS[fmt]}"
+        )
     rot = raw[..., 3:].reshape(-1, raw.shape[-1] - 3)
     if fmt == "xyz_quat_xyzw":
         q = rot
@@ -286,7 +318,7 @@ def pose7(raw: np.ndarray, fmt: str, where: str) -> np.ndarray:
 
 
 def _sliced(values: np.ndarray, bounds) -> np.ndarray:
-    return values if bounds is None else values[:, int(bounds[0]):int(bounds[1])]
+    return values if bounds is None else values[:, int(bounds[0]) : int(bounds[1])]
 
 
 def _to_uint8_hwc(image) -> np.ndarray:

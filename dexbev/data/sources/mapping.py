@@ -36,8 +36,10 @@ def joint_map(source_cfg, robot, where: str) -> dict[str, str]:
     model = set(robot.joint_names) | {arm.gripper.joint for arm in robot.arms.values()}
     unknown = sorted(set(given) - model)
     if unknown:
-        raise ValueError(f"{where}: joint_map maps {unknown}, which are not joints of the robot '{robot.name}' "
-                         f"model (its joints: {sorted(model)})")
+        raise ValueError(
+            f"{where}: joint_map maps {unknown}, which are not joints of the robot '{robot.name}' "
+            f"model (its joints: {sorted(model)})"
+        )
     targets = list(given.values())
     twice = sorted({t for t in targets if targets.count(t) > 1})
     if twice:
@@ -98,19 +100,25 @@ def gripper_sources(source_cfg, robot, mapping: dict[str, str], where: str) -> l
     cfg = {} if cfg is None else dict(cfg)
     if cfg and set(cfg) <= GRIPPER_KEYS:  # the single-arm shorthand
         if len(robot.arms) != 1:
-            raise ValueError(f"{where}: source.gripper must be given per arm ({robot.arm_names}) for a robot with "
-                             f"{len(robot.arms)} arms")
+            raise ValueError(
+                f"{where}: source.gripper must be given per arm ({robot.arm_names}) for a robot with "
+                f"{len(robot.arms)} arms"
+            )
         cfg = {robot.arm_names[0]: cfg}
     unknown = sorted(set(cfg) - set(robot.arm_names))
     if unknown:
-        raise ValueError(f"{where}: source.gripper names {unknown}, which are neither arms of '{robot.name}' "
-                         f"({robot.arm_names}) nor gripper keys ({sorted(GRIPPER_KEYS)})")
+        raise ValueError(
+            f"{where}: source.gripper names {unknown}, which are neither arms of '{robot.name}' "
+            f"({robot.arm_names}) nor gripper keys ({sorted(GRIPPER_KEYS)})"
+        )
     out = []
     for arm, spec in robot.arms.items():
         given = dict(cfg.get(arm) or {})
         bad_keys = sorted(set(given) - GRIPPER_KEYS)
         if bad_keys:
-            raise ValueError(f"{where}: source.gripper.{arm} has unknown keys {bad_keys} (known: {sorted(GRIPPER_KEYS)})")
+            raise ValueError(
+                f"{where}: source.gripper.{arm} has unknown keys {bad_keys} (known: {sorted(GRIPPER_KEYS)})"
+            )
         kinds = [k for k in ("topic", "feature") if given.get(k)]
         if len(kinds) > 1:
             raise ValueError(f"{where}: source.gripper.{arm} sets both topic and feature; choose one")
@@ -127,8 +135,17 @@ def gripper_sources(source_cfg, robot, mapping: dict[str, str], where: str) -> l
         if not (np.isfinite(lo) and np.isfinite(hi)) or lo == hi:
             raise ValueError(f"{where}: source.gripper.{arm}: open ({lo}) and closed ({hi}) must be finite and differ")
         index = given.get("index")
-        out.append(GripperSource(arm, None if not joint else str(joint), given.get("topic"), given.get("feature"),
-                                 None if index is None else int(index), lo, hi))
+        out.append(
+            GripperSource(
+                arm,
+                None if not joint else str(joint),
+                given.get("topic"),
+                given.get("feature"),
+                None if index is None else int(index),
+                lo,
+                hi,
+            )
+        )
     return out
 
 
@@ -138,8 +155,10 @@ def pick_entry(values, names, gripper: GripperSource, position: int, where: str)
     if gripper.joint and names:
         names = [str(n) for n in names]
         if gripper.joint not in names:
-            raise ValueError(f"{where}: no gripper joint {gripper.joint!r} for arm '{gripper.arm}' "
-                             f"(the source has {names}); set source.gripper.joint")
+            raise ValueError(
+                f"{where}: no gripper joint {gripper.joint!r} for arm '{gripper.arm}' "
+                f"(the source has {names}); set source.gripper.joint"
+            )
         return float(values[names.index(gripper.joint)])
     k = gripper.index if gripper.index is not None else (position if len(values) > 1 else 0)
     if not 0 <= k < len(values):

@@ -21,13 +21,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import load_config
 from dexbev.data.sources.lerobot import LeRobotSource
+from dexbev.names import check_name
 
 
 def generator_config(source: DictConfig, robot: str, out_dir: Path, name: str) -> DictConfig:
     """The generator's config for this source. Only the robot (a config-group choice, a validated name) is a
     Hydra override; every other value, the output folder above all, is merged as a plain value, so nothing in
     it is parsed or interpolated (a `${...}` in a path stays text)."""
-    from dexbev.names import check_name
 
     cfg = load_config("generate", [f"robot={check_name(robot, 'robot')}"])
     values = {
@@ -54,7 +54,7 @@ def _literal(value):
 
 def sim_dataset(source: DictConfig, robot: str, work_dir: Path, name: str) -> Path:
     """The generated LeRobot folder for this source config, generating it when missing or stale."""
-    from dexbev.sim.generate import generate
+    from dexbev.sim.generate import generate  # lazy: robosuite and lerobot, only when generating
 
     cfg = generator_config(source, robot, Path(work_dir), name)
     root = Path(work_dir) / "dexbev" / name
@@ -79,20 +79,22 @@ def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotS
                 "K": f"observation.camera.{cam}.K",
                 "T_world_cam": f"observation.camera.{cam}.T_world_cam",
             }
-    mapping = OmegaConf.create({
-        "type": "lerobot",
-        "root": str(root),
-        "repo_id": f"dexbev/{name}",
-        "fields": {
-            "joint_positions": "observation.state",
-            "tcp_pose": "observation.tcp_pose",
-            "T_world_base": "observation.T_world_base",
-            "action": "action",
-            "object_pose": "observation.object_pose" if "observation.object_pose" in info["features"] else None,
-        },
-        "gripper": {arm: {"feature": "observation.gripper", "index": i} for i, arm in enumerate(robot.arm_names)},
-        "cameras": cameras,
-    })
+    mapping = OmegaConf.create(
+        {
+            "type": "lerobot",
+            "root": str(root),
+            "repo_id": f"dexbev/{name}",
+            "fields": {
+                "joint_positions": "observation.state",
+                "tcp_pose": "observation.tcp_pose",
+                "T_world_base": "observation.T_world_base",
+                "action": "action",
+                "object_pose": "observation.object_pose" if "observation.object_pose" in info["features"] else None,
+            },
+            "gripper": {arm: {"feature": "observation.gripper", "index": i} for i, arm in enumerate(robot.arm_names)},
+            "cameras": cameras,
+        }
+    )
     episode_meta = {}
     for line in (root / "meta" / "dexbev_episodes.jsonl").read_text().splitlines():
         e = json.loads(line)
@@ -100,6 +102,10 @@ def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotS
             episode_meta[int(e["episode_index"])] = {k: e[k] for k in ("seed", "speed_factor", "perturbation", "steps")}
     generated = OmegaConf.to_container(generator_config(source, robot.name, Path(work_dir), name), resolve=True)
     for meta in episode_meta.values():
-        meta["sim"] = {"task": generated["task"], "condition": generated["condition"], "robot": robot.name,
-                       "image_size": generated["image_size"]}
+        meta["sim"] = {
+            "task": generated["task"],
+            "condition": generated["condition"],
+            "robot": robot.name,
+            "image_size": generated["image_size"],
+        }
     return LeRobotSource(mapping, robot, episode_meta)

@@ -1,0 +1,154 @@
+"""BEV input quality on Lift: how well the cube and the table show up, per camera resolution, BEV grid and
+hole-filling radius, under each benchmark condition. Prints a table and writes a picture sheet.
+
+    python -m dexbev.diagnostics.bev_quality [--seeds 6] [--robot panda] [--out docs/bev_quality.png]
+
+For every seed (5000 + i: disjoint from demo seeds < 1000 and evaluation seeds 1000-1999) and condition,
+the benchmark is reset (the arm in its start pose above the cube) and both cameras (agentview and the
+wrist camera) are rendered at each resolution. The BEV is built in the table's frame (the RoI bottom
+centre of the sim datasets) and scored against the simulator's ground truth:
+
+* ``cube px``: the cube's side in BEV cells;
+* ``cube top``: the share of cells inside the cube's top face (shrunk by half a cell) whose height lies
+  within 1.5 cm of the face, or above it (the gripper can cover it);
+* ``gaps``: the share of the seen table top (within 0.25 m of its centre, the cube's footprint grown
+  by 3 cm left out) that is an empty cell between samples: empty, with an occupied cell within 2
+  cells on both sides along a row or a column. Regions no camera sees are not gaps;
+* ``ms``: the BEV build from the RGB-D images, median.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from dexbev.align.frames import roi_frame
+from dexbev.geometry import BevGrid, CameraView, bev_from_views, invert_transform
+from dexbev.io import atomic_path
+from dexbev.sim.benchmark import BenchmarkEnv
+
+ROI = {"center": [0.0, 0.0, 0.95], "size": [0.8, 0.8, 0.3]}
+CONDITIONS = ("official", "camera", "layout", "camera+layout")
+CAMERA_SIZES = (128, 256)
+#: (extent m, resolution, fill cells): the paper's default, then grids fitted to Lift's RoI.
+GRIDS = ((1.5, 224, 0), (0.8, 160, 0), (0.8, 160, 1), (0.6, 128, 0), (0.6, 128, 1), (0.6, 128, 2))
+
+
+def cube_scores(bev, T_bev_cube: np.ndarray, half: float, table_z: float) -> tuple[float, float]:
+    """(cube-top coverage, table-hole share) of one BEV image, against the simulator's cube pose."""
+    xc, yc = bev.grid.cell_centers()
+    local = np.stack([xc - T_bev_cube[0, 3], yc - T_bev_cube[1, 3]], -1) @ T_bev_cube[:2, :2]
+    top = T_bev_cube[2, 3] + half
+    inside = (np.abs(local) <= half - bev.grid.cell_size / 2).all(-1)
+    seen = np.nan_to_num(bev.height, nan=-1.0) >= top - 0.015
+    near = (np.abs(local) <= half + 0.03).all(-1)
+    table = (np.hypot(xc, yc) <= 0.25) & ~near
+    return float(seen[inside].mean()), float(gap_cells(bev.occupancy)[table].mean())
+
+
+def gap_cells(occupied: np.ndarray, reach: int = 2) -> np.ndarray:
+    """Empty cells with an occupied cell within ``reach`` cells on both sides, along a row or a column."""
+
+    def within(axis: int, sign: int) -> np.ndarray:
+        out = np.zeros_like(occupied)
+        for k in range(1, reach + 1):
+            out |= np.roll(occupied, sign * k, axis=axis)
+        return out
+
+    rows = within(1, 1) & within(1, -1)
+    cols = within(0, 1) & within(0, -1)
+    return ~occupied & (rows | cols)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seeds", type=int, default=6)
+    parser.add_argument("--robot", default="panda")
+    parser.add_argument("--out", default="docs/bev_quality.png")
+    args = parser.parse_args(argv)
+    T_world_bev = roi_frame(ROI)
+    T_bev_world = invert_transform(T_world_bev)
+    grids = [BevGrid(e, r, -0.05, 0.5, f) for e, r, f in GRIDS]
+    scores: dict[tuple, list] = {}
+    pictures: dict[tuple, np.ndarray] = {}
+    for size in CAMERA_SIZES:
+        with BenchmarkEnv("lift", args.robot, image_size=(size, size)) as env:
+            half = float(np.max(env.env.cube.size))
+            for condition in CONDITIONS:
+                for i in range(args.seeds):
+                    obs = env.reset(5000 + i, condition)
+                    views = [
+                        CameraView(
+                            obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c
+                        )
+                        for c in obs["images"]
+                    ]
+                    T_bev_cube = T_bev_world @ obs["object_poses"]["cube"]
+                    for grid in grids:
+                        start = time.perf_counter()
+                        bev = bev_from_views(views, grid)
+                        ms = (time.perf_counter() - start) * 1e3
+                        cover, holes = cube_scores(bev, T_bev_cube, half, 0.0)
+                        scores.setdefault((size, grid), []).append((cover, holes, ms))
+                        if i == 0:
+                            pictures[(size, grid, condition)] = bev.rgb
+                    if i == 0:
+                        pictures[(size, "camera", condition)] = obs["images"][env.spec.third_person]
+    cube_side = 2 * half
+    print(
+        f"BEV input quality, Lift / {args.robot}, {args.seeds} seeds x {len(CONDITIONS)} conditions "
+        f"(cube side {cube_side * 100:.1f} cm)"
+    )
+    print(
+        f"{'camera':>8} {'extent m':>9} {'cells':>6} {'fill':>5} {'cube px':>8} {'cube top':>9} {'gaps':>6} {'ms':>6}"
+    )
+    for (size, grid), rows in scores.items():
+        cover, holes, ms = (
+            statistics.median(r[k] for r in rows) if k == 2 else float(np.mean([r[k] for r in rows])) for k in range(3)
+        )
+        print(
+            f"{size:>7}² {grid.extent:>9.2f} {grid.resolution:>5}² {grid.fill:>5} {cube_side / grid.cell_size:>8.1f} "
+            f"{cover:>8.0%} {holes:>6.1%} {ms:>6.2f}"
+        )
+    write_sheet(args.out, pictures, grids)
+    print(f"sample BEV images: {args.out}")
+    return 0
+
+
+def write_sheet(path, pictures: dict, grids) -> None:
+    """Rows: conditions; columns: the agentview camera, then each grid, for each camera resolution."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    columns = [(s, "camera") for s in CAMERA_SIZES[:1]] + [(s, g) for s in CAMERA_SIZES for g in grids]
+    fig, axes = plt.subplots(
+        len(CONDITIONS), len(columns), figsize=(1.6 * len(columns), 1.75 * len(CONDITIONS)), squeeze=False
+    )
+    for r, condition in enumerate(CONDITIONS):
+        for c, (size, what) in enumerate(columns):
+            ax = axes[r, c]
+            ax.imshow(pictures[(size, what, condition)], interpolation="nearest")
+            ax.set_xticks([]), ax.set_yticks([])
+            if r == 0:
+                title = (
+                    f"camera {size}²"
+                    if what == "camera"
+                    else f"cam {size}², {what.extent} m\n{what.resolution}², fill {what.fill}"
+                )
+                ax.set_title(title, fontsize=6)
+            if c == 0:
+                ax.set_ylabel(condition, fontsize=7)
+    fig.tight_layout()
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

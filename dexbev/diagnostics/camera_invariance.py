@@ -1,0 +1,243 @@
+"""Diagnostic: how much a policy's input and its chunk change when only the camera moves, along a real episode.
+
+    python -m dexbev.diagnostics.camera_invariance CKPT [CKPT ...] --robot panda \\
+        --dataset sim_lift_panda_official_100 \\
+        [--seeds 10] [--out docs/camera_invariance_panda.png]
+
+For each seed (5000 + i, disjoint from demo seeds < 1000 and evaluation seeds 1000-1999) the scripted expert
+runs its episode twice: under ``official`` and under ``camera``, where only the third-person camera moves.
+The camera changes no physics, so both runs pass through the same states (checked). At every ``--steps``-th
+step (evaluation's replanning interval) it measures
+
+* the BEV image built from each observation (as evaluation builds it: the checkpoints' grid, the dataset's
+  frame): occupancy IoU and height error on shared cells (``bev_consistency``);
+* for each checkpoint, the chunk from each observation sampled with the same noise. ``camera change`` is
+  the mean TCP distance between their first ``--steps`` actions; ``noise spread`` is the same distance
+  between two chunks from the ``official`` observation with different noise, how much the chunk varies
+  when nothing changes. A policy that reads no image (the privileged-state one) has a camera change of 0.
+
+It prints medians per TCP-to-cube distance (the phases of ``dexbev.diagnostics.chunk_fit``) and writes a picture of
+the BEV pairs along the first seed's episode."""
+
+from __future__ import annotations
+
+import argparse
+import copy
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from dexbev.data.checks import load_dataset_config
+from dexbev.diagnostics.chunk_fit import DISTANCE_BINS
+from dexbev.evaluation.adapter import PolicyChunks, bev_frame, observation_bev
+from dexbev.geometry import BevGrid, bev_consistency
+from dexbev.io import atomic_path
+from dexbev.policy.checkpoint import load_policy
+from dexbev.sim.benchmark import BenchmarkEnv
+from dexbev.sim.experts import ScriptedExpert
+
+SEED_BASE = 5000
+CONDITIONS = ("official", "camera")
+
+
+def _tcp_distance(a: np.ndarray, b: np.ndarray, steps: int) -> float:
+    """Mean distance (m) between the first arm's positions of two chunks over their first ``steps`` actions."""
+    return float(np.linalg.norm(a[:steps, :3] - b[:steps, :3], axis=-1).mean())
+
+
+def _expert_path(env, expert, seed: int, condition: str, every: int) -> list[dict]:
+    """Copies of the rendered observations at every ``every``-th step of the scripted expert's episode."""
+    obs = env.reset(int(seed), condition)
+    expert.reset(int(seed))
+    path = []
+    while env.steps < int(env.spec.horizon):
+        for action in np.atleast_2d(expert.act(obs)):  # (1, action_dim) for the scripted expert
+            if env.steps % every == 0:
+                path.append(copy.deepcopy({k: v for k, v in obs.items() if k != "privileged"}))
+            obs, success = env.step(action, render=(env.steps + 1) % every == 0)
+            if success:
+                return path
+    return path
+
+
+def _tcp_to_object(obs: dict) -> float:
+    T_world_tcp = obs["T_world_base"] @ next(iter(obs["T_base_tcp"].values()))  # the first arm
+    cube = next(iter(obs["object_poses"].values()))
+    return float(np.linalg.norm(T_world_tcp[:3, 3] - cube[:3, 3]))
+
+
+def camera_invariance(
+    checkpoints: list[str | Path],
+    robot: str,
+    bev: dict,
+    seeds: list[int],
+    steps: int = 8,
+    image_size: tuple[int, int] | None = None,
+    task: str = "lift",
+    conditions: tuple[str, str] = CONDITIONS,
+) -> dict:
+    """Measurements at every ``steps``-th step of the scripted expert's episode of each seed, under ``conditions``
+    (a, b): ``{"records": [{seed, step, tcp_to_object_m, bev: BevConsistency dict, chunks: {checkpoint:
+    {camera_change_m, noise_spread_m}}}], "pictures": [(label, BevImage a, BevImage b)], "experiments":
+    {checkpoint: the experiment it was trained by}}``."""
+
+    policies = [(str(c), *load_policy(c)) for c in checkpoints]
+    # the grid the policies trained on (evaluation builds the BEV on it), else the dataset's own keys
+    grid_cfg = next((s["grid"] for _, _, s in policies if s.get("grid")), bev if "extent" in bev else None)
+    if grid_cfg is None:
+        raise ValueError("camera_invariance: no checkpoint records a BEV grid and the dataset's bev section has none")
+    grid = BevGrid.from_config(grid_cfg)
+    out = {
+        "records": [],
+        "pictures": [],
+        "experiments": {c: str(s.get("experiment", Path(c).parent.name)) for c, _, s in policies},
+    }
+    with BenchmarkEnv(task, robot, image_size=image_size) as env:
+        frame = bev_frame(bev)
+        expert = ScriptedExpert(task, env.arm_order)
+        chunkers = [
+            (c, PolicyChunks(m, s["tasks"], s.get("grid"), env.robot, s.get("objects", []))) for c, m, s in policies
+        ]
+        for seed in seeds:
+            path_a, path_b = (_expert_path(env, expert, seed, c, steps) for c in conditions)
+            for k, (a, b) in enumerate(zip(path_a, path_b)):
+                same = [np.allclose(a["joint_positions"], b["joint_positions"], atol=1e-9)]
+                same += [
+                    np.allclose(a[key][n], b[key][n], atol=1e-9)
+                    for key in ("T_base_tcp", "object_poses")
+                    for n in a[key]
+                ]
+                if not all(same):
+                    raise RuntimeError(
+                        f"seed {seed}, step {k * steps}: the scene differs between {conditions[0]} and "
+                        f"{conditions[1]}; the benchmark must place it, and step it, from the seed alone"
+                    )
+                T_a, T_b = frame(a), frame(b)
+                bev_a, bev_b = observation_bev(a, T_a, grid), observation_bev(b, T_b, grid)
+                record = {
+                    "seed": int(seed),
+                    "step": k * steps,
+                    "tcp_to_object_m": _tcp_to_object(a),
+                    "bev": bev_consistency(bev_a, bev_b).as_dict(),
+                    "chunks": {},
+                }
+                for name, chunker in chunkers:
+                    chunker.reset(k)
+                    a0 = chunker(a, T_a)
+                    chunker.reset(k)
+                    b0 = chunker(b, T_b)
+                    a1 = chunker(a, T_a)  # the generator has moved on: other noise, same input
+                    record["chunks"][name] = {
+                        "camera_change_m": _tcp_distance(a0, b0, steps),
+                        "noise_spread_m": _tcp_distance(a0, a1, steps),
+                    }
+                out["records"].append(record)
+                if seed == seeds[0] and k in {0, len(path_a) // 3, 2 * len(path_a) // 3, len(path_a) - 1}:
+                    out["pictures"].append((f"seed {seed}, step {k * steps}", bev_a, bev_b))
+    return out
+
+
+def _phase(distance: float) -> str:
+    edges = (0.0, *DISTANCE_BINS, np.inf)
+    i = int(np.searchsorted(DISTANCE_BINS, distance, side="right"))
+    return (
+        f"{100 * edges[i]:.0f}-{100 * edges[i + 1]:.0f} cm"
+        if np.isfinite(edges[i + 1])
+        else f"> {100 * edges[i]:.0f} cm"
+    )
+
+
+def markdown(result: dict, labels: dict[str, str] | None = None) -> str:
+    """Medians per TCP-to-cube distance bin: the BEV's agreement, then each checkpoint's camera change / noise
+    spread."""
+    labels = labels or result.get("experiments", {})
+    records = result["records"]
+    phases = sorted(
+        {_phase(r["tcp_to_object_m"]) for r in records},
+        key=lambda p: min(r["tcp_to_object_m"] for r in records if _phase(r["tcp_to_object_m"]) == p),
+    )
+    by_phase = {p: [r for r in records if _phase(r["tcp_to_object_m"]) == p] for p in phases}
+    lines = [
+        "| TCP to cube | " + " | ".join(phases) + " |",
+        "|---|" + "---:|" * len(phases),
+        "| steps measured | " + " | ".join(str(len(by_phase[p])) for p in phases) + " |",
+        "| BEV occupancy IoU | "
+        + " | ".join(f"{np.median([r['bev']['iou'] for r in by_phase[p]]):.2f}" for p in phases)
+        + " |",
+    ]
+    for name in records[0]["chunks"] if records else []:
+        cells = []
+        for p in phases:
+            change = np.median([r["chunks"][name]["camera_change_m"] for r in by_phase[p]])
+            spread = np.median([r["chunks"][name]["noise_spread_m"] for r in by_phase[p]])
+            cells.append(f"{100 * change:.1f} / {100 * spread:.1f}")
+        lines.append(f"| {labels.get(name, name)}: camera change / noise spread (cm) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def save_pictures(pictures, path: str | Path) -> None:
+    """One row per seed: the BEV RGB under each condition, then their occupancy difference."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(pictures), 3, figsize=(9, 3 * len(pictures)), squeeze=False)
+    for row, (label, a, b) in zip(axes, pictures):
+        diff = np.zeros(a.occupancy.shape + (3,))
+        diff[a.occupancy & ~b.occupancy] = (0.85, 0.2, 0.2)
+        diff[b.occupancy & ~a.occupancy] = (0.2, 0.4, 0.9)
+        diff[a.occupancy & b.occupancy] = (0.8, 0.8, 0.8)
+        for ax, image, title in zip(
+            row,
+            (a.rgb, b.rgb, diff),
+            (f"{label}: {CONDITIONS[0]}", CONDITIONS[1], "seen only: red official, blue camera"),
+        ):
+            ax.imshow(image, origin="lower")
+            ax.set_title(title, fontsize=9)
+            ax.axis("off")
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format=path.suffix.lstrip(".") or "png")
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("checkpoints", nargs="+", type=Path)
+    parser.add_argument("--robot", default="panda")
+    parser.add_argument(
+        "--dataset", required=True, help="the dataset whose BEV frame, grid and camera size evaluation uses"
+    )
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--steps", type=int, default=8, help="actions compared per chunk (evaluation's replan_steps)")
+    parser.add_argument("--out", type=Path, default=None, help="picture of the BEV pairs (PNG)")
+    args = parser.parse_args(argv)
+    for c in args.checkpoints:
+        if not c.is_file():
+            parser.error(f"{c}: no such checkpoint")
+    torch.set_num_threads(1)
+    cfg = load_dataset_config(args.dataset)
+    bev = OmegaConf.to_container(cfg.bev, resolve=True)
+    size = tuple(cfg.source.image_size) if cfg.source.get("image_size") else None
+    seeds = list(range(SEED_BASE, SEED_BASE + args.seeds))
+    result = camera_invariance(
+        args.checkpoints, args.robot, bev, seeds, args.steps, size, str(cfg.source.get("task", "lift"))
+    )
+    print(
+        f"{args.robot}, {args.dataset}'s BEV, the expert's episodes of seeds {seeds[0]}-{seeds[-1]}, every "
+        f"{args.steps} steps, first {args.steps} actions of each chunk; medians\n"
+    )
+    print(markdown(result))
+    if args.out:
+        save_pictures(result["pictures"], args.out)
+        print(f"\npictures: {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,136 @@
+"""The observation-to-model adapter (openpi's ``policies/`` role): a benchmark observation turned into
+the tensors a ``FlowPolicy`` reads, in the BEV frame of the robot's dataset, and the chunks it samples
+handed to the ``ChunkTracker`` (``dexbev.evaluation.control``).
+
+The adapter builds the BEV image from the observation's RGB-D cameras, the per-camera view samples
+(image, vertex map or spectrum) and the proprioception exactly as the BEV cache built them for training
+(``dexbev.data.cache``), so a policy sees the same inputs in training and in closed loop
+(``python -m dexbev.diagnostics.input_check`` checks it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from dexbev.align.frames import heading_frame, roi_frame
+from dexbev.data.cache import bev_vertex_map, object_state, view_sample
+from dexbev.evaluation.control import ChunkController, ChunkTracker
+from dexbev.geometry import BevGrid, CameraView, bev_from_views, invert_transform, matrix_to_quat, transforms_to_poses
+from dexbev.layout import pack_state
+
+
+def bev_frame(bev: dict):
+    """``obs -> T_world_bev`` for a dataset's BEV settings (``frame``, ``roi``)."""
+    if bev["frame"] == "robot_base":
+        return lambda obs: heading_frame(obs["T_world_base"])
+    if not isinstance(bev.get("roi"), dict):
+        raise ValueError(f"BEV frame roi_bottom_center needs an RoI {{center, size}}, got {bev.get('roi')!r}")
+    T = roi_frame(bev["roi"])
+    return lambda obs: T
+
+
+def observation_bev(obs: dict, T_world_bev: np.ndarray, grid: BevGrid):
+    """The BEV image of a benchmark observation: all its RGB-D cameras, in the BEV frame ``T_world_bev``."""
+    T_bev_world = invert_transform(T_world_bev)
+    views = [
+        CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
+        for c in obs["images"]
+    ]
+    return bev_from_views(views, grid)
+
+
+class PolicyChunks:
+    """Chunks sampled from a ``FlowPolicy`` on what it reads: the BEV image built from the observation's
+    cameras, or (the privileged-state baseline) the simulator's object poses; always the proprioception."""
+
+    def __init__(
+        self,
+        model,
+        tasks: list[str],
+        grid: dict | None,
+        robot,
+        objects: list[str] = (),
+        seed: int = 0,
+        noise_scale: float = 1.0,
+    ):
+        self.model, self.tasks, self.robot, self.objects = model, tasks, robot, list(objects)
+        self.noise_scale = float(noise_scale)
+        # The grid the policy was trained on (its checkpoint's); a policy that reads no BEV needs none.
+        self.grid = BevGrid.from_config(grid) if grid else None
+        if self.grid is None and set(model.inputs) & {"bev_rgb", "bev_height", "bev_vertex"}:
+            raise ValueError(
+                "PolicyChunks: this policy reads the BEV image, so it needs the BEV grid it was trained on"
+            )
+        self.cell_centers = self.grid.cell_centers() if self.grid else None
+        self.generator = torch.Generator().manual_seed(int(seed))
+
+    @property
+    def needs_images(self) -> bool:
+        return any(k.startswith("bev_") or k.endswith(".rgb") for k in self.model.inputs)
+
+    def reset(self, seed: int):
+        """Each episode samples its chunks from its own seed, so runs are reproducible."""
+        self.generator.manual_seed(int(seed))
+
+    def observation(self, obs: dict, T_world_bev: np.ndarray) -> dict:
+        """The policy's input tensors (batch of one) from a benchmark observation."""
+        T_bev_world = invert_transform(T_world_bev)
+        T_bev_tcp = np.stack([T_bev_world @ obs["T_world_base"] @ obs["T_base_tcp"][a] for a in self.robot.arm_names])
+        g = np.array([obs["gripper"][a] for a in self.robot.arm_names])
+        proprio, _ = pack_state(T_bev_tcp[:, :3, 3], matrix_to_quat(T_bev_tcp[:, :3, :3]), g)
+        task = self.tasks.index(obs["instruction"]) if obs["instruction"] in self.tasks else 0
+        out = {
+            "proprio": torch.from_numpy(proprio[None]).float(),
+            "task_id": torch.tensor([task]),
+            "T_bev_base": torch.from_numpy(T_bev_world @ obs["T_world_base"])[None].float(),
+        }
+        inputs = set(self.model.inputs)
+        if "embodiment_id" in inputs:
+            out["embodiment_id"] = torch.tensor([self.model.cfg.embodiments.index(self.robot.name)])
+        if inputs & {"bev_rgb", "bev_height", "bev_vertex"}:
+            bev = observation_bev(obs, T_world_bev, self.grid)
+            out["bev_rgb"], out["bev_height"] = torch.from_numpy(bev.rgb[None]), torch.from_numpy(bev.height[None])
+            out["bev_vertex"] = torch.from_numpy(bev_vertex_map(bev.height, self.cell_centers)[None])
+        cfg = self.model.cfg
+        for cam in cfg.cameras:
+            if f"{cam}.rgb" not in inputs:
+                continue
+            depth = obs["depth"][cam] if cam in cfg.depth_cameras else None
+            view = view_sample(
+                obs["images"][cam], depth, obs["K"][cam], T_bev_world @ obs["T_world_cam"][cam], cfg.view_size
+            )
+            for key, value in view.items():
+                out[f"{cam}.{key}"] = torch.from_numpy(np.asarray(value)[None])
+        if "object_state" in self.model.inputs:
+            poses = np.stack([transforms_to_poses(T_bev_world @ obs["object_poses"][o]) for o in self.objects])
+            out["object_state"] = torch.from_numpy(object_state(poses)[None]).float()
+        return out
+
+    def __call__(self, obs: dict, T_world_bev: np.ndarray) -> np.ndarray:
+        chunk = self.model.sample(
+            self.observation(obs, T_world_bev), generator=self.generator, noise_scale=self.noise_scale
+        )
+        return chunk[0].numpy().astype(np.float64)
+
+
+def policy_controller(
+    model,
+    tasks,
+    bev: dict,
+    env,
+    spacing: float,
+    replan_steps: int,
+    control: dict | None = None,
+    objects: list[str] = (),
+    grid: dict | None = None,
+    noise_scale: float = 1.0,
+):
+    """The evaluation controller: policy chunks through a ``ChunkTracker`` (``control`` overrides its defaults).
+    ``bev`` gives the BEV frame (``frame``, ``roi``); ``grid`` the raster (default: ``bev``'s own keys);
+    ``noise_scale`` the flow's starting noise (``FlowExpert.sample``)."""
+    tracker = ChunkTracker(chunk_spacing=spacing, **(control or {}))
+    chunks = PolicyChunks(
+        model, tasks, grid or (bev if "extent" in bev else None), env.robot, objects, noise_scale=noise_scale
+    )
+    return ChunkController(env.robot, env.arm_order, bev_frame(bev), tracker, replan_steps, plan=chunks)

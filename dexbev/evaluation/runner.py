@@ -1,0 +1,146 @@
+"""Closed-loop evaluation of a trained policy in the simulated benchmark: the library behind ``sim_evaluation``.
+
+On each replanning step the controller builds the BEV image from the simulator's RGB-D cameras in
+the BEV frame of the robot's dataset (``eval.robots`` maps robot -> dataset), samples an action chunk
+(absolute 20-D TCP poses in that frame; ``dexbev.evaluation.adapter``) and hands it to the
+``ChunkTracker`` (``dexbev.evaluation.control``), which follows it at a pace the arm can keep for the
+next ``eval.replan_steps`` control steps. Images are rendered only on replanning steps; an episode ends
+at success (robosuite's check, held for ``success_hold_steps``) or at the horizon. Episodes run in
+``eval.workers`` processes, one per core, each on one ``EvalJob``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from dexbev.data.checks import load_dataset_config
+from dexbev.evaluation.adapter import policy_controller
+from dexbev.policy.checkpoint import load_policy
+from dexbev.sim.benchmark import BenchmarkEnv, rollout
+
+
+@dataclass(frozen=True)
+class EvalJob:
+    """One worker's share of an evaluation: ``seeds`` episodes of one robot under one condition (picklable)."""
+
+    checkpoint: str
+    task: str
+    robot: str
+    condition: str
+    seeds: tuple[int, ...]
+    bev: dict = field(hash=False)  # the dataset's BEV frame settings (``frame``, ``roi``, and the raster's keys)
+    image_size: tuple[int, int] | None = None  # the dataset's camera size (default: the benchmark's)
+    replan_steps: int = 8
+    control: dict | None = field(default=None, hash=False)  # ``ChunkTracker`` overrides (``eval.control``)
+    noise_scale: float = 1.0  # the flow's starting-noise scale (sampling temperature)
+    dataset: str = ""  # the dataset whose frame and cameras the job uses, recorded in each row
+
+
+def run_episodes(job: EvalJob, on_episode=None) -> list[dict]:
+    """Run ``job``'s episodes; one result row each. ``on_episode()``, in-process only, is called after each
+    episode, for a progress bar."""
+    torch.set_num_threads(1)
+    model, state = load_policy(job.checkpoint)
+    rows = []
+    with BenchmarkEnv(job.task, job.robot, image_size=job.image_size) as env:
+        controller = policy_controller(
+            model,
+            state["tasks"],
+            job.bev,
+            env,
+            float(state["chunk_spacing"]),
+            job.replan_steps,
+            job.control,
+            state.get("objects", []),
+            state.get("grid"),
+            job.noise_scale,
+        )
+        for seed in job.seeds:
+            start = time.perf_counter()
+            result = rollout(controller, job.task, job.robot, job.condition, int(seed), env=env)
+            rows.append(
+                {
+                    "robot": job.robot,
+                    "task": job.task,
+                    "condition": job.condition,
+                    "seed": int(seed),
+                    "success": bool(result.success),
+                    "steps": int(result.steps),
+                    "seconds": time.perf_counter() - start,
+                    "checkpoint": str(job.checkpoint),
+                    "checkpoint_steps": int(state["steps"]),
+                    "min_tcp_object_m": result.min_tcp_object_m,
+                    "max_object_lift_m": result.max_object_lift_m,
+                }
+            )
+            if on_episode is not None:
+                on_episode()
+    return rows
+
+
+def eval_jobs(exp: DictConfig, checkpoint: str, condition: str, dataset_config=None, bev_for=None) -> list[EvalJob]:
+    """The experiment's episodes under ``condition`` as jobs: per robot, its seeds split over ``eval.workers``."""
+    dataset_config = dataset_config or load_dataset_config
+    ev = exp.eval
+    control = OmegaConf.to_container(ev.control, resolve=True) if ev.get("control") else None
+    workers = max(1, int(ev.get("workers", 1)))
+    seeds = list(range(int(ev.seed), int(ev.seed) + int(ev.episodes)))
+    jobs = []
+    for robot, dataset in ev.robots.items():
+        cfg = dataset_config(dataset)
+        bev = dict(bev_for(dataset)) if bev_for else OmegaConf.to_container(cfg.bev, resolve=True)
+        size = tuple(cfg.source.image_size) if cfg.source.get("image_size") else None
+        job = EvalJob(
+            str(checkpoint),
+            str(ev.task),
+            robot,
+            condition,
+            (),
+            bev,
+            size,
+            int(ev.replan_steps),
+            control,
+            float(ev.get("noise_scale", 1.0)),
+            dataset,
+        )
+        for part in np.array_split(np.array(seeds), min(workers, len(seeds))) if seeds else []:
+            jobs.append(replace(job, seeds=tuple(int(s) for s in part)))
+    return jobs
+
+
+def evaluate(
+    exp: DictConfig, checkpoint: str, condition: str, progress: bool = True, dataset_config=None, bev_for=None
+) -> list[dict]:
+    """Run ``exp.eval.episodes`` seeded episodes per robot under ``condition``; one result row each.
+
+    ``dataset_config(name)`` composes a dataset's config (default: ``load_dataset_config`` on ``conf/``);
+    ``bev_for(name)`` gives its BEV settings (default: the config's ``bev``; the asset passes the aligned
+    store's record, which holds a suggested RoI).
+    """
+    jobs = eval_jobs(exp, checkpoint, condition, dataset_config, bev_for)
+    workers = max(1, int(exp.eval.get("workers", 1)))
+    rows = []
+    bar = tqdm(
+        total=sum(len(j.seeds) for j in jobs), desc=f"eval {exp.name} {condition}", unit="episode", disable=not progress
+    )
+    if workers == 1:
+        for job in jobs:
+            for row in run_episodes(job, on_episode=lambda: bar.update(1)):
+                rows.append({"experiment": str(exp.name), "dataset": job.dataset, **row})
+    else:
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(run_episodes, job): job for job in jobs}
+            for fut in as_completed(futures):
+                for row in fut.result():
+                    rows.append({"experiment": str(exp.name), "dataset": futures[fut].dataset, **row})
+                bar.update(len(fut.result()))
+    bar.close()
+    return sorted(rows, key=lambda r: (r["robot"], r["seed"]))

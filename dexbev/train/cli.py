@@ -1,0 +1,72 @@
+"""``python -m dexbev.train <experiment>``, and the same under ``torchrun`` for the asset's data-parallel runs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+
+from dexbev.config import load_experiment_config
+from dexbev.paths import DatasetPaths, default_storage
+from dexbev.train.loop import train
+
+
+def train_distributed(
+    exp_name: str,
+    overrides: list[str],
+    cache_roots: list[str | Path],
+    out_dir: str | Path,
+    nproc: int,
+    conf: Path | None = None,
+) -> dict:
+    """Run ``train`` under ``torchrun`` with ``nproc`` processes (what the asset does for
+    ``train.nproc_per_node`` > 1)."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        f"--nproc-per-node={int(nproc)}",
+        "-m",
+        "dexbev.train",
+        exp_name,
+        "--out",
+        str(out_dir),
+        "--caches",
+        ",".join(map(str, cache_roots)),
+        *overrides,
+    ]
+    env = {**os.environ, **({"DEXBEV_CONF_DIR": str(conf)} if conf else {})}
+    subprocess.run(cmd, check=True, env=env)
+    result = json.loads((Path(out_dir) / "result.json").read_text())
+    result["losses"] = json.loads((Path(out_dir) / "losses.json").read_text())
+    return result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m dexbev.train", description="Train a policy for an experiment (conf/experiment/<name>.yaml)."
+    )
+    parser.add_argument("experiment")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default <storage>/training/<experiment>)"
+    )
+    parser.add_argument(
+        "--caches", default=None, help="comma-separated BEV cache folders (default: the experiment's datasets)"
+    )
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train.steps=100")
+    args = parser.parse_intermixed_args(sys.argv[1:] if argv is None else argv)
+    exp = load_experiment_config(args.experiment, args.overrides)
+    storage = default_storage()
+    roots = args.caches.split(",") if args.caches else [DatasetPaths(storage, d).cache for d in exp.datasets]
+    result = train(exp, roots, args.out or storage / "training" / exp.name)
+    if int(os.environ.get("RANK", 0)) == 0:
+        print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=2))
+    if torch.distributed.is_initialized():
+        torch.distributed.destroy_process_group()
+    return 0

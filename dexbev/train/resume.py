@@ -1,0 +1,103 @@
+"""What makes a training run the same run: its resume key, the resume state written every
+``train.checkpoint_every`` steps, a finished run found again, and the checkpoint a fine-tuning run starts from."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from dexbev.config import config_hash
+from dexbev.io import atomic_path, file_sha256
+from dexbev.paths import project_path
+from dexbev.policy import PolicyConfig
+
+#: Training settings that change how a run executes, not what it computes (left out of the resume key).
+EXECUTION_KEYS = ("workers", "nproc_per_node", "checkpoint_every", "max_minutes", "log_images_every")
+
+
+def initial_checkpoint(exp: DictConfig, policy_cfg: PolicyConfig) -> dict | None:
+    """The checkpoint named by ``train.init_checkpoint`` (relative paths from the project root), checked against
+    the policy this experiment would build; None when training starts from scratch."""
+    name = exp.train.get("init_checkpoint")
+    if not name:
+        return None
+    path = project_path(name)
+    if not path.is_file():
+        raise FileNotFoundError(f"train.init_checkpoint: {path} does not exist")
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if "policy" not in state or "state_dict" not in state:
+        raise ValueError(f"train.init_checkpoint: {path} is not a checkpoint written by dexbev.train")
+    old = state["policy"]
+    for knob in ("encoder", "chunk_steps", "object_dim", "state_dim", "frame"):
+        if old[knob] != getattr(policy_cfg, knob):
+            raise ValueError(
+                f"train.init_checkpoint: {path} has model.{knob} = {old[knob]!r}, this experiment's policy "
+                f"{getattr(policy_cfg, knob)!r}"
+            )
+    if list(old["tasks"]) != list(policy_cfg.tasks):
+        raise ValueError(
+            f"train.init_checkpoint: {path} knows the tasks {old['tasks']}, the caches hold {list(policy_cfg.tasks)}"
+        )
+    state.update(path=str(name), sha256=file_sha256(path))
+    return state
+
+
+def finished_run(out: Path, key: str) -> dict | None:
+    """The result of a finished run in ``out`` whose checkpoint has ``key``, else None."""
+    checkpoint, result = out / "checkpoint.pt", out / "result.json"
+    if not (checkpoint.exists() and result.exists() and (out / "losses.json").exists()):
+        return None
+    if torch.load(checkpoint, map_location="cpu", weights_only=True).get("key") != key:
+        return None
+    done = json.loads(result.read_text())
+    done.update(losses=json.loads((out / "losses.json").read_text()), reused=True)
+    return done
+
+
+def resume_key(exp: DictConfig, indexes: list[dict]) -> str:
+    """What a resume state must match: the model, the training settings that change the result, the caches."""
+    train_cfg = {k: v for k, v in OmegaConf.to_container(exp.train, resolve=True).items() if k not in EXECUTION_KEYS}
+    if train_cfg.get("init_checkpoint"):  # the starting weights by content, not by name
+        init = project_path(train_cfg["init_checkpoint"])
+        train_cfg["init_checkpoint"] = file_sha256(init) if init.is_file() else str(init)
+    return config_hash(
+        {
+            "model": OmegaConf.to_container(exp.model, resolve=True),
+            "train": train_cfg,
+            "caches": [idx["config_hash"] for idx in indexes],
+        }
+    )
+
+
+def save_resume(
+    path: Path, key: str, model, ema, optimiser, losses: list[float], aug_generator: torch.Generator, total_steps: int
+) -> None:
+    with atomic_path(path) as tmp:
+        torch.save(
+            {
+                "key": key,
+                "total_steps": int(total_steps),
+                "model": model.state_dict(),
+                "ema": ema.state_dict(),
+                "optimiser": optimiser.state_dict(),
+                "losses": torch.tensor(losses, dtype=torch.float64),
+                "rng": torch.get_rng_state(),
+                "aug_rng": aug_generator.get_state(),
+            },
+            tmp,
+        )
+
+
+def load_resume(path: Path, key: str) -> dict | None:
+    """The saved state when ``path`` exists and belongs to this run (same ``resume_key``), else None."""
+    if not path.exists():
+        return None
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if state.get("key") != key:
+        print(f"{path}: written by a run with other settings or data; training from scratch")
+        return None
+    state["losses"] = state["losses"].tolist()
+    return state

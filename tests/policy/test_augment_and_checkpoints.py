@@ -1,0 +1,263 @@
+"""Training-time augmentation against closed forms, the pretrained-backbone file, soft prompts, and a
+training run that crashes and resumes from its resume state."""
+
+import numpy as np
+import pytest
+import torch
+
+from dexbev.policy import FlowPolicy, PolicyConfig
+from dexbev.policy.augment import augment_batch
+from dexbev.policy.checkpoint import load_policy
+from dexbev.policy.transforms import change_frame, invert
+
+
+def _scene(n=6, R=16, cell=0.05):
+    """BEV images with one occupied cell each, an arm whose TCP sits on that cell's centre, a base pose,
+    a camera vertex map and camera pose."""
+    g = torch.Generator().manual_seed(3)
+    rows, cols = torch.randint(4, R - 4, (n,), generator=g), torch.randint(4, R - 4, (n,), generator=g)
+    rgb = torch.zeros(n, R, R, 3, dtype=torch.uint8)
+    height = torch.full((n, R, R), float("nan"))
+    proprio = torch.zeros(n, 20)
+    for i in range(n):
+        rgb[i, rows[i], cols[i]] = 200
+        height[i, rows[i], cols[i]] = 0.1
+        proprio[i, 0] = -R * cell / 2 + (cols[i] + 0.5) * cell  # the cell centre: x right, y up
+        proprio[i, 1] = R * cell / 2 - (rows[i] + 0.5) * cell
+        proprio[i, 2:9] = torch.tensor([0.3, 1, 0, 0, 0, 1, 0])
+    actions = proprio[:, None].repeat(1, 4, 1) + 0.01
+    actions[..., 10:] = 0
+    T_bev_base = torch.eye(4).repeat(n, 1, 1)
+    T_bev_base[:, :3, 3] = torch.tensor([-0.5, 0.1, 0.0])
+    vertex = torch.rand(n, 8, 8, 3, generator=g)
+    vertex[:, 0, 0] = float("nan")
+    return (
+        {
+            "bev_rgb": rgb,
+            "bev_height": height,
+            "proprio": proprio,
+            "actions": actions,
+            "arm_mask": torch.tensor([[True, False]] * n),
+            "T_bev_base": T_bev_base,
+            "object_state": torch.cat([proprio[:, :3], torch.zeros(n, 6)], -1),
+            "front.rgb": torch.randint(0, 255, (n, 8, 8, 3), dtype=torch.uint8, generator=g),
+            "front.vertex": vertex.half(),
+            "front.K": torch.tensor([[10.0, 0, 3.5], [0, 10.0, 3.5], [0, 0, 1]]).repeat(n, 1, 1),
+            "front.T_bev_cam": torch.eye(4).repeat(n, 1, 1),
+        },
+        rows,
+        cols,
+    )
+
+
+def test_a_bev_shift_moves_the_image_and_every_metric_quantity_by_the_same_cells():
+    cell, R = 0.05, 16
+    batch, rows, cols = _scene(R=R, cell=cell)
+    out = augment_batch(batch, {"bev_shift_m": 0.1}, cell, torch.Generator().manual_seed(0))
+    moved = 0
+    for i in range(len(rows)):
+        (r,), (c,) = np.nonzero(out["bev_rgb"][i, :, :, 0].numpy())
+        dx, dy = (c - cols[i].item()) * cell, -(r - rows[i].item()) * cell
+        moved += (dx, dy) != (0, 0)
+        assert abs(dx) <= 0.1 + 1e-9 and abs(dy) <= 0.1 + 1e-9
+        assert out["bev_height"][i, r, c] == pytest.approx(0.1)
+        assert int(torch.isnan(out["bev_height"][i]).sum()) == R * R - 1  # cells shifted in are empty
+        # The TCP still sits on its cell's centre: proprio, actions, base, objects and camera moved alike.
+        assert out["proprio"][i, 0].item() == pytest.approx(-R * cell / 2 + (c + 0.5) * cell, abs=1e-6)
+        assert out["proprio"][i, 1].item() == pytest.approx(R * cell / 2 - (r + 0.5) * cell, abs=1e-6)
+        d = torch.tensor([dx, dy, 0.0], dtype=torch.float32)
+        torch.testing.assert_close(out["actions"][i, :, :3], batch["actions"][i, :, :3] + d)
+        torch.testing.assert_close(out["T_bev_base"][i, :3, 3], batch["T_bev_base"][i, :3, 3] + d)
+        torch.testing.assert_close(out["object_state"][i, :3], batch["object_state"][i, :3] + d)
+        torch.testing.assert_close(out["front.T_bev_cam"][i, :3, 3], d)
+        torch.testing.assert_close(
+            out["front.vertex"][i, 1, 1].float(), batch["front.vertex"][i, 1, 1].float() + d, atol=2e-3, rtol=0
+        )
+    assert moved >= 3
+    assert torch.isnan(out["front.vertex"][:, 0, 0]).all()
+    assert (out["actions"][..., 10:] == 0).all() and (out["proprio"][:, 10:] == 0).all()  # the empty slot stays empty
+    # In each robot's base frame (the 2D ablation's), the arm's state is unchanged.
+    torch.testing.assert_close(
+        change_frame(out["proprio"], invert(out["T_bev_base"]))[:, :10],
+        change_frame(batch["proprio"], invert(batch["T_bev_base"]))[:, :10],
+        atol=1e-5,
+        rtol=0,
+    )
+
+
+def test_a_view_shift_keeps_the_vertex_map_and_principal_point_with_the_pixels():
+    batch, _, _ = _scene()
+    out = augment_batch(batch, {"view_shift_px": 2}, 0.05, torch.Generator().manual_seed(1))
+    for i in range(batch["proprio"].shape[0]):
+        du = out["front.K"][i, 0, 2].item() - 3.5
+        dv = out["front.K"][i, 1, 2].item() - 3.5
+        assert abs(du) <= 2 and abs(dv) <= 2 and du == int(du) and dv == int(dv)
+        du, dv = int(du), int(dv)
+        # the pixel at (4, 4) came from (4 - dv, 4 - du), with its vertex
+        assert torch.equal(out["front.rgb"][i, 4, 4], batch["front.rgb"][i, 4 - dv, 4 - du])
+        assert torch.equal(out["front.vertex"][i, 4, 4], batch["front.vertex"][i, 4 - dv, 4 - du])
+    assert torch.equal(out["proprio"], batch["proprio"])  # a view shift moves nothing metric
+
+
+def test_hole_filling_is_a_max_filter_into_empty_cells_only():
+    from scipy.ndimage import maximum_filter
+
+    from dexbev.geometry import BevGrid, render_bev
+
+    rng = np.random.default_rng(0)
+    points = np.c_[rng.uniform(-0.5, 0.5, (300, 2)), rng.uniform(0, 0.3, 300)]
+    colors = rng.integers(0, 255, (300, 3), dtype=np.uint8)
+    sparse = render_bev(points, colors, BevGrid(1.0, 64, -0.05, 0.5, fill=0))
+    filled = render_bev(points, colors, BevGrid(1.0, 64, -0.05, 0.5, fill=2))
+    occupied = sparse.occupancy
+    np.testing.assert_array_equal(filled.height[occupied], sparse.height[occupied])  # seen cells keep their point
+    reference = maximum_filter(np.nan_to_num(sparse.height, nan=-np.inf), size=5, mode="constant", cval=-np.inf)
+    reference = np.where(occupied, sparse.height, np.where(np.isinf(reference), np.nan, reference))
+    np.testing.assert_allclose(filled.height, reference, equal_nan=True)
+    assert filled.occupancy.sum() > 2 * occupied.sum()
+    with pytest.raises(ValueError, match="fill"):
+        BevGrid(fill=-1)
+
+
+def test_a_pretrained_resnet_loads_from_a_local_file_and_nothing_else(tmp_path):
+    import torchvision
+
+    torch.manual_seed(0)
+    source = torchvision.models.resnet18(weights=None)
+    path = tmp_path / "resnet18.pt"
+    torch.save(source.state_dict(), path)
+    cfg = dict(
+        encoder="dexbev",
+        cameras=("front",),
+        depth_cameras=("front",),
+        bev=False,
+        view_size=(32, 32),
+        patch=16,
+        width=32,
+        chunk_steps=4,
+        backbone="resnet18",
+    )
+    model = FlowPolicy(PolicyConfig(**cfg, backbone_weights=str(path)))
+    torch.testing.assert_close(model.encoder.backbone[4][0].conv1.weight, source.layer1[0].conv1.weight)
+    torch.testing.assert_close(model.encoder.backbone[6][1].conv2.weight, source.layer3[1].conv2.weight)
+    fresh = FlowPolicy(PolicyConfig(**cfg))
+    assert not torch.equal(fresh.encoder.backbone[0].weight, source.conv1.weight)
+    g = torch.Generator().manual_seed(0)
+    obs = {
+        "proprio": torch.rand(2, 20),
+        "task_id": torch.zeros(2, dtype=torch.int32),
+        "front.rgb": torch.randint(0, 255, (2, 32, 32, 3), dtype=torch.uint8, generator=g),
+        "front.vertex": torch.rand(2, 32, 32, 3, generator=g),
+    }
+    assert model.sample(obs).shape == (2, 4, 20)
+    with pytest.raises(FileNotFoundError, match="nothing is downloaded"):
+        FlowPolicy(PolicyConfig(**cfg, backbone_weights=str(tmp_path / "missing.pt")))
+    torch.save({"weight": torch.zeros(3)}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="not a ResNet-18"):
+        FlowPolicy(PolicyConfig(**cfg, backbone_weights=str(tmp_path / "other.pt")))
+
+
+def test_soft_prompts_are_chosen_by_the_embodiment():
+    cfg = PolicyConfig(
+        encoder="dexbev",
+        bev=True,
+        views=False,
+        chunk_steps=4,
+        width=32,
+        bev_patch=8,
+        channels=(8, 16),
+        soft_prompts=2,
+        embodiments=("panda", "ur5e"),
+    )
+    model = FlowPolicy(cfg).eval()
+    assert "embodiment_id" in model.inputs
+    R = 32
+    obs = {
+        "proprio": torch.zeros(1, 20),
+        "task_id": torch.zeros(1, dtype=torch.int32),
+        "bev_rgb": torch.zeros(1, R, R, 3, dtype=torch.uint8),
+        "bev_vertex": torch.zeros(1, R, R, 3),
+    }
+    a = model.encoder({**obs, "embodiment_id": torch.tensor([0])})
+    b = model.encoder({**obs, "embodiment_id": torch.tensor([1])})
+    assert not torch.allclose(a, b)
+    assert "embodiment_id" not in FlowPolicy(PolicyConfig(encoder="dexbev", bev=True, views=False, bev_patch=8)).inputs
+
+
+def test_a_crashed_training_run_resumes_from_its_resume_state(sim_storage, tmp_path, monkeypatch):
+    import dexbev.train as train_module
+    import dexbev.train.loop as train_loop
+    from dexbev.config import load_experiment_config
+
+    storage, _ = sim_storage
+    cache = [storage / "cache" / "sim_lift_panda"]
+    exp = load_experiment_config(
+        "ladder_state", ["train.steps=12", "train.batch_size=8", "train.warmup_steps=2", "+train.checkpoint_every=5"]
+    )
+    whole = train_module.train(exp, cache, tmp_path / "whole", progress=False)
+
+    real_save = train_loop.save_resume
+
+    def save_then_crash(*args, **kwargs):
+        real_save(*args, **kwargs)
+        if len(args[5]) == 10:
+            raise KeyboardInterrupt("killed after the second resume state")
+
+    monkeypatch.setattr(train_loop, "save_resume", save_then_crash)
+    with pytest.raises(KeyboardInterrupt):
+        train_module.train(exp, cache, tmp_path / "crashed", progress=False)
+    assert (tmp_path / "crashed" / "resume.pt").exists() and not (tmp_path / "crashed" / "checkpoint.pt").exists()
+    monkeypatch.setattr(train_loop, "save_resume", real_save)
+    resumed = train_module.train(exp, cache, tmp_path / "crashed", progress=False)
+    assert resumed["resumed_from"] == 10 and resumed["steps"] == 12 and len(resumed["losses"]) == 12
+    assert resumed["losses"][:10] == pytest.approx(whole["losses"][:10], rel=1e-6)  # the same first 10 steps
+    assert not (tmp_path / "crashed" / "resume.pt").exists()  # finished runs leave no resume state
+    again = train_module.train(exp, cache, tmp_path / "crashed", progress=False)  # finished: not trained again
+    assert again["reused"] and again["losses"] == pytest.approx(resumed["losses"])
+    _, state = load_policy(resumed["checkpoint"])
+    assert state["steps"] == 12 and state["grid"]["resolution"] > 0
+    # Other settings: the resume state is not used.
+    other = load_experiment_config("ladder_state", ["train.steps=12", "train.batch_size=8", "train.lr=1e-4"])
+    assert train_module.load_resume(tmp_path / "whole" / "missing.pt", "x") is None
+    assert train_module.resume_key(other, [{"config_hash": "a"}]) != train_module.resume_key(
+        exp, [{"config_hash": "a"}]
+    )
+
+
+def test_fine_tuning_starts_from_a_checkpoint_and_names_it(sim_storage, tmp_path):
+    import hashlib
+
+    from dexbev.config import load_experiment_config
+    from dexbev.policy.checkpoint import load_policy
+    from dexbev.train import train
+
+    storage, _ = sim_storage
+    cache = [storage / "cache" / "sim_lift_panda"]
+    base = train(
+        load_experiment_config("ladder_state", ["train.steps=4", "train.batch_size=8", "train.warmup_steps=1"]),
+        cache,
+        tmp_path / "base",
+        progress=False,
+    )
+    _, base_state = load_policy(base["checkpoint"])
+    exp = load_experiment_config(
+        "ladder_state",
+        [
+            "train.steps=2",
+            "train.batch_size=8",
+            "train.warmup_steps=1",
+            f"+train.init_checkpoint={base['checkpoint']}",
+            "train.lr=0",
+        ],
+    )
+    tuned = train(exp, cache, tmp_path / "tuned", progress=False)
+    _, state = load_policy(tuned["checkpoint"])
+    assert state["init"]["sha256"] == hashlib.sha256(open(base["checkpoint"], "rb").read()).hexdigest()
+    assert state["policy"]["action_mean"] == base_state["policy"]["action_mean"]  # its normalisation is kept
+    for name, weight in base_state["state_dict"].items():  # lr 0: the weights are the starting ones
+        torch.testing.assert_close(state["state_dict"][name], weight)
+    wrong = load_experiment_config(
+        "demo", ["model=small", f"train.init_checkpoint={base['checkpoint']}", "train.steps=1"]
+    )
+    with pytest.raises(ValueError, match="model.encoder"):
+        train(wrong, cache, tmp_path / "wrong", progress=False)
