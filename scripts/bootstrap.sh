@@ -58,13 +58,16 @@ fi
 # .venv is a small venv of this checkout: the cached dependencies on its path (a .pth file), the
 # console scripts pointed at its own interpreter, and `dexbev` installed editable from here.
 venv="$root/.venv"
+own=1
 if [ -e .venv ] && [ ! -L .venv ] && [ ! -f .venv/.dexbev-deps ]; then
   echo "bootstrap: .venv exists and was not made by bootstrap; using it as it is" >&2
-  exit 0
+  own=0
 fi
-[ -L .venv ] && rm .venv  # the old layout: a symlink to the shared environment
-if [ "$(cat .venv/.dexbev-deps 2>/dev/null)" != "$deps" ]; then
+if [ -L .venv ]; then rm .venv; fi  # the old layout: a symlink to the shared environment
+if [ "$own" = 1 ] && [ "$(cat .venv/.dexbev-deps 2>/dev/null)" != "$deps" ]; then
   rm -rf .venv
+  # The marker says "ours, unfinished" until the end, so an interrupted build is redone, not kept.
+  mkdir .venv && echo building > .venv/.dexbev-deps
   "$python_bin" -m venv --without-pip .venv
   site_packages="$venv/lib/python3.11/site-packages"
   echo "import site; site.addsitedir('$deps/lib/python3.11/site-packages')" > "$site_packages/_dexbev_deps.pth"

@@ -1,6 +1,8 @@
 """The locked environment: pinned packages present, pip check clean, the antlr4 trap closed."""
 
 import importlib.metadata as md
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -78,8 +80,6 @@ def _shared_dependencies() -> Path | None:
 
 def _bare_checkout(dst: Path) -> Path:
     """What `scripts/bootstrap.sh` needs of a checkout: the script, the lock, the package and its metadata."""
-    import shutil
-
     (dst / "scripts").mkdir(parents=True)
     shutil.copy2(ROOT / "scripts" / "bootstrap.sh", dst / "scripts" / "bootstrap.sh")
     for name in ("requirements.lock", "pyproject.toml", "README.md"):
@@ -90,8 +90,6 @@ def _bare_checkout(dst: Path) -> Path:
 
 @pytest.mark.skipif(_shared_dependencies() is None, reason="this checkout's .venv was not made by scripts/bootstrap.sh")
 def test_two_checkouts_each_import_their_own_code(tmp_path):
-    import os
-
     deps = _shared_dependencies()
     env = {**os.environ, "DEXBEV_VENV_CACHE": str(deps.parent)}
     clones = [_bare_checkout(tmp_path / name) for name in ("first", "second")]
@@ -116,6 +114,17 @@ def test_two_checkouts_each_import_their_own_code(tmp_path):
         # its console scripts run its own interpreter, which reads the shared dependencies
         assert (clone / ".venv" / "bin" / "pytest").read_text().startswith(f"#!{clone / '.venv' / 'bin' / 'python'}")
         assert (clone / ".venv" / ".dexbev-deps").read_text().strip() == str(deps)
+    # A checkout of the old layout (.venv a symlink to the shared environment) gets its own, and an
+    # interrupted build (its marker says so) is built again; the shared environment is left as it was.
+    shutil.rmtree(clones[0] / ".venv")
+    (clones[0] / ".venv").symlink_to(deps)
+    bootstrap(clones[0])
+    (clones[1] / ".venv" / ".dexbev-deps").write_text("building\n")
+    bootstrap(clones[1])
+    for clone in clones:
+        assert not (clone / ".venv").is_symlink() and imported(clone) == clone.resolve() / "dexbev" / "__init__.py"
+        assert (clone / ".venv" / ".dexbev-deps").read_text().strip() == str(deps)
+    assert (deps / ".dexbev-complete").is_file()
     # The shared environment holds the dependencies only, no checkout's editable install.
     assert not list(deps.glob("lib/python3.11/site-packages/dexbev-*.dist-info"))
     assert not list(deps.glob("lib/python3.11/site-packages/__editable__*dexbev*"))
