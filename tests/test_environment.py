@@ -39,6 +39,8 @@ def locked_versions() -> dict[str, str]:
         "h5py",
         "numba",
         "antlr4-python3-runtime",
+        "ruff",
+        "import-linter",
     ],
 )
 def test_design_card_packages_are_installed_at_the_locked_version(package):

@@ -10,7 +10,7 @@ there from the action, with all of robosuite's scaling and bookkeeping. The othe
 same OSC law (robosuite's own ``opspace_matrices``, ``nullspace_torques`` and ``orientation_error``, on the
 same state, in the same order of operations) straight from ``mjData``. The gripper's command is constant
 within a control step (robosuite's ``GRIP`` maps the action to a fixed actuator target), so it is left as
-robosuite wrote it. ``tests/test_osc_stepper.py`` checks the states against robosuite's own ``env.step``.
+robosuite wrote it. ``tests/sim/test_osc_stepper.py`` checks the states against robosuite's own ``env.step``.
 
 Only what it reproduces is accepted: ``OscStepper.unsupported(env)`` names the first thing it does not
 (another controller, an interpolator, variable impedance, a moving base, full physics), and

@@ -1,13 +1,10 @@
 """The policy's parts against closed forms, and the privileged-state policy end to end on the session's sim cache."""
 
-import math
-
 import numpy as np
 import pytest
 import torch
 
 from dexbev.policy import FlowPolicy, PolicyConfig
-from dexbev.train import learning_rate
 
 
 def _batch(n=8, R=32, M=4, objects=0):
@@ -53,13 +50,6 @@ def test_sampling_starts_from_noise_scaled_by_noise_scale():
     for scale in (1.0, 0.5, 0.0):
         got = expert.sample(c, torch.Generator().manual_seed(3), noise_scale=scale)
         torch.testing.assert_close(got, scale * noise)
-
-
-def test_warmup_then_cosine():
-    assert learning_rate(0, 100, 1.0, 10) == pytest.approx(0.1)
-    assert learning_rate(9, 100, 1.0, 10) == pytest.approx(1.0)
-    assert learning_rate(55, 100, 1.0, 10) == pytest.approx(0.5 * (1 + math.cos(math.pi * 0.5)))
-    assert learning_rate(100, 100, 1.0, 10) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_the_state_encoder_needs_object_state():

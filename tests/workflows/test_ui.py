@@ -80,10 +80,14 @@ def test_dagster_dev_serves_the_asset_graph(tmp_path):
             f"http://127.0.0.1:{port}/locations/dexbev/asset-groups/data", data, screenshot=tmp_path / "data.png"
         )
         assert all(name in text for name in data), text[:2000]
-        # The catalog lists the per-experiment keys by their prefixes.
-        catalog = ["training_run", "sim_evaluation", "real_robot_results", "results_db"]
+        catalog = ["real_robot_results", "results_db"]
         text = page_text(f"http://127.0.0.1:{port}/assets", catalog)
         assert all(name in text for name in catalog), text[:2000]
+        # The per-experiment keys, under their prefixes (the flat catalog is a virtualised list, which
+        # renders only its first rows: with every experiment in conf/, training_run/* is not among them).
+        for prefix in ("training_run", "sim_evaluation"):
+            text = page_text(f"http://127.0.0.1:{port}/assets/{prefix}", [prefix, "demo", "ladder_state"])
+            assert all(name in text for name in (prefix, "demo", "ladder_state")), text[:2000]
     finally:
         _stop(proc)
     assert proc.poll() is not None and not _group_alive(proc.pid)

@@ -1,0 +1,87 @@
+"""Training runs: the learning-rate schedule in closed form, a run that crashes and resumes from its
+resume state with the same losses, and fine-tuning from a checkpoint that the new one names."""
+
+import hashlib
+import math
+
+import pytest
+import torch
+
+import dexbev.train.loop as train_loop
+from dexbev.config import load_experiment_config
+from dexbev.policy.checkpoint import load_policy
+from dexbev.train import learning_rate, load_resume, resume_key, train
+
+
+def test_warmup_then_cosine():
+    assert learning_rate(0, 100, 1.0, 10) == pytest.approx(0.1)
+    assert learning_rate(9, 100, 1.0, 10) == pytest.approx(1.0)
+    assert learning_rate(55, 100, 1.0, 10) == pytest.approx(0.5 * (1 + math.cos(math.pi * 0.5)))
+    assert learning_rate(100, 100, 1.0, 10) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_crashed_training_run_resumes_from_its_resume_state(sim_storage, tmp_path, monkeypatch):
+    storage, _ = sim_storage
+    cache = [storage / "cache" / "sim_lift_panda"]
+    exp = load_experiment_config(
+        "ladder_state", ["train.steps=12", "train.batch_size=8", "train.warmup_steps=2", "+train.checkpoint_every=5"]
+    )
+    whole = train(exp, cache, tmp_path / "whole", progress=False)
+
+    real_save = train_loop.save_resume
+
+    def save_then_crash(*args, **kwargs):
+        real_save(*args, **kwargs)
+        if len(args[5]) == 10:
+            raise KeyboardInterrupt("killed after the second resume state")
+
+    monkeypatch.setattr(train_loop, "save_resume", save_then_crash)
+    with pytest.raises(KeyboardInterrupt):
+        train(exp, cache, tmp_path / "crashed", progress=False)
+    assert (tmp_path / "crashed" / "resume.pt").exists() and not (tmp_path / "crashed" / "checkpoint.pt").exists()
+    monkeypatch.setattr(train_loop, "save_resume", real_save)
+    resumed = train(exp, cache, tmp_path / "crashed", progress=False)
+    assert resumed["resumed_from"] == 10 and resumed["steps"] == 12 and len(resumed["losses"]) == 12
+    assert resumed["losses"][:10] == pytest.approx(whole["losses"][:10], rel=1e-6)  # the same first 10 steps
+    assert not (tmp_path / "crashed" / "resume.pt").exists()  # finished runs leave no resume state
+    again = train(exp, cache, tmp_path / "crashed", progress=False)  # finished: not trained again
+    assert again["reused"] and again["losses"] == pytest.approx(resumed["losses"])
+    _, state = load_policy(resumed["checkpoint"])
+    assert state["steps"] == 12 and state["grid"]["resolution"] > 0
+    # Other settings: the resume state is not used.
+    other = load_experiment_config("ladder_state", ["train.steps=12", "train.batch_size=8", "train.lr=1e-4"])
+    assert load_resume(tmp_path / "whole" / "missing.pt", "x") is None
+    assert resume_key(other, [{"config_hash": "a"}]) != resume_key(exp, [{"config_hash": "a"}])
+
+
+def test_fine_tuning_starts_from_a_checkpoint_and_names_it(sim_storage, tmp_path):
+    storage, _ = sim_storage
+    cache = [storage / "cache" / "sim_lift_panda"]
+    base = train(
+        load_experiment_config("ladder_state", ["train.steps=4", "train.batch_size=8", "train.warmup_steps=1"]),
+        cache,
+        tmp_path / "base",
+        progress=False,
+    )
+    _, base_state = load_policy(base["checkpoint"])
+    exp = load_experiment_config(
+        "ladder_state",
+        [
+            "train.steps=2",
+            "train.batch_size=8",
+            "train.warmup_steps=1",
+            f"+train.init_checkpoint={base['checkpoint']}",
+            "train.lr=0",
+        ],
+    )
+    tuned = train(exp, cache, tmp_path / "tuned", progress=False)
+    _, state = load_policy(tuned["checkpoint"])
+    assert state["init"]["sha256"] == hashlib.sha256(open(base["checkpoint"], "rb").read()).hexdigest()
+    assert state["policy"]["action_mean"] == base_state["policy"]["action_mean"]  # its normalisation is kept
+    for name, weight in base_state["state_dict"].items():  # lr 0: the weights are the starting ones
+        torch.testing.assert_close(state["state_dict"][name], weight)
+    wrong = load_experiment_config(
+        "demo", ["model=small", f"train.init_checkpoint={base['checkpoint']}", "train.steps=1"]
+    )
+    with pytest.raises(ValueError, match="model.encoder"):
+        train(wrong, cache, tmp_path / "wrong", progress=False)
