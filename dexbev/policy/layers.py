@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
-import torchvision
 from torch import nn
 
 
@@ -60,6 +59,8 @@ def image_backbone(channels: tuple[int, ...], patch: int, strided: bool = False)
 def resnet18_backbone(stride: int, weights: str | None) -> tuple[nn.Sequential, int]:
     """torchvision's ResNet-18 up to the stage of the given stride (8: layer2, 16: layer3), its weights from the
     local file ``weights`` (a ``state_dict``, loaded with ``weights_only=True``) when given; and its channels."""
+    import torchvision  # lazy: only this backbone needs it, and it adds a second to every import
+
     net = torchvision.models.resnet18(weights=None)
     if weights:
         path = Path(weights).expanduser()
