@@ -27,8 +27,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMB
 def pin_one_core() -> int:
     """Run this process on the first core it may use (so a measurement is not spread across cores);
     returns that core."""
-    if "numpy" in sys.modules and os.environ.get("OMP_NUM_THREADS") != "1":
-        raise RuntimeError("import _common before numpy: the thread counts are read when numpy loads")
     core = sorted(os.sched_getaffinity(0))[0] if hasattr(os, "sched_getaffinity") else 0
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {core})

@@ -10,11 +10,12 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.names import check_name
+from dexbev.paths import project_root
 
 
 def conf_dir() -> Path:
     """``$DEXBEV_CONF_DIR``, or ``conf/`` at the repository root."""
-    path = Path(os.environ.get("DEXBEV_CONF_DIR", Path(__file__).resolve().parents[1] / "conf"))
+    path = Path(os.environ.get("DEXBEV_CONF_DIR", project_root() / "conf"))
     if not path.is_dir():
         raise FileNotFoundError(f"config directory {path} does not exist (set DEXBEV_CONF_DIR)")
     return path
