@@ -10,7 +10,7 @@ from assets.resources import Hydra, Storage
 from dexbev.results import write_rows
 
 
-@data_stage(aligned_episodes, kinds={"numpy"}, code_version="2")  # 2: T_bev_base, object_state
+@data_stage(aligned_episodes, kinds={"numpy"}, code_version="3")  # 2: T_bev_base, object_state; 3: the robot layer
 def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
     """Training-ready, memory-mapped samples: BEV image + height, camera views, proprio, action chunks."""
     from dexbev.data.cache import build_cache
@@ -22,8 +22,7 @@ def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage)
     cfg = hydra.dataset(name)
     index = build_cache(cfg, EpisodeStore(paths.aligned), paths.cache)
     shard = paths.cache / index["shards"][0]["dir"]
-    rgb = np.load(shard / "bev_rgb.npy", mmap_mode="r")[0]
-    preview = save_png(paths.inspect / "bev_sample.png", np.concatenate([rgb, _height_picture(shard, cfg)], axis=1))
+    preview = save_png(paths.inspect / "bev_sample.png", np.concatenate(_preview(shard, cfg), axis=1))
     write_rows(
         storage.results,
         "datasets",
@@ -45,20 +44,26 @@ def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage)
             "samples": index["samples"],
             "episodes": len(index["shards"]),
             "tasks": dg.MetadataValue.json(index["tasks"]),
-            "bev_preview": png_markdown(preview, "BEV image and height of the first sample"),
+            "bev_preview": png_markdown(
+                preview, "the first sample's BEV (unobserved purple, the robot layer orange) and its height"
+            ),
+            "observed_coverage": float(index["observed"]["mean"]),
+            "robot_layer": bool(index["grid"].get("robot_layer", False)),
             "path": dg.MetadataValue.path(str(paths.cache)),
         },
     )
 
 
-def _height_picture(shard, cfg) -> np.ndarray:
-    """The first sample's BEV height map, colour-mapped, beside its BEV image."""
+def _preview(shard, cfg) -> list[np.ndarray]:
+    """The first sample's BEV (unobserved cells and the robot layer marked) and its colour-mapped height map."""
     from dexbev.geometry import BevGrid, BevImage
-    from dexbev.geometry.viz import height_image
+    from dexbev.geometry.viz import bev_picture, height_image
 
     h = np.load(shard / "bev_height.npy", mmap_mode="r")[0].astype(np.float32)
-    grid = BevGrid.from_config(cfg.bev)
-    return height_image(BevImage(np.zeros(h.shape + (3,), np.uint8), h, grid))
+    bev = BevImage(np.array(np.load(shard / "bev_rgb.npy", mmap_mode="r")[0]), h, BevGrid.from_config(cfg.bev))
+    robot = shard / "bev_robot.npy"
+    top = np.load(robot, mmap_mode="r")[0, ..., 0].astype(np.float32) if robot.exists() else None
+    return [(bev_picture(bev, top) * 255).astype(np.uint8), height_image(bev)]
 
 
 @dg.asset_check(asset=bev_cache, partitions_def=dataset_partitions, description="one sample per aligned frame")
@@ -88,3 +93,24 @@ def actions_finite(context: dg.AssetCheckExecutionContext, storage: Storage) -> 
             if not np.isfinite(a).all():
                 bad.append(f"episode {shard['episode_index']}: {field}")
     return dg.AssetCheckResult(passed=not bad, metadata={"bad": dg.MetadataValue.json(bad)})
+
+
+@dg.asset_check(
+    asset=bev_cache,
+    partitions_def=dataset_partitions,
+    description="every sample saw part of the BEV (observed coverage)",
+)
+def bev_observed(context: dg.AssetCheckExecutionContext, storage: Storage) -> dg.AssetCheckResult:
+    """A sample no camera saw anything of is a broken calibration or depth; the coverage is reported either way."""
+    from dexbev.data.cache import load_cache_index
+
+    index = load_cache_index(storage.dataset(context.partition_key).cache)
+    blind = [s["episode_index"] for s in index["shards"] if s["samples"] and s["observed_min"] <= 0.0]
+    return dg.AssetCheckResult(
+        passed=not blind,
+        metadata={
+            "observed_mean": float(index["observed"]["mean"]),
+            "observed_min": float(index["observed"]["min"]),
+            "episodes_with_a_blind_sample": dg.MetadataValue.json(blind),
+        },
+    )

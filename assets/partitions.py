@@ -7,5 +7,5 @@ from dexbev.sim.perturbation import CONDITIONS
 
 #: Keys are the file names in conf/dataset/ (validated slugs: no `/`, `..`, `,` or `|`).
 dataset_partitions = dg.DynamicPartitionsDefinition(name="dataset")
-#: The benchmark's four conditions (official, camera, layout, camera+layout).
+#: The benchmark's conditions (dexbev.sim.perturbation.CONDITIONS): the paper's four, then the wrist mount's.
 condition_partitions = dg.StaticPartitionsDefinition(list(CONDITIONS))

@@ -129,7 +129,9 @@ def format_table(columns: list[str], rows: list[tuple]) -> str:
 
 
 def success_grid(
-    db_file: str | Path, like: str = "%", conditions=("official", "camera", "layout", "camera+layout")
+    db_file: str | Path,
+    like: str = "%",
+    conditions=("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount"),
 ) -> str:
     """The markdown table of ``sim_success``: one row per experiment x robot (experiments matching the SQL
     pattern ``like``), one column per condition, each cell "k/n = p% [lo, hi]" (Wilson 95%), "–" if not run."""

@@ -27,11 +27,14 @@ from dexbev.names import check_name
 
 @dataclass(frozen=True)
 class GripperSpec:
-    """The joint that drives a gripper, and its values fully open and fully closed."""
+    """The joint that drives a gripper, its values fully open and fully closed, and the joints of its linkage
+    that follow it (``coupled``: joint -> (ratio, offset), ``q = ratio * q_driver + offset``), which only the
+    robot's surface (``Robot.surface``) needs."""
 
     joint: str
     open: float
     closed: float
+    coupled: tuple[tuple[str, float, float], ...] = ()
 
     def normalise(self, q) -> np.ndarray:
         """Joint value(s) -> gripper state in [0 open, 1 closed]."""
@@ -117,6 +120,66 @@ class Robot:
                 out[arm][t] = T
         return {arm: T[0] for arm, T in out.items()} if single else out
 
+    @cached_property
+    def _surface_mesh(self) -> tuple[np.ndarray, np.ndarray, list[tuple[int, slice]]]:
+        """The visual surface in the geoms' own frames: vertices (V, 3), faces (F, 3) and each geom's slice of
+        the vertices. Every visible geom (alpha > 0) counts: robosuite's collision hulls are drawn as well as
+        its visual meshes, so a camera sees both. Meshes are simplified to ``SURFACE_RESOLUTION_M``."""
+        m = self.model
+        vertices, faces, parts, n = [], [], [], 0
+        for g in range(m.ngeom):
+            mesh = geom_mesh(m, g) if m.geom_rgba[g, 3] > 0 else None
+            if mesh is None:
+                continue
+            v, f = simplify_mesh(*mesh, SURFACE_RESOLUTION_M)
+            vertices.append(v)
+            faces.append(f + n)
+            parts.append((g, slice(n, n + len(v))))
+            n += len(v)
+        if not parts:
+            return np.zeros((0, 3)), np.zeros((0, 3), np.int64), []
+        return np.concatenate(vertices), np.concatenate(faces), parts
+
+    def surface(self, joint_positions, gripper) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's visual surface in its base frame at one joint state, as a mesh (vertices (V, 3), faces
+        (F, 3)): the arm joints (``joint_names`` order) and each arm's gripper state in [0, 1] (``gripper``, arm
+        order, or a dict arm -> state), its linkage set through ``GripperSpec.coupled``."""
+        q = self._flatten(joint_positions)
+        if q.ndim != 1:
+            raise ValueError(f"robot '{self.name}': surface() takes one joint state, got shape {q.shape}")
+        g = np.atleast_1d(
+            np.asarray([gripper[a] for a in self.arms] if isinstance(gripper, dict) else gripper, np.float64)
+        )
+        if g.shape != (len(self.arms),) or not np.all(np.isfinite(g)):
+            raise ValueError(f"robot '{self.name}': expected {len(self.arms)} finite gripper states, got {g}")
+        m = self.model
+        data = self._fk_data or mujoco.MjData(m)
+        self._fk_data = data
+        data.qpos[:] = m.qpos0
+        data.qpos[self._qpos_adr(self.joint_names)] = q
+        for spec, state in zip(self.arms.values(), g):
+            driver = float(spec.gripper.joint_value(state))
+            data.qpos[self._qpos_adr([spec.gripper.joint])] = driver
+            for joint, ratio, offset in spec.gripper.coupled:
+                data.qpos[self._qpos_adr([joint])] = ratio * driver + offset
+        mujoco.mj_kinematics(m, data)
+        T_base_world = invert_transform(self.base_pose(m, data))
+        R, t = T_base_world[:3, :3], T_base_world[:3, 3]
+        local, faces, parts = self._surface_mesh
+        out = np.empty_like(local)
+        for geom, rows in parts:
+            R_base_geom = R @ data.geom_xmat[geom].reshape(3, 3)
+            out[rows] = local[rows] @ R_base_geom.T + (R @ data.geom_xpos[geom] + t)
+        return out, faces
+
+    def _qpos_adr(self, joints) -> np.ndarray:
+        ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
+        if min(ids) < 0:
+            raise ValueError(
+                f"robot '{self.name}': joints {[j for j, i in zip(joints, ids) if i < 0]} not in its model"
+            )
+        return self.model.jnt_qposadr[ids]
+
     def tcp_poses(self, model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """Per-arm ``T_base_tcp`` read off any MuJoCo model that contains this robot (after kinematics)."""
         T_world_base = body_pose(model, data, self.base_body) @ self.T_body_base
@@ -169,6 +232,64 @@ def site_pose(model, data, site: str) -> np.ndarray:
     return make_transform(data.site_xmat[i].reshape(3, 3), data.site_xpos[i])
 
 
+#: Vertex-clustering cell (m) of the robot's surface (``simplify_triangles``).
+SURFACE_RESOLUTION_M = 0.004
+
+
+def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex clustering: vertices in the same ``cell``-metre voxel merge into their mean, and faces that
+    collapse (two corners merged) or repeat are dropped. No vertex moves by more than a voxel's diagonal."""
+    if cell <= 0 or not len(faces):
+        return vertices, faces
+    _, cluster, counts = np.unique(
+        np.floor(vertices / cell).astype(np.int64), axis=0, return_inverse=True, return_counts=True
+    )
+    cluster = cluster.reshape(-1)
+    mean = np.zeros((len(counts), 3))
+    np.add.at(mean, cluster, vertices)
+    mean /= counts[:, None]
+    f = cluster[faces]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    return mean, f[np.sort(first)]
+
+
+def geom_mesh(model: mujoco.MjModel, geom: int, segments: int = 12) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices (V, 3), faces (F, 3)) of one geom in its own frame: a mesh's, or a box, sphere, ellipsoid,
+    cylinder or capsule tessellated with ``segments`` around its axis; None for planes and height fields."""
+    kind, size = int(model.geom_type[geom]), model.geom_size[geom]
+    G = mujoco.mjtGeom
+    if kind == G.mjGEOM_MESH:
+        mesh = model.geom_dataid[geom]
+        v0, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        f0, nf = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
+        return model.mesh_vert[v0 : v0 + nv].astype(np.float64), model.mesh_face[f0 : f0 + nf].astype(np.int64)
+    if kind == G.mjGEOM_BOX:
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64) * size
+        quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+        return corners, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], np.int64)
+    if kind not in (G.mjGEOM_SPHERE, G.mjGEOM_ELLIPSOID, G.mjGEOM_CYLINDER, G.mjGEOM_CAPSULE):
+        return None
+    # A surface of revolution about z: rings of (radius, z) profile points, joined by quads.
+    angle = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    if kind == G.mjGEOM_CYLINDER:
+        profile = [(0.0, -size[1]), (size[0], -size[1]), (size[0], size[1]), (0.0, size[1])]
+    else:
+        polar = np.linspace(-np.pi / 2, np.pi / 2, segments // 2 + 1)
+        lift = size[1] if kind == G.mjGEOM_CAPSULE else 0.0
+        profile = [(size[0] * np.cos(a), size[0] * np.sin(a) + np.sign(a) * lift) for a in polar]
+    rings = np.array([[[r * np.cos(a), r * np.sin(a), z] for a in angle] for r, z in profile])
+    if kind == G.mjGEOM_ELLIPSOID:
+        rings = rings * (size / size[0])
+    faces = []
+    for i in range(len(rings) - 1):
+        for k in range(segments):
+            a, b = i * segments + k, i * segments + (k + 1) % segments
+            c, d = b + segments, a + segments
+            faces += [(a, b, c), (a, c, d)]
+    return rings.reshape(-1, 3), np.array(faces, np.int64)
+
+
 def build_model(cfg: DictConfig) -> mujoco.MjModel:
     """Compile a robot model: ``source: robosuite`` (robot + gripper classes) or ``source: file`` (MJCF/URDF)."""
     if cfg.source == "file":
@@ -214,7 +335,12 @@ def robot_from_config(cfg: DictConfig, path: str = "robot config") -> Robot:
                 joints=tuple(spec.joints),
                 tcp_site=spec.tcp.site,
                 tcp_offset=tuple(float(x) for x in spec.tcp.get("offset", (0.0, 0.0, 0.0))),
-                gripper=GripperSpec(spec.gripper.joint, float(spec.gripper.open), float(spec.gripper.closed)),
+                gripper=GripperSpec(
+                    spec.gripper.joint,
+                    float(spec.gripper.open),
+                    float(spec.gripper.closed),
+                    tuple((j, float(r), float(o)) for j, (r, o) in (spec.gripper.get("coupled") or {}).items()),
+                ),
                 home=tuple(float(x) for x in spec.home),
             )
             for arm, spec in cfg.arms.items()

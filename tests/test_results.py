@@ -63,8 +63,10 @@ def test_success_view_has_wilson_intervals(tmp_path):
     )
     assert (round(lo, 1), round(hi, 1)) == (58.3, 82.5)
     grid = success_grid(tmp_path / "results.duckdb").splitlines()
-    assert grid[0] == "| experiment | robot | official | camera | layout | camera+layout |"
-    assert grid[2] == "| e | panda | 36/50 = 72% [58.3, 82.5] | – | 0/20 = 0% [0.0, 16.1] | – |"
+    assert (
+        grid[0] == "| experiment | robot | official | camera | layout | camera+layout | mount | camera+layout+mount |"
+    )
+    assert grid[2] == "| e | panda | 36/50 = 72% [58.3, 82.5] | – | 0/20 = 0% [0.0, 16.1] | – | – | – |"
     assert len(success_grid(tmp_path / "results.duckdb", like="result_%").splitlines()) == 2  # the header only
 
 

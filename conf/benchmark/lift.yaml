@@ -16,4 +16,6 @@ roi: {center: [0.0, 0.0, 0.8], size: [0.6, 0.6, 0.3]}
 visibility: {min_points: 400, render_size: [64, 64], max_tries: 50}
 camera_mutation: {azimuth_deg: 140, tilt_deg: 60, roll_deg: 60, distance_m: 1.0, min_distance_m: 0.5}
 layout_mutation: {translation_m: 0.10, rotation_deg: 5.0}
+# The wrist cameras' mounts on their hands, moved along / about each camera axis (the `mount` condition).
+mount_mutation: {translation_m: 0.02, rotation_deg: 15.0}
 success_hold_steps: 5             # the success condition must hold this many consecutive steps

@@ -11,3 +11,9 @@ z_max: 1.0
 # plane, then the extent of what stands on it).
 roi: suggest
 fill: 0                     # hole filling: empty cells within this many cells of a point take the highest one
+# The robot from its model (dexbev/data/robot_layer.py): its own pixels are left out of every depth camera's points,
+# and its surface at the frame's joint state is drawn as the cache's `bev_robot` layer, the same under every camera.
+# It needs joint positions: a dataset without them gets no robot layer (the cache index records `robot_layer`), and a
+# policy trained on it reads the BEV without that channel.
+robot_layer: true
+robot_mask_margin_px: 1     # the robot's mask in each camera grows by this many pixels (edge pixels, calibration)

@@ -1,5 +1,5 @@
 # @package _global_
-# Simulated Lift demos on a UR5e (Robotiq 2F-85) under camera+layout: 100 episodes, the training data of the result
+# Simulated Lift demos on a UR5e (Robotiq 2F-85) under camera+layout+mount: 100 episodes, the training data of the result
 # experiments (conf/experiment/result_*.yaml). Demo seeds start at 100; evaluation seeds start at 1000.
 defaults:
   - /robot@robot: ur5e
@@ -13,7 +13,9 @@ name: sim_lift_ur5e_100
 source:
   type: sim
   task: lift
-  condition: camera+layout
+  # The wrist camera's mount moves too (issue 19), drawn after the camera and layout, so each seed keeps its
+  # camera+layout scene and the demo's trajectory; only the wrist camera's view differs from run 6's demos.
+  condition: camera+layout+mount
   n_episodes: 100
   seed: 100
   image_size: [128, 128]

@@ -2,7 +2,7 @@
 # The demo experiment: one policy on both sim datasets (two robots), evaluated in simulation under
 # the four benchmark conditions. `make demo` runs it end to end within 10 minutes on 2 cores. Its policy
 # is the privileged-state one (object pose + proprio; the same flow-matching head and controller as the
-# vision policies), fine-tuned on the demo's own demos from checkpoints/result_state.pt: that checkpoint
+# vision policies), fine-tuned on the demo's own demos from checkpoints/run6/result_state.pt: that checkpoint
 # is `python -m dexbev.train result_state` on the result's 100 demos per robot (checkpoints/README.md).
 # A vision policy needs about an hour of CPU to train (conf/experiment/result_*.yaml, docs/results.md).
 defaults:

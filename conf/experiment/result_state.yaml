@@ -1,7 +1,7 @@
 # @package _global_
 # The privileged-state reference of the result (object pose + proprio, the same flow head and controller as
 # the vision policies), on the same 100 camera+layout demos per robot. Its checkpoint, committed as
-# checkpoints/result_state.pt, is where `make demo`'s policy starts (conf/experiment/demo.yaml).
+# checkpoints/run6/result_state.pt, is where `make demo`'s policy starts (conf/experiment/demo.yaml).
 #   .venv/bin/python -m workflows.demo --experiment result_state --storage outputs/result
 defaults:
   - /model@model: state

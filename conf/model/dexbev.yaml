@@ -10,6 +10,12 @@ frame: bev
 channels: [16, 32, 64]
 patch: 16                  # 128² views -> 8x8 tokens each
 bev_patch: 16              # 224² BEV -> 14x14 tokens
+# The BEV image's channels besides RGB (dexbev/policy/bev_input.py): the cells a camera saw, and the robot layer
+# drawn from the robot's model (needs a cache built with bev.robot_layer).
+bev_layers: [observed, robot]
+# Each camera's tokens are left out of the fusion for a quarter of the training samples (one camera always kept),
+# so the view branch cannot lean on one view's appearance (issue 19: a moved camera or wrist mount).
+view_dropout: 0.25
 width: 128
 heads: 4
 layers: 2

@@ -5,3 +5,4 @@ channels: [16, 32, 64]
 width: 128
 flow_steps: 10
 height_range: [-0.3, 1.0]
+bev_layers: [observed, robot]   # the BEV's channels besides RGB (dexbev/policy/bev_input.py)

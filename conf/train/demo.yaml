@@ -1,6 +1,6 @@
 # Training of the demo policy (`make demo`): a short fine-tune of the committed privileged-state
 # checkpoint (checkpoints/README.md) on the demo's own demos.
-init_checkpoint: checkpoints/result_state.pt   # relative to the project root; its config and normalisation are kept
+init_checkpoint: checkpoints/run6/result_state.pt   # relative to the project root; its config and normalisation are kept
 steps: 200
 batch_size: 64
 lr: 1.0e-4

@@ -5,8 +5,11 @@
 
 Per sample (one per aligned frame, or every ``sample_spacing_s`` of normalised time):
 
-* ``bev_rgb`` (R, R, 3) uint8 and ``bev_height`` (R, R) float16 (NaN empty); the BEV vertex map
-  is ``(x_c, y_c, height)`` with the grid's cell centres (the loader builds it on request);
+* ``bev_rgb`` (R, R, 3) uint8 and ``bev_height`` (R, R) float16 (NaN where no camera saw the cell: the
+  *observed* mask); the BEV vertex map is ``(x_c, y_c, height)`` with the grid's cell centres (the loader
+  builds it on request). With ``bev.robot_layer`` these hold the scene without the robot's own pixels, and
+  ``bev_robot`` (R, R, 2) float16 is the robot layer, the ``[top, bottom]`` height of the robot's surface
+  over each cell from its model at the frame's joint state (``dexbev.data.robot_layer``);
 * per camera ``<cam>.rgb`` (h, w, 3) uint8 resized to ``view_size``, and ``<cam>.vertex``
   (h, w, 3) float16 in the BEV frame when the view has depth; always ``<cam>.K`` (resized) and
   ``<cam>.T_bev_cam``, the inputs of the vertex spectrum for views without depth;
@@ -29,19 +32,22 @@ import os
 import shutil
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from dexbev.data.checks import check_dataset_config
+from dexbev.data.robot_layer import RobotMasking, scene_bev
 from dexbev.data.stages import CACHE_FORMAT, cache_hash
 from dexbev.data.store import EpisodeStore
-from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, bev_from_views, scale_intrinsics
-from dexbev.geometry.se3 import matrix_to_rot6d, quat_to_matrix
+from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, scale_intrinsics
+from dexbev.geometry.se3 import matrix_to_rot6d, poses_to_transforms, quat_to_matrix
 from dexbev.io import PartialDir, write_json
 from dexbev.layout import STATE_DIM, pack_state
+from dexbev.robots import robot_from_config
 from dexbev.temporal import resample
 
 
@@ -64,6 +70,24 @@ class CacheSpec:
     depth_cameras: tuple[str, ...]
     tasks: tuple[str, ...]
     n_objects: int = 0
+    robot_config: dict | None = None  # the robot's config (plain), when the robot layer is drawn
+    robot_margin_px: int = 1
+
+    @property
+    def robot_layer(self) -> bool:
+        return self.robot_config is not None
+
+    def grid_record(self) -> dict:
+        """The BEV raster as the cache index (and every checkpoint trained on it) records it."""
+        return {
+            "extent": self.extent,
+            "resolution": self.resolution,
+            "z_min": self.z_min,
+            "z_max": self.z_max,
+            "fill": self.fill,
+            "robot_layer": self.robot_layer,
+            "robot_mask_margin_px": self.robot_margin_px,
+        }
 
     def fields(self) -> dict[str, tuple[str, tuple[int, ...]]]:
         """field -> (dtype, per-sample shape)."""
@@ -82,6 +106,8 @@ class CacheSpec:
         }
         if self.n_objects:
             out["object_state"] = ("float32", (9 * self.n_objects,))
+        if self.robot_layer:
+            out["bev_robot"] = ("float16", (R, R, 2))
         if self.views:
             for cam in self.cameras:
                 out[f"{cam}.rgb"] = ("uint8", (h, w, 3))
@@ -95,6 +121,8 @@ class CacheSpec:
 def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
     """What every shard of this dataset's cache holds."""
     c = cfg.cache
+    # The robot is drawn from its joint positions: a dataset that records none gets no robot layer (its index says so).
+    robot_layer = bool(cfg.bev.get("robot_layer", False)) and bool(aligned.info.joint_names)
     return CacheSpec(
         aligned_root=str(aligned.root),
         extent=float(cfg.bev.extent),
@@ -111,6 +139,8 @@ def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
         depth_cameras=tuple(k for k, v in aligned.info.cameras.items() if v["depth"]),
         tasks=tuple(sorted({e["task"] for e in aligned.info.episodes})),
         n_objects=len(aligned.info.objects),
+        robot_config=OmegaConf.to_container(cfg.robot, resolve=True) if robot_layer else None,
+        robot_margin_px=int(cfg.bev.get("robot_mask_margin_px", 1)),
     )
 
 
@@ -172,22 +202,50 @@ def build_cache(
         "arms": aligned.info.arms,
         "tasks": list(tasks),
         "objects": list(aligned.info.objects),
-        "grid": {
-            "extent": spec.extent,
-            "resolution": spec.resolution,
-            "z_min": spec.z_min,
-            "z_max": spec.z_max,
-            "fill": spec.fill,
-        },
+        "grid": spec.grid_record(),
         "chunk": {"steps": spec.chunk_steps, "spacing_s": spec.chunk_spacing},
-        "cameras": {cam: {"depth": cam in spec.depth_cameras, "size": list(spec.view_size)} for cam in spec.cameras},
+        "cameras": _camera_records(spec, shards.values()),
         "fields": {k: {"dtype": d, "shape": list(s)} for k, (d, s) in spec.fields().items()},
         "shards": [shards[k] for k in sorted(shards)],
         "samples": int(sum(s["samples"] for s in shards.values())),
+        "observed": _coverage(shards.values()),
     }
     write_json(partial.path / "cache.json", index)
     partial.commit()
     return index
+
+
+def _camera_records(spec: CacheSpec, shards) -> dict:
+    shards = list(shards)
+    return {
+        cam: {
+            "depth": cam in spec.depth_cameras,
+            "size": list(spec.view_size),
+            # Fixed to the first arm's TCP in every episode (a wrist camera), for a TCP-frame embedding.
+            "on_tcp": all(cam in s.get("on_tcp", ()) for s in shards),
+        }
+        for cam in spec.cameras
+    }
+
+
+def fixed_to_tcp(T_ref_cam: np.ndarray, tcp_pose: np.ndarray, tol_m: float = 0.002, tol_deg: float = 0.5) -> bool:
+    """Whether a camera rides on the TCP through an episode: ``T_tcp_cam`` stays within ``tol_m`` and ``tol_deg``
+    of its first value (T_ref_cam (T, 4, 4), tcp_pose (T, 7) in the same reference frame)."""
+    T_ref_tcp = poses_to_transforms(tcp_pose)
+    T_tcp_cam = np.linalg.inv(T_ref_tcp) @ T_ref_cam
+    dt = np.linalg.norm(T_tcp_cam[:, :3, 3] - T_tcp_cam[:1, :3, 3], axis=-1).max()
+    cos = (np.trace(T_tcp_cam[:1, :3, :3].transpose(0, 2, 1) @ T_tcp_cam[:, :3, :3], axis1=1, axis2=2) - 1) / 2
+    return bool(dt <= tol_m and np.degrees(np.arccos(np.clip(cos, -1, 1))).max() <= tol_deg)
+
+
+def _coverage(shards) -> dict:
+    """Observed coverage over the shards: the mean share of cells seen per sample, and the least-seen sample."""
+    shards = [s for s in shards if s["samples"]]
+    total = sum(s["samples"] for s in shards)
+    return {
+        "mean": sum(s["observed_mean"] * s["samples"] for s in shards) / total if total else 0.0,
+        "min": min((s["observed_min"] for s in shards), default=0.0),
+    }
 
 
 def sample_frames(tau: np.ndarray, spacing: float | None) -> np.ndarray:
@@ -207,27 +265,7 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     n = len(frames)
     fields = spec.fields()
     out = {k: np.zeros((n, *shape), dtype=dtype) for k, (dtype, shape) in fields.items()}
-    grid = BevGrid(spec.extent, spec.resolution, spec.z_min, spec.z_max, spec.fill)
-    h, w = spec.view_size
-    for j, f in enumerate(frames):
-        views = [
-            CameraView(cam.rgb[f], cam.depth[f], cam.K[f], cam.T_ref_cam[f], name)
-            for name, cam in ep.cameras.items()
-            if cam.depth is not None
-        ]
-        if views:
-            bev = bev_from_views(views, grid)
-            out["bev_rgb"][j] = bev.rgb
-            out["bev_height"][j] = bev.height
-        else:
-            out["bev_height"][j] = np.nan
-        if spec.views:
-            for name, cam in ep.cameras.items():
-                view = view_sample(
-                    cam.rgb[f], None if cam.depth is None else cam.depth[f], cam.K[f], cam.T_ref_cam[f], (h, w)
-                )
-                for key, value in view.items():
-                    out[f"{name}.{key}"][j] = value
+    _image_fields(spec, ep, frames, out)
     p, q, g = ep.tcp_pose[..., :3], ep.tcp_pose[..., 3:], ep.gripper
     out["proprio"][:], mask = pack_state(p[frames], q[frames], g[frames])
     out["arm_mask"][:] = mask
@@ -257,11 +295,61 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     tmp.mkdir(parents=True)
     for k, arr in out.items():
         np.save(tmp / f"{k}.npy", arr)
-    meta = {"episode_index": int(ep.index), "dir": f"shards/{final.name}", "samples": int(n)}
+    observed = (~np.isnan(out["bev_height"])).reshape(n, -1).mean(axis=1)
+    meta = {
+        "episode_index": int(ep.index),
+        "dir": f"shards/{final.name}",
+        "samples": int(n),
+        # The share of BEV cells some camera saw: its mean, and the least-seen sample (0: no camera saw anything).
+        "observed_mean": float(observed.mean()) if n else 0.0,
+        "observed_min": float(observed.min()) if n else 0.0,
+        "on_tcp": [name for name, cam in ep.cameras.items() if fixed_to_tcp(cam.T_ref_cam, ep.tcp_pose[:, 0])],
+    }
     (tmp / "shard.json").write_text(json.dumps(meta) + "\n")
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
     return meta
+
+
+def _image_fields(spec: CacheSpec, ep, frames: np.ndarray, out: dict) -> None:
+    """Fill the BEV image, the robot layer and the camera views of the sampled ``frames`` into ``out``."""
+    grid = BevGrid(spec.extent, spec.resolution, spec.z_min, spec.z_max, spec.fill)
+    h, w = spec.view_size
+    robot = _robot(json.dumps(spec.robot_config, sort_keys=True)) if spec.robot_layer else None
+    if robot is not None and ep.joint_positions is None:
+        raise ValueError(
+            f"{spec.aligned_root} episode {ep.index}: bev.robot_layer draws the robot from its joint positions, "
+            "and this episode records none; set bev.robot_layer: false for a dataset without joint positions"
+        )
+    masking = RobotMasking(margin_px=spec.robot_margin_px)
+    for j, f in enumerate(frames):
+        views = [
+            CameraView(cam.rgb[f], cam.depth[f], cam.K[f], cam.T_ref_cam[f], name)
+            for name, cam in ep.cameras.items()
+            if cam.depth is not None
+        ]
+        surface = None if robot is None else robot.surface(ep.joint_positions[f], ep.gripper[f])
+        if views or surface is not None:
+            scene = scene_bev(views, grid, surface, ep.T_ref_base[f], masking)
+            out["bev_rgb"][j] = scene.image.rgb
+            out["bev_height"][j] = scene.image.height
+            if surface is not None:
+                out["bev_robot"][j] = scene.robot_slab()
+        else:
+            out["bev_height"][j] = np.nan
+        if spec.views:
+            for name, cam in ep.cameras.items():
+                view = view_sample(
+                    cam.rgb[f], None if cam.depth is None else cam.depth[f], cam.K[f], cam.T_ref_cam[f], (h, w)
+                )
+                for key, value in view.items():
+                    out[f"{name}.{key}"][j] = value
+
+
+@lru_cache(maxsize=4)
+def _robot(config_json: str):
+    """The robot of a cache spec, built once per worker process (its model compiles in about a second)."""
+    return robot_from_config(OmegaConf.create(json.loads(config_json)))
 
 
 def view_sample(

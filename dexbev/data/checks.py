@@ -63,6 +63,9 @@ def check_dataset_config(cfg: DictConfig, where: str | None = None) -> DictConfi
         lo, hi = _number(where, "bev.z_min", bev.get("z_min")), _number(where, "bev.z_max", bev.get("z_max"))
         if lo >= hi:
             raise ConfigError(f"{where}: bev.z_min ({lo}) must be below bev.z_max ({hi})")
+        if not isinstance(bev.get("robot_layer", False), bool):
+            raise ConfigError(f"{where}: bev.robot_layer must be true or false, got {bev['robot_layer']!r}")
+        _number(where, "bev.robot_mask_margin_px", bev.get("robot_mask_margin_px", 1), minimum=0, integer=True)
     temporal = data.get("temporal") or {}
     if temporal:
         _number(where, "temporal.v_std", temporal.get("v_std"), positive=True)

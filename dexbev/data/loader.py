@@ -50,8 +50,8 @@ class BevCacheDataset(torch.utils.data.Dataset):
         counts = []
         for root, idx in zip(roots, self.indexes):
             wanted = list(fields or BEV_FIELDS)
-            if views and fields is None:
-                wanted += [k for k in idx["fields"] if "." in k]
+            if fields is None:
+                wanted += [k for k in idx["fields"] if ("." in k and views) or k == "bev_robot"]
             missing = [k for k in wanted if k not in idx["fields"]]
             if missing:
                 raise ValueError(f"{root}: the cache has no fields {missing} (it has {sorted(idx['fields'])})")

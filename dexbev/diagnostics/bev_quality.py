@@ -1,5 +1,6 @@
-"""BEV input quality on Lift: how well the cube and the table show up, per camera resolution, BEV grid and
-hole-filling radius, under each benchmark condition. Prints a table and writes a picture sheet.
+"""BEV input quality on Lift: how well the cube and the table show up, and how much of the BEV stays the same when
+a camera moves, per camera resolution, BEV grid and hole-filling radius, under each benchmark condition. Prints a
+table and writes a picture sheet.
 
     python -m dexbev.diagnostics.bev_quality [--seeds 6] [--robot panda] [--out docs/bev_quality.png]
 
@@ -14,7 +15,14 @@ centre of the sim datasets) and scored against the simulator's ground truth:
 * ``gaps``: the share of the seen table top (within 0.25 m of its centre, the cube's footprint grown
   by 3 cm left out) that is an empty cell between samples: empty, with an occupied cell within 2
   cells on both sides along a row or a column. Regions no camera sees are not gaps;
-* ``ms``: the BEV build from the RGB-D images, median.
+* ``seen``: the share of the table top (within 0.25 m of its centre) some camera observed;
+* ``IoU cam`` / ``IoU mount``: the observed-cell IoU between the BEV of a seed's state under ``official`` and
+  under ``camera`` (the third-person camera moved) or ``mount`` (the wrist camera moved on the hand); the state
+  is the same, so 1 would be a BEV that does not depend on the cameras;
+* ``ms``: the BEV build from the RGB-D images, with the robot's masks and layer, median.
+
+The BEV is the scene BEV of the caches (``dexbev.data.robot_layer``: the robot's pixels left out, its model drawn
+as the robot layer); ``--plain`` builds the BEV before it, every camera point kept.
 """
 
 from __future__ import annotations
@@ -26,12 +34,14 @@ import time
 import numpy as np
 
 from dexbev.align.frames import roi_frame
-from dexbev.geometry import BevGrid, CameraView, bev_from_views, invert_transform
+from dexbev.evaluation.adapter import observation_bev
+from dexbev.geometry import BevGrid, bev_consistency, invert_transform
+from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
 from dexbev.sim.benchmark import BenchmarkEnv
 
 ROI = {"center": [0.0, 0.0, 0.95], "size": [0.8, 0.8, 0.3]}
-CONDITIONS = ("official", "camera", "layout", "camera+layout")
+CONDITIONS = ("official", "camera", "layout", "camera+layout", "mount")
 CAMERA_SIZES = (128, 256)
 #: (extent m, resolution, fill cells): the paper's default, then grids fitted to Lift's RoI.
 GRIDS = ((1.5, 224, 0), (0.8, 160, 0), (0.8, 160, 1), (0.6, 128, 0), (0.6, 128, 1), (0.6, 128, 2))
@@ -46,7 +56,7 @@ def cube_scores(bev, T_bev_cube: np.ndarray, half: float, table_z: float) -> tup
     seen = np.nan_to_num(bev.height, nan=-1.0) >= top - 0.015
     near = (np.abs(local) <= half + 0.03).all(-1)
     table = (np.hypot(xc, yc) <= 0.25) & ~near
-    return float(seen[inside].mean()), float(gap_cells(bev.occupancy)[table].mean())
+    return float(seen[inside].mean()), float(gap_cells(bev.occupancy)[table].mean()), float(bev.occupancy[table].mean())
 
 
 def gap_cells(occupied: np.ndarray, reach: int = 2) -> np.ndarray:
@@ -63,58 +73,68 @@ def gap_cells(occupied: np.ndarray, reach: int = 2) -> np.ndarray:
     return ~occupied & (rows | cols)
 
 
+def measure(robot_name: str, seeds: int, plain: bool, grids) -> tuple[dict, dict, float]:
+    """Scores per (camera size, grid) and condition, the picture sheet's images, and the cube's half side."""
+    T_world_bev = roi_frame(ROI)
+    T_bev_world = invert_transform(T_world_bev)
+    scores: dict[tuple, list] = {}
+    pictures: dict[tuple, np.ndarray] = {}
+    for size in CAMERA_SIZES:
+        with BenchmarkEnv("lift", robot_name, image_size=(size, size)) as env:
+            half = float(np.max(env.env.cube.size))
+            robot = None if plain else env.robot
+            for i in range(seeds):
+                official = {}
+                for condition in CONDITIONS:
+                    obs = env.reset(5000 + i, condition)
+                    T_bev_cube = T_bev_world @ obs["object_poses"]["cube"]
+                    for grid in grids:
+                        start = time.perf_counter()
+                        scene = observation_bev(obs, T_world_bev, grid, robot)
+                        ms = (time.perf_counter() - start) * 1e3
+                        cover, holes, seen = cube_scores(scene.image, T_bev_cube, half, 0.0)
+                        row = {"cover": cover, "gaps": holes, "seen": seen, "ms": ms}
+                        if condition == "official":
+                            official[grid] = scene.image
+                        elif condition in ("camera", "mount"):
+                            row[f"iou_{condition}"] = bev_consistency(official[grid], scene.image).iou
+                        scores.setdefault((size, grid), []).append(row)
+                        if i == 0:
+                            pictures[(size, grid, condition)] = bev_picture(scene.image, scene.robot_top)
+                    if i == 0:
+                        pictures[(size, "camera", condition)] = obs["images"][env.spec.third_person]
+    return scores, pictures, half
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=6)
     parser.add_argument("--robot", default="panda")
+    parser.add_argument("--plain", action="store_true", help="the BEV before the robot layer: every camera point")
     parser.add_argument("--out", default="docs/bev_quality.png")
     args = parser.parse_args(argv)
-    T_world_bev = roi_frame(ROI)
-    T_bev_world = invert_transform(T_world_bev)
     grids = [BevGrid(e, r, -0.05, 0.5, f) for e, r, f in GRIDS]
-    scores: dict[tuple, list] = {}
-    pictures: dict[tuple, np.ndarray] = {}
-    for size in CAMERA_SIZES:
-        with BenchmarkEnv("lift", args.robot, image_size=(size, size)) as env:
-            half = float(np.max(env.env.cube.size))
-            for condition in CONDITIONS:
-                for i in range(args.seeds):
-                    obs = env.reset(5000 + i, condition)
-                    views = [
-                        CameraView(
-                            obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c
-                        )
-                        for c in obs["images"]
-                    ]
-                    T_bev_cube = T_bev_world @ obs["object_poses"]["cube"]
-                    for grid in grids:
-                        start = time.perf_counter()
-                        bev = bev_from_views(views, grid)
-                        ms = (time.perf_counter() - start) * 1e3
-                        cover, holes = cube_scores(bev, T_bev_cube, half, 0.0)
-                        scores.setdefault((size, grid), []).append((cover, holes, ms))
-                        if i == 0:
-                            pictures[(size, grid, condition)] = bev.rgb
-                    if i == 0:
-                        pictures[(size, "camera", condition)] = obs["images"][env.spec.third_person]
+    scores, pictures, half = measure(args.robot, args.seeds, args.plain, grids)
     cube_side = 2 * half
     print(
         f"BEV input quality, Lift / {args.robot}, {args.seeds} seeds x {len(CONDITIONS)} conditions "
-        f"(cube side {cube_side * 100:.1f} cm)"
+        f"(cube side {cube_side * 100:.1f} cm), {'plain BEV' if args.plain else 'scene BEV with the robot layer'}\n"
     )
-    print(
-        f"{'camera':>8} {'extent m':>9} {'cells':>6} {'fill':>5} {'cube px':>8} {'cube top':>9} {'gaps':>6} {'ms':>6}"
-    )
+    print("| camera | extent | cells | fill | cube px | cube top | gaps | seen | IoU cam | IoU mount | ms |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for (size, grid), rows in scores.items():
-        cover, holes, ms = (
-            statistics.median(r[k] for r in rows) if k == 2 else float(np.mean([r[k] for r in rows])) for k in range(3)
-        )
+        mean = {
+            k: float(np.mean([r[k] for r in rows if k in r]))
+            for k in ("cover", "gaps", "seen", "iou_camera", "iou_mount")
+        }
+        ms = statistics.median(r["ms"] for r in rows)
         print(
-            f"{size:>7}² {grid.extent:>9.2f} {grid.resolution:>5}² {grid.fill:>5} {cube_side / grid.cell_size:>8.1f} "
-            f"{cover:>8.0%} {holes:>6.1%} {ms:>6.2f}"
+            f"| {size}² | {grid.extent:.1f} m | {grid.resolution}² | {grid.fill} | {cube_side / grid.cell_size:.1f} | "
+            f"{mean['cover']:.0%} | {mean['gaps']:.1%} | {mean['seen']:.0%} | {mean['iou_camera']:.2f} | "
+            f"{mean['iou_mount']:.2f} | {ms:.2f} |"
         )
     write_sheet(args.out, pictures, grids)
-    print(f"sample BEV images: {args.out}")
+    print(f"\nsample BEV images: {args.out}")
     return 0
 
 

@@ -2,22 +2,26 @@
 
     python -m dexbev.diagnostics.camera_invariance CKPT [CKPT ...] --robot panda \\
         --dataset sim_lift_panda_official_100 \\
-        [--seeds 10] [--out docs/camera_invariance_panda.png]
+        [--seeds 10] [--moved camera|mount] [--out docs/camera_invariance_panda.png]
 
 For each seed (5000 + i, disjoint from demo seeds < 1000 and evaluation seeds 1000-1999) the scripted expert
-runs its episode twice: under ``official`` and under ``camera``, where only the third-person camera moves.
+runs its episode twice: under ``official`` and under ``camera``, where only the third-person camera moves (or, with
+``--moved mount``, under ``mount``, where only the wrist camera moves on the hand).
 The camera changes no physics, so both runs pass through the same states (checked). At every ``--steps``-th
 step (evaluation's replanning interval) it measures
 
-* the BEV image built from each observation (as evaluation builds it: the checkpoints' grid, the dataset's
-  frame): occupancy IoU and height error on shared cells (``bev_consistency``);
+* the BEV built from each observation two ways, on the checkpoints' grid and the dataset's frame: the plain
+  BEV (every camera point, the robot's included; checkpoints before the robot layer read it) and the scene
+  BEV (the robot's pixels left out, the robot drawn from its model: ``dexbev.data.robot_layer``). For each, the
+  occupancy IoU of the observed cells and the height error on shared cells (``bev_consistency``);
 * for each checkpoint, the chunk from each observation sampled with the same noise. ``camera change`` is
   the mean TCP distance between their first ``--steps`` actions; ``noise spread`` is the same distance
   between two chunks from the ``official`` observation with different noise, how much the chunk varies
   when nothing changes. A policy that reads no image (the privileged-state one) has a camera change of 0.
 
 It prints medians per TCP-to-cube distance (the phases of ``dexbev.diagnostics.chunk_fit``) and writes a picture of
-the BEV pairs along the first seed's episode."""
+the BEV pairs along the first seed's episode, before (plain) and after (scene BEV; unobserved cells purple, the
+robot layer orange)."""
 
 from __future__ import annotations
 
@@ -33,6 +37,7 @@ from dexbev.data.checks import load_dataset_config
 from dexbev.diagnostics.chunk_fit import DISTANCE_BINS
 from dexbev.evaluation.adapter import PolicyChunks, bev_frame, observation_bev
 from dexbev.geometry import BevGrid, bev_consistency
+from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
 from dexbev.policy.checkpoint import load_policy
 from dexbev.sim.benchmark import BenchmarkEnv
@@ -79,9 +84,9 @@ def camera_invariance(
     conditions: tuple[str, str] = CONDITIONS,
 ) -> dict:
     """Measurements at every ``steps``-th step of the scripted expert's episode of each seed, under ``conditions``
-    (a, b): ``{"records": [{seed, step, tcp_to_object_m, bev: BevConsistency dict, chunks: {checkpoint:
-    {camera_change_m, noise_spread_m}}}], "pictures": [(label, BevImage a, BevImage b)], "experiments":
-    {checkpoint: the experiment it was trained by}}``."""
+    (a, b): ``{"records": [{seed, step, tcp_to_object_m, bev_plain / bev: BevConsistency dicts, chunks:
+    {checkpoint: {camera_change_m, noise_spread_m}}}], "pictures": [(label, plain a, plain b, scene a, scene b)],
+    "experiments": {checkpoint: the experiment it was trained by}}``."""
 
     policies = [(str(c), *load_policy(c)) for c in checkpoints]
     # the grid the policies trained on (evaluation builds the BEV on it), else the dataset's own keys
@@ -103,40 +108,42 @@ def camera_invariance(
         for seed in seeds:
             path_a, path_b = (_expert_path(env, expert, seed, c, steps) for c in conditions)
             for k, (a, b) in enumerate(zip(path_a, path_b)):
-                same = [np.allclose(a["joint_positions"], b["joint_positions"], atol=1e-9)]
-                same += [
-                    np.allclose(a[key][n], b[key][n], atol=1e-9)
-                    for key in ("T_base_tcp", "object_poses")
-                    for n in a[key]
-                ]
-                if not all(same):
-                    raise RuntimeError(
-                        f"seed {seed}, step {k * steps}: the scene differs between {conditions[0]} and "
-                        f"{conditions[1]}; the benchmark must place it, and step it, from the seed alone"
-                    )
+                _check_same_state(a, b, seed, k * steps, conditions)
                 T_a, T_b = frame(a), frame(b)
-                bev_a, bev_b = observation_bev(a, T_a, grid), observation_bev(b, T_b, grid)
+                plain = [observation_bev(o, T, grid).image for o, T in ((a, T_a), (b, T_b))]
+                scene = [observation_bev(o, T, grid, env.robot) for o, T in ((a, T_a), (b, T_b))]
                 record = {
                     "seed": int(seed),
                     "step": k * steps,
                     "tcp_to_object_m": _tcp_to_object(a),
-                    "bev": bev_consistency(bev_a, bev_b).as_dict(),
-                    "chunks": {},
+                    "bev_plain": bev_consistency(*plain).as_dict(),
+                    "bev": bev_consistency(scene[0].image, scene[1].image).as_dict(),
+                    "chunks": {name: _chunk_change(chunker, a, b, T_a, T_b, k, steps) for name, chunker in chunkers},
                 }
-                for name, chunker in chunkers:
-                    chunker.reset(k)
-                    a0 = chunker(a, T_a)
-                    chunker.reset(k)
-                    b0 = chunker(b, T_b)
-                    a1 = chunker(a, T_a)  # the generator has moved on: other noise, same input
-                    record["chunks"][name] = {
-                        "camera_change_m": _tcp_distance(a0, b0, steps),
-                        "noise_spread_m": _tcp_distance(a0, a1, steps),
-                    }
                 out["records"].append(record)
                 if seed == seeds[0] and k in {0, len(path_a) // 3, 2 * len(path_a) // 3, len(path_a) - 1}:
-                    out["pictures"].append((f"seed {seed}, step {k * steps}", bev_a, bev_b))
+                    out["pictures"].append((f"seed {seed}, step {k * steps}", *plain, *scene))
     return out
+
+
+def _check_same_state(a: dict, b: dict, seed: int, step: int, conditions) -> None:
+    same = [np.allclose(a["joint_positions"], b["joint_positions"], atol=1e-9)]
+    same += [np.allclose(a[key][n], b[key][n], atol=1e-9) for key in ("T_base_tcp", "object_poses") for n in a[key]]
+    if not all(same):
+        raise RuntimeError(
+            f"seed {seed}, step {step}: the scene differs between {conditions[0]} and {conditions[1]}; the "
+            "benchmark must place it, and step it, from the seed alone"
+        )
+
+
+def _chunk_change(chunker, a: dict, b: dict, T_a, T_b, k: int, steps: int) -> dict:
+    """The chunk's change between the two observations with the same noise, and its spread with other noise."""
+    chunker.reset(k)
+    a0 = chunker(a, T_a)
+    chunker.reset(k)
+    b0 = chunker(b, T_b)
+    a1 = chunker(a, T_a)  # the generator has moved on: other noise, same input
+    return {"camera_change_m": _tcp_distance(a0, b0, steps), "noise_spread_m": _tcp_distance(a0, a1, steps)}
 
 
 def _phase(distance: float) -> str:
@@ -163,10 +170,11 @@ def markdown(result: dict, labels: dict[str, str] | None = None) -> str:
         "| TCP to cube | " + " | ".join(phases) + " |",
         "|---|" + "---:|" * len(phases),
         "| steps measured | " + " | ".join(str(len(by_phase[p])) for p in phases) + " |",
-        "| BEV occupancy IoU | "
-        + " | ".join(f"{np.median([r['bev']['iou'] for r in by_phase[p]]):.2f}" for p in phases)
-        + " |",
     ]
+    for key, label in (("bev_plain", "plain BEV (robot's points)"), ("bev", "scene BEV (robot layer)")):
+        if all(key in r for r in records):
+            ious = [f"{np.median([r[key]['iou'] for r in by_phase[p]]):.2f}" for p in phases]
+            lines.append(f"| {label}: observed-cell IoU | " + " | ".join(ious) + " |")
     for name in records[0]["chunks"] if records else []:
         cells = []
         for p in phases:
@@ -177,31 +185,46 @@ def markdown(result: dict, labels: dict[str, str] | None = None) -> str:
     return "\n".join(lines)
 
 
-def save_pictures(pictures, path: str | Path) -> None:
-    """One row per seed: the BEV RGB under each condition, then their occupancy difference."""
+def _difference(a, b) -> np.ndarray:
+    diff = np.zeros(a.shape + (3,))
+    diff[a & ~b] = (0.85, 0.2, 0.2)
+    diff[b & ~a] = (0.2, 0.4, 0.9)
+    diff[a & b] = (0.8, 0.8, 0.8)
+    return diff
+
+
+def save_pictures(pictures, path: str | Path, conditions: tuple[str, str] = CONDITIONS) -> None:
+    """One row per state: before (the plain BEV under each condition, and where each saw), then after (the scene
+    BEV with its robot layer, and where each saw)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(pictures), 3, figsize=(9, 3 * len(pictures)), squeeze=False)
-    for row, (label, a, b) in zip(axes, pictures):
-        diff = np.zeros(a.occupancy.shape + (3,))
-        diff[a.occupancy & ~b.occupancy] = (0.85, 0.2, 0.2)
-        diff[b.occupancy & ~a.occupancy] = (0.2, 0.4, 0.9)
-        diff[a.occupancy & b.occupancy] = (0.8, 0.8, 0.8)
-        for ax, image, title in zip(
-            row,
-            (a.rgb, b.rgb, diff),
-            (f"{label}: {CONDITIONS[0]}", CONDITIONS[1], "seen only: red official, blue camera"),
-        ):
-            ax.imshow(image, origin="lower")
+    fig, axes = plt.subplots(len(pictures), 6, figsize=(18, 3 * len(pictures)), squeeze=False)
+    for row, (label, plain_a, plain_b, scene_a, scene_b) in zip(axes, pictures):
+        panels = (
+            (bev_picture(plain_a), f"{label}\nbefore: {conditions[0]}"),
+            (bev_picture(plain_b), f"before: {conditions[1]}"),
+            (
+                _difference(plain_a.occupancy, plain_b.occupancy),
+                f"before: seen only by red {conditions[0]}, blue {conditions[1]}",
+            ),
+            (bev_picture(scene_a.image, scene_a.robot_top), f"after: {conditions[0]}"),
+            (bev_picture(scene_b.image, scene_b.robot_top), f"after: {conditions[1]}"),
+            (
+                _difference(scene_a.observed, scene_b.observed),
+                f"after: seen only by red {conditions[0]}, blue {conditions[1]}",
+            ),
+        )
+        for ax, (image, title) in zip(row, panels):
+            ax.imshow(image)
             ax.set_title(title, fontsize=9)
             ax.axis("off")
     fig.tight_layout()
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90, format=path.suffix.lstrip(".") or "png")
+        fig.savefig(tmp, dpi=80, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
 
 
@@ -216,6 +239,12 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--steps", type=int, default=8, help="actions compared per chunk (evaluation's replan_steps)")
     parser.add_argument("--out", type=Path, default=None, help="picture of the BEV pairs (PNG)")
+    parser.add_argument(
+        "--moved",
+        choices=("camera", "mount"),
+        default="camera",
+        help="what moves against official: the third-person camera, or the wrist camera's mount on the hand",
+    )
     args = parser.parse_args(argv)
     for c in args.checkpoints:
         if not c.is_file():
@@ -225,8 +254,9 @@ def main(argv=None) -> int:
     bev = OmegaConf.to_container(cfg.bev, resolve=True)
     size = tuple(cfg.source.image_size) if cfg.source.get("image_size") else None
     seeds = list(range(SEED_BASE, SEED_BASE + args.seeds))
+    conditions = ("official", args.moved)
     result = camera_invariance(
-        args.checkpoints, args.robot, bev, seeds, args.steps, size, str(cfg.source.get("task", "lift"))
+        args.checkpoints, args.robot, bev, seeds, args.steps, size, str(cfg.source.get("task", "lift")), conditions
     )
     print(
         f"{args.robot}, {args.dataset}'s BEV, the expert's episodes of seeds {seeds[0]}-{seeds[-1]}, every "
@@ -234,7 +264,7 @@ def main(argv=None) -> int:
     )
     print(markdown(result))
     if args.out:
-        save_pictures(result["pictures"], args.out)
+        save_pictures(result["pictures"], args.out, conditions)
         print(f"\npictures: {args.out}")
     return 0
 

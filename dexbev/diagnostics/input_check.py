@@ -51,7 +51,9 @@ def probe_model(index: dict):
     """An untrained token policy that reads every input the cache has (its weights are never used)."""
     from omegaconf import OmegaConf
 
-    return FlowPolicy(policy_config(OmegaConf.create({"model": {"encoder": "dexbev"}}), [index])).eval()
+    layers = ["observed", "robot"] if index["grid"].get("robot_layer") else []
+    model = {"encoder": "dexbev", "bev_layers": layers}
+    return FlowPolicy(policy_config(OmegaConf.create({"model": model}), [index])).eval()
 
 
 def check_inputs(

@@ -15,8 +15,9 @@ import torch
 
 from dexbev.align.frames import heading_frame, roi_frame
 from dexbev.data.cache import bev_vertex_map, object_state, view_sample
+from dexbev.data.robot_layer import DEFAULT_MASKING, RobotMasking, SceneBev, scene_bev
 from dexbev.evaluation.control import ChunkController, ChunkTracker
-from dexbev.geometry import BevGrid, CameraView, bev_from_views, invert_transform, matrix_to_quat, transforms_to_poses
+from dexbev.geometry import BevGrid, CameraView, invert_transform, matrix_to_quat, transforms_to_poses
 from dexbev.layout import pack_state
 
 
@@ -30,14 +31,20 @@ def bev_frame(bev: dict):
     return lambda obs: T
 
 
-def observation_bev(obs: dict, T_world_bev: np.ndarray, grid: BevGrid):
-    """The BEV image of a benchmark observation: all its RGB-D cameras, in the BEV frame ``T_world_bev``."""
+def observation_bev(
+    obs: dict, T_world_bev: np.ndarray, grid: BevGrid, robot=None, masking: RobotMasking = DEFAULT_MASKING
+) -> SceneBev:
+    """The BEV of a benchmark observation: all its RGB-D cameras, in the BEV frame ``T_world_bev``; with the
+    ``robot`` (``dexbev.robots.Robot``), its pixels left out and its model drawn as the robot layer."""
     T_bev_world = invert_transform(T_world_bev)
     views = [
         CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
         for c in obs["images"]
     ]
-    return bev_from_views(views, grid)
+    if robot is None:
+        return scene_bev(views, grid)
+    surface = robot.surface(obs["joint_positions"], obs["gripper"])
+    return scene_bev(views, grid, surface, T_bev_world @ obs["T_world_base"], masking)
 
 
 class PolicyChunks:
@@ -63,6 +70,9 @@ class PolicyChunks:
                 "PolicyChunks: this policy reads the BEV image, so it needs the BEV grid it was trained on"
             )
         self.cell_centers = self.grid.cell_centers() if self.grid else None
+        # The robot layer, as the policy's training cache drew it (its grid records it).
+        self.robot_layer = bool(grid and grid.get("robot_layer", False))
+        self.masking = RobotMasking(margin_px=int((grid or {}).get("robot_mask_margin_px", 1)))
         self.generator = torch.Generator().manual_seed(int(seed))
 
     @property
@@ -88,10 +98,13 @@ class PolicyChunks:
         inputs = set(self.model.inputs)
         if "embodiment_id" in inputs:
             out["embodiment_id"] = torch.tensor([self.model.cfg.embodiments.index(self.robot.name)])
-        if inputs & {"bev_rgb", "bev_height", "bev_vertex"}:
-            bev = observation_bev(obs, T_world_bev, self.grid)
+        if inputs & {"bev_rgb", "bev_height", "bev_vertex", "bev_robot"}:
+            scene = observation_bev(obs, T_world_bev, self.grid, self.robot if self.robot_layer else None, self.masking)
+            bev = scene.image
             out["bev_rgb"], out["bev_height"] = torch.from_numpy(bev.rgb[None]), torch.from_numpy(bev.height[None])
             out["bev_vertex"] = torch.from_numpy(bev_vertex_map(bev.height, self.cell_centers)[None])
+            if self.robot_layer:
+                out["bev_robot"] = torch.from_numpy(scene.robot_slab()[None])
         cfg = self.model.cfg
         for cam in cfg.cameras:
             if f"{cam}.rgb" not in inputs:

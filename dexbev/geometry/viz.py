@@ -29,6 +29,22 @@ def colorize(values: np.ndarray, vmin: float, vmax: float, cmap: str = "viridis"
     return rgb
 
 
+#: How pictures show a BEV cell no camera saw (not black: a black cell is a black thing), and the robot layer.
+UNOBSERVED_COLOUR = (0.45, 0.3, 0.55)
+ROBOT_COLOUR = (1.0, 0.55, 0.1)
+
+
+def bev_picture(bev: BevImage, robot_top: np.ndarray | None = None) -> np.ndarray:
+    """(R, R, 3) float in [0, 1]: the BEV's RGB where a camera saw the cell, purple where none did, and the robot
+    layer (``robot_top``, NaN where no robot) blended in orange."""
+    out = bev.rgb.astype(np.float64) / 255.0
+    out[~bev.occupancy] = UNOBSERVED_COLOUR
+    if robot_top is not None:
+        robot = ~np.isnan(robot_top)
+        out[robot] = 0.4 * out[robot] + 0.6 * np.array(ROBOT_COLOUR)
+    return out
+
+
 def height_range(bev: BevImage) -> tuple[float, float]:
     """Colour range of a height map: from z_min to the highest occupied cell (so low objects show)."""
     top = float(np.nanmax(bev.height)) if bev.occupancy.any() else bev.grid.z_max

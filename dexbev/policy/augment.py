@@ -9,6 +9,11 @@
 * ``view_shift_px``: a random shift of each camera image by up to this many pixels (DrQ-style: edge
   pixels fill the border), with its vertex map shifted alike and its principal point moved with it, so
   the 3D positional embedding stays pixel-aligned.
+* ``mount``: each wrist camera (``tcp_cameras``, those the cache found riding on the TCP) moved on its mount by up
+  to ``translation_m`` and ``rotation_deg`` per axis, for a share ``p`` of the samples: its view re-rendered from
+  the moved camera by its own depth, with its pose (``dexbev.policy.view_warp``). Views without depth are left.
+* ``occlusion``: cells of the BEV hidden as if no camera had seen them (``dexbev.policy.occlusion``): the robot's
+  shadow from a random virtual camera, a frustum's edge, an unknown occluder.
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ from __future__ import annotations
 import torch
 
 from dexbev.layout import ARM_DIM, STATE_DIM
+from dexbev.policy.occlusion import hide_cells, occlusion_masks
+from dexbev.policy.view_warp import random_mounts, warp_view
 
 
 def _shift(image: torch.Tensor, dy: int, dx: int, fill) -> torch.Tensor:
@@ -42,8 +49,9 @@ def _translate_state(x: torch.Tensor, delta: torch.Tensor, mask: torch.Tensor | 
     return x
 
 
-def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torch.Generator) -> dict:
-    """A new batch with the augmentations of ``settings`` (``bev_shift_m``, ``view_shift_px``) applied."""
+def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torch.Generator, tcp_cameras=()) -> dict:
+    """A new batch with the augmentations of ``settings`` (``bev_shift_m``, ``mount``, ``view_shift_px``,
+    ``occlusion``) applied; ``tcp_cameras`` are the cameras ``mount`` moves."""
     out = dict(batch)
     b = batch["proprio"].shape[0]
     max_cells = int(round(float(settings.get("bev_shift_m", 0.0) or 0.0) / cell_size))
@@ -65,7 +73,12 @@ def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torc
             for k in range(0, obj.shape[-1], 9):
                 obj[:, k : k + 3] += delta
             out["object_state"] = obj
-        for key, fill in (("bev_rgb", 0), ("bev_height", float("nan")), ("bev_vertex", float("nan"))):
+        for key, fill in (
+            ("bev_rgb", 0),
+            ("bev_height", float("nan")),
+            ("bev_vertex", float("nan")),
+            ("bev_robot", float("nan")),
+        ):
             if key in batch:
                 moved = [_shift(batch[key][i], int(cells[i, 0]), int(cells[i, 1]), fill) for i in range(b)]
                 out[key] = torch.stack(moved)
@@ -81,6 +94,8 @@ def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torc
                 T = batch[key].clone()
                 T[:, :3, 3] += delta.to(T.dtype)
                 out[key] = T
+    if settings.get("mount"):
+        out = _move_mounts(out, settings["mount"], tcp_cameras, generator)
     max_px = int(settings.get("view_shift_px", 0) or 0)
     if max_px > 0:
         for cam in sorted({k[:-4] for k in batch if k.endswith(".rgb")}):
@@ -100,4 +115,44 @@ def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torc
                 K[:, 0, 2] += shifts[:, 1].to(K.dtype)
                 K[:, 1, 2] += shifts[:, 0].to(K.dtype)
                 out[f"{cam}.K"] = K
+    if settings.get("occlusion") and "bev_rgb" in out:
+        hidden = occlusion_masks(out, settings["occlusion"], cell_size * out["bev_rgb"].shape[1], generator)
+        if hidden is not None:
+            out = hide_cells(out, hidden)
+    return out
+
+
+def augment_fields(settings: dict, fields, tcp_cameras, cache_fields) -> set[str]:
+    """The cache fields the augmentations of ``settings`` need besides the model's ``fields``: the robot layer for
+    the shadows, and each moved wrist camera's vertex map, intrinsics and pose (for the views the model reads)."""
+    extra = set()
+    if (settings.get("occlusion") or {}).get("shadow_p", 0) and "bev_rgb" in fields:
+        extra.add("bev_robot")
+    if settings.get("mount"):
+        for cam in tcp_cameras:
+            if f"{cam}.rgb" in fields:
+                extra |= {f"{cam}.vertex", f"{cam}.K", f"{cam}.T_bev_cam"}
+    return {k for k in extra if k in cache_fields}
+
+
+def _move_mounts(batch: dict, mount: dict, cameras, generator: torch.Generator) -> dict:
+    out = dict(batch)
+    for cam in cameras:
+        if f"{cam}.vertex" not in batch or f"{cam}.T_bev_cam" not in batch:
+            continue
+        chosen = torch.rand(batch[f"{cam}.rgb"].shape[0], generator=generator) < float(mount.get("p", 0.5))
+        if not chosen.any():
+            continue
+        delta = random_mounts(int(chosen.sum()), float(mount["translation_m"]), float(mount["rotation_deg"]), generator)
+        rgb, vertex, T = warp_view(
+            batch[f"{cam}.rgb"][chosen],
+            batch[f"{cam}.vertex"][chosen],
+            batch[f"{cam}.K"][chosen],
+            batch[f"{cam}.T_bev_cam"][chosen],
+            delta,
+        )
+        for key, value in ((".rgb", rgb), (".vertex", vertex), (".T_bev_cam", T)):
+            moved = batch[f"{cam}{key}"].clone()
+            moved[chosen] = value.to(moved.dtype)
+            out[f"{cam}{key}"] = moved
     return out

@@ -3,10 +3,14 @@ fields it trains on. Both read index dicts (``dexbev.data.cache.load_cache_index
 
 from __future__ import annotations
 
+import logging
+
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.policy.configuration import PolicyConfig
 from dexbev.policy.modeling import FlowPolicy
+
+log = logging.getLogger(__name__)
 
 
 def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
@@ -35,6 +39,11 @@ def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
             f"experiment '{exp.get('name')}': model.cameras names {missing}, which cache '{first['name']}' "
             f"does not hold (it has {sorted(cameras)})"
         )
+    if "robot" in knobs.get("bev_layers", ()) and not all(idx["grid"].get("robot_layer") for idx in indexes):
+        # Like a view without depth, a dataset without joint positions has no robot layer: the policy goes without.
+        without = [idx["name"] for idx in indexes if not idx["grid"].get("robot_layer")]
+        log.warning("caches %s have no robot layer (no joint positions): the policy reads the BEV without it", without)
+        knobs["bev_layers"] = tuple(layer for layer in knobs["bev_layers"] if layer != "robot")
     half = float(grid["extent"]) / 2
     tasks = tuple(sorted({t for idx in indexes for t in idx["tasks"]}))  # the loader's order (BevCacheDataset.tasks)
     return PolicyConfig(
@@ -47,6 +56,7 @@ def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
         embodiments=tuple(sorted({idx["robot"] for idx in indexes})),
         depth_cameras=tuple(c for c in chosen if cameras[c]["depth"]),
         view_size=tuple(cameras[chosen[0]]["size"]) if chosen else (128, 128),
+        tcp_cameras=tuple(c for c in chosen if all(idx["cameras"][c].get("on_tcp", False) for idx in indexes)),
         roi_bounds=((-half, half), (-half, half), (float(grid["z_min"]), float(grid["z_max"]))),
     )
 

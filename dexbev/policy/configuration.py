@@ -8,6 +8,8 @@ from dataclasses import asdict, dataclass, field
 ENCODERS = ("bev", "state", "dexbev")
 #: Per-view image backbones of the token encoder.
 BACKBONES = ("cnn", "strided_cnn", "resnet18")
+#: Extra channels of the BEV image (``dexbev.policy.bev_input``).
+BEV_LAYERS = ("observed", "robot")
 
 
 @dataclass
@@ -39,6 +41,13 @@ class PolicyConfig:
     time_max: float = 0.999
     #: Height range (m) mapped to [0, 1] in the 3D positional embedding (x and y span the BEV square).
     height_range: tuple[float, float] = (-0.3, 1.0)
+    #: Channels the BEV image carries besides its RGB (``dexbev.policy.bev_input``): ``observed`` (the cells a
+    #: camera saw, so an unseen cell is not a black one) and ``robot`` (the robot layer drawn from its model:
+    #: occupancy and top height). Empty: RGB alone, as checkpoints before the robot layer were trained.
+    bev_layers: tuple[str, ...] = ()
+    #: Paint the robot layer into the BEV's colour and height where the robot is on top (``bev_input.draw_robot``),
+    #: so the vertex map's 3D embedding carries the robot drawn from its model. Needs the ``robot`` layer.
+    draw_robot: bool = False
     # --- the Dex-BEV token encoder (encoder: dexbev) -------------------------------------------------
     #: Camera views as tokens, and the BEV branch. ``cameras`` picks which of the cache's views become tokens
     #: (empty: all of them; the BEV is built from all of them either way); which have depth comes from the data.
@@ -76,6 +85,15 @@ class PolicyConfig:
     #: With latents, views and BEV: one cross-attention per branch, views then BEV, instead of one over both, so
     #: each branch has its own softmax (the BEV's 256 mostly-table tokens do not dilute the views' attention).
     fusion_per_branch: bool = False
+    #: Cameras riding on the first arm's TCP (wrist cameras; from the cache, ``on_tcp``), and whether their tokens
+    #: also get a 3D embedding of their points in the TCP frame (within ``tcp_bounds`` m of the TCP), which a moved
+    #: wrist mount does not change for what the camera sees. Needs ``frame: bev`` and ``positional: 3d``.
+    tcp_embedding: bool = False
+    tcp_cameras: tuple[str, ...] = ()
+    tcp_bounds: tuple = ((-0.4, 0.4), (-0.4, 0.4), (-0.4, 0.4))
+    #: Probability, per training sample and camera, that the camera's tokens are left out of the fusion (one
+    #: camera is always kept), so the view branch cannot lean on any one view; needs ``fusion_latents`` > 0.
+    view_dropout: float = 0.0
     #: The instructions of the training set (their words are the language token's vocabulary).
     tasks: tuple[str, ...] = ()
     #: The RoI the 3D coordinates are normalised to, [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]] in the BEV frame
@@ -103,6 +121,17 @@ class PolicyConfig:
                 f"the resnet18 backbone gives tokens at stride 8 or 16; patch and bev_patch must be 8 or 16, "
                 f"got {self.patch} and {self.bev_patch}"
             )
+        if not 0.0 <= self.view_dropout < 1.0 or (self.view_dropout and not self.fusion_latents):
+            raise ValueError(f"view_dropout must be in [0, 1) and needs fusion_latents > 0, got {self.view_dropout}")
+        if self.tcp_embedding and (self.frame != "bev" or self.positional != "3d"):
+            raise ValueError("tcp_embedding needs frame: bev and positional: 3d (the TCP pose from BEV-frame proprio)")
+        unknown = sorted(set(self.bev_layers) - set(BEV_LAYERS))
+        if unknown:
+            raise ValueError(f"bev_layers: unknown {unknown}; the BEV image's extra channels are {BEV_LAYERS}")
+        if self.draw_robot and "robot" not in self.bev_layers:
+            raise ValueError("draw_robot paints the robot layer into the BEV: bev_layers must include robot")
+        if self.bev_layers and self.backbone == "resnet18":
+            raise ValueError("bev_layers need a backbone trained from scratch (cnn, strided_cnn): ResNet-18 reads RGB")
         if self.encoder == "state" and self.object_dim <= 0:
             raise ValueError(
                 "the state encoder needs the privileged object state (object_dim > 0): a dataset recorded "
@@ -136,6 +165,9 @@ TUPLE_KEYS = (
     "roi_bounds",
     "spectrum_range",
     "embodiments",
+    "bev_layers",
+    "tcp_cameras",
+    "tcp_bounds",
 )
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from dexbev.policy.bev_input import bev_input, bev_input_channels
 from dexbev.policy.configuration import PolicyConfig
 from dexbev.policy.layers import conv_block
 from dexbev.policy.token_encoder import TokenEncoder
@@ -22,16 +23,15 @@ PATCH = 4
 
 
 class BevEncoder(nn.Module):
-    """Reads ``bev_rgb`` (B, R, R, 3) uint8, ``bev_height`` (B, R, R) (NaN where empty) and ``proprio`` (B, 20)."""
-
-    inputs = ("bev_rgb", "bev_height", "proprio")
+    """Reads ``bev_rgb`` (B, R, R, 3) uint8, ``bev_height`` (B, R, R) (NaN where empty), ``proprio`` (B, 20) and,
+    with the ``robot`` BEV layer, ``bev_robot``."""
 
     def __init__(self, cfg: PolicyConfig):
         super().__init__()
         self.cfg = cfg
         c0 = cfg.channels[0]
         # A 4x4 patch embedding (as ViTs do) keeps the first stage cheap at 224^2 on a CPU.
-        self.stem = nn.Conv2d(3, c0, PATCH, stride=PATCH)
+        self.stem = nn.Conv2d(bev_input_channels(cfg.bev_layers), c0, PATCH, stride=PATCH)
         self.pos_embed = nn.Conv2d(4, c0, PATCH, stride=PATCH)  # (x, y, height, occupied) per pixel -> features
         stages, c_in = [], c0
         for c in cfg.channels[1:]:
@@ -40,10 +40,14 @@ class BevEncoder(nn.Module):
         self.backbone = nn.Sequential(*stages)
         self.proj = nn.Linear(c_in + cfg.state_dim, cfg.width)
 
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        return ("bev_rgb", "bev_height", "proprio") + (("bev_robot",) if "robot" in self.cfg.bev_layers else ())
+
     def forward(self, obs: dict) -> torch.Tensor:
-        rgb = obs["bev_rgb"].permute(0, 3, 1, 2).float() / 255.0
         h = obs["bev_height"].float()
         occupied = ~torch.isnan(h)
+        rgb = bev_input(obs, self.cfg.bev_layers, self.cfg.roi_bounds[2], occupied)
         lo, hi = self.cfg.height_range
         h = torch.where(occupied, (h - lo) / (hi - lo), torch.zeros_like(h))
         R = h.shape[-1]

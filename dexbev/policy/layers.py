@@ -38,7 +38,7 @@ class PatchStem(nn.Conv2d):
         return out.permute(0, 3, 1, 2)
 
 
-def image_backbone(channels: tuple[int, ...], patch: int, strided: bool = False) -> nn.Sequential:
+def image_backbone(channels: tuple[int, ...], patch: int, strided: bool = False, in_channels: int = 3) -> nn.Sequential:
     """A small CNN from scratch (CPU-sized). ``strided=False`` (``backbone: cnn``): a ``patch``-pixel patch stem,
     then stride-1 3×3 convs on the token grid. ``strided=True`` (``backbone: strided_cnn``): a patch stem of
     ``patch / 2^(n-1)`` pixels, then ``n-1`` stride-2 3×3 convs (n = len(channels)), so features are pooled
@@ -50,7 +50,7 @@ def image_backbone(channels: tuple[int, ...], patch: int, strided: bool = False)
             f"the strided_cnn backbone halves the resolution {halvings} times after its stem "
             f"(len(channels) - 1); patch {patch} is not a multiple of {1 << halvings}"
         )
-    layers = [PatchStem(3, channels[0], stem), nn.GroupNorm(4, channels[0]), nn.SiLU()]
+    layers = [PatchStem(in_channels, channels[0], stem), nn.GroupNorm(4, channels[0]), nn.SiLU()]
     for c_in, c_out in zip(channels[:-1], channels[1:]):
         layers += [nn.Conv2d(c_in, c_out, 3, stride=2 if strided else 1, padding=1), nn.GroupNorm(4, c_out), nn.SiLU()]
     return nn.Sequential(*layers)
@@ -90,9 +90,10 @@ class CrossAttention(nn.Module):
         self.norm_query, self.norm_context = nn.LayerNorm(d), nn.LayerNorm(d)
         self.attention = nn.MultiheadAttention(d, heads, batch_first=True)
 
-    def forward(self, query: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+    def forward(self, query: torch.Tensor, context: torch.Tensor, ignore: torch.Tensor | None = None) -> torch.Tensor:
+        """``ignore`` (B, N) bool: context tokens left out (each row must keep at least one)."""
         c = self.norm_context(context)
-        return query + self.attention(self.norm_query(query), c, c, need_weights=False)[0]
+        return query + self.attention(self.norm_query(query), c, c, key_padding_mask=ignore, need_weights=False)[0]
 
 
 class Fusion(nn.Module):
@@ -118,13 +119,22 @@ class Fusion(nn.Module):
         self.layers = nn.ModuleList(block() for _ in range(layers))
         self.norm = nn.LayerNorm(d)
 
-    def forward(self, queries: torch.Tensor, images: list[torch.Tensor]) -> torch.Tensor:
-        """``queries`` (B, Q, d) and the image tokens as one or more groups of (B, N_i, d)."""
+    def forward(
+        self, queries: torch.Tensor, images: list[torch.Tensor], ignore: list[torch.Tensor | None] | None = None
+    ) -> torch.Tensor:
+        """``queries`` (B, Q, d) and the image tokens as one or more groups of (B, N_i, d); ``ignore`` per group
+        (B, N_i) bool or None: tokens the latents' cross-attention leaves out."""
+        ignore = ignore or [None] * len(images)
         if self.latents is None:
+            if any(m is not None for m in ignore):
+                raise ValueError("leaving tokens out needs the latent fusion (fusion_latents > 0)")
             x = torch.cat([queries, *images], dim=1)
         elif self.cross_rest is None:
+            masks = [torch.zeros(g.shape[:2], dtype=torch.bool) if m is None else m for g, m in zip(images, ignore)]
             x = self.cross(
-                torch.cat([queries, self.latents.expand(queries.shape[0], -1, -1)], dim=1), torch.cat(images, dim=1)
+                torch.cat([queries, self.latents.expand(queries.shape[0], -1, -1)], dim=1),
+                torch.cat(images, dim=1),
+                torch.cat(masks, dim=1) if any(m is not None for m in ignore) else None,
             )
         else:
             if len(images) != 1 + len(self.cross_rest):
@@ -132,8 +142,8 @@ class Fusion(nn.Module):
                     f"the fusion has {1 + len(self.cross_rest)} cross-attentions, got {len(images)} token groups"
                 )
             x = torch.cat([queries, self.latents.expand(queries.shape[0], -1, -1)], dim=1)
-            for cross, group in zip([self.cross, *self.cross_rest], images):
-                x = cross(x, group)
+            for cross, group, mask in zip([self.cross, *self.cross_rest], images, ignore):
+                x = cross(x, group, mask)
         for layer in self.layers:
             x = layer(x)
         return self.norm(x[:, 0])

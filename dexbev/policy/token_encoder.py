@@ -7,9 +7,11 @@ import torch
 from torch import nn
 
 from dexbev.geometry.spectrum import lid_depths
+from dexbev.policy.bev_input import bev_input, bev_input_channels, draw_robot
 from dexbev.policy.configuration import PolicyConfig
 from dexbev.policy.embeddings import PositionalEmbedding3D
 from dexbev.policy.layers import Fusion, image_backbone, resnet18_backbone
+from dexbev.policy.transforms import invert, rot6d_to_matrix
 
 
 def task_vocabulary(tasks) -> list[str]:
@@ -57,7 +59,11 @@ class TokenEncoder(nn.Module):
         else:
             strided = cfg.backbone == "strided_cnn"
             self.backbone = image_backbone(tuple(cfg.channels), cfg.patch, strided)
-            self.bev_backbone = image_backbone(tuple(cfg.channels), cfg.bev_patch, strided) if self.use_bev else None
+            self.bev_backbone = (
+                image_backbone(tuple(cfg.channels), cfg.bev_patch, strided, bev_input_channels(cfg.bev_layers))
+                if self.use_bev
+                else None
+            )
             channels = cfg.channels[-1]
             self.rgb_mean = self.rgb_std = None
         self.to_token = nn.Conv2d(channels, d, 1)
@@ -68,6 +74,13 @@ class TokenEncoder(nn.Module):
             else None
         )
         self.pe = PositionalEmbedding3D(d, cfg.spectrum_depths) if cfg.positional == "3d" else None
+        self.pe_tcp = (
+            PositionalEmbedding3D(d, cfg.spectrum_depths)
+            if cfg.tcp_embedding and cfg.tcp_cameras and self.use_views
+            else None
+        )
+        if self.pe_tcp is not None:  # a buffer only where used, so checkpoints without it still load strictly
+            self.register_buffer("tcp_bounds", torch.tensor(cfg.tcp_bounds, dtype=torch.float32))
         h, w = cfg.view_size
         self.view_pe_2d = (
             nn.Parameter(torch.zeros(len(cfg.cameras), d, h // cfg.patch, w // cfg.patch))
@@ -90,7 +103,7 @@ class TokenEncoder(nn.Module):
     def inputs(self) -> tuple[str, ...]:
         out = ["proprio"] + (["embodiment_id"] if self.prompts is not None else [])
         if self.use_bev:
-            out += ["bev_rgb", "bev_vertex"]
+            out += ["bev_rgb", "bev_vertex"] + (["bev_robot"] if "robot" in self.cfg.bev_layers else [])
         if self.use_views:
             for cam in self.cfg.cameras:
                 out.append(f"{cam}.rgb")
@@ -135,13 +148,50 @@ class TokenEncoder(nn.Module):
                         )
                 elif self.view_pe_2d is not None:
                     f = f + self.view_pe_2d[i]
+                if self.pe_tcp is not None and cam in cfg.tcp_cameras:
+                    f = f + self._tcp_embedding(obs, cam, rgb.shape[-2:])
                 views.append(self._tokens(f) + self.camera_embed[i])
         if self.use_bev:
-            f = self.to_token(self.bev_backbone(self._rgb(obs["bev_rgb"])))
+            if cfg.bev_layers:
+                observed = torch.isfinite(obs["bev_vertex"][..., 2])  # what the cameras saw, before any drawing
+                if cfg.draw_robot:
+                    obs = draw_robot(obs, self.bounds)
+                image = bev_input(obs, cfg.bev_layers, cfg.roi_bounds[2], observed)
+            else:
+                image = self._rgb(obs["bev_rgb"])
+            f = self.to_token(self.bev_backbone(image))
             if self.pe is not None:
                 f = f + self.pe.from_vertex(obs["bev_vertex"], self.bounds, cfg.bev_patch)
             bev.append(self._tokens(f) + self.bev_embed)
-        groups = (
-            [torch.cat(views, dim=1), bev[0]] if self.fusion.cross_rest is not None else [torch.cat(views + bev, dim=1)]
-        )
-        return self.fusion(torch.cat(queries, dim=1), groups)
+        ignore = self._dropped_views(views) if views and self.training and cfg.view_dropout > 0 else None
+        if self.fusion.cross_rest is not None:
+            groups, masks = [torch.cat(views, dim=1), bev[0]], [ignore, None]
+        else:
+            groups = [torch.cat(views + bev, dim=1)]
+            if ignore is not None and bev:
+                ignore = torch.cat([ignore, torch.zeros(bev[0].shape[:2], dtype=torch.bool)], dim=1)
+            masks = [ignore]
+        return self.fusion(torch.cat(queries, dim=1), groups, masks)
+
+    def _tcp_embedding(self, obs: dict, cam: str, size) -> torch.Tensor:
+        """The 3D embedding of a wrist camera's tokens in the first arm's TCP frame (from the BEV-frame proprio)."""
+        p = obs["proprio"].float()
+        T_bev_tcp = torch.eye(4).repeat(p.shape[0], 1, 1)
+        T_bev_tcp[:, :3, :3], T_bev_tcp[:, :3, 3] = rot6d_to_matrix(p[:, 3:9]), p[:, :3]
+        T_tcp_bev = invert(T_bev_tcp)
+        if cam in self.cfg.depth_cameras:
+            v = obs[f"{cam}.vertex"].float()
+            v_tcp = v @ T_tcp_bev[:, None, :3, :3].transpose(-1, -2) + T_tcp_bev[:, None, None, :3, 3]
+            return self.pe_tcp.from_vertex(v_tcp, self.tcp_bounds, self.cfg.patch)
+        T_tcp_cam = T_tcp_bev @ obs[f"{cam}.T_bev_cam"].float()
+        return self.pe_tcp.from_spectrum(obs[f"{cam}.K"], T_tcp_cam, size, self.cfg.patch, self.depths, self.tcp_bounds)
+
+    def _dropped_views(self, views: list[torch.Tensor]) -> torch.Tensor:
+        """(B, sum of view tokens) bool: the tokens of each camera left out with probability ``view_dropout``,
+        per sample; a sample that would lose every camera keeps one, drawn at random."""
+        B, n = views[0].shape[0], len(views)
+        drop = torch.rand(B, n) < self.cfg.view_dropout
+        keep = torch.randint(n, (B,))
+        everything = drop.all(dim=1)
+        drop[everything, keep[everything]] = False
+        return torch.cat([drop[:, i, None].expand(-1, v.shape[1]) for i, v in enumerate(views)], dim=1)

@@ -92,6 +92,8 @@ class BenchmarkEnv:
             self.mutator.apply_layout(rng, perturbation)
         if "camera" in condition:
             self.mutator.apply_camera(rng, perturbation)
+        if "mount" in condition:  # drawn after the others, so camera+layout+mount keeps camera+layout's samples
+            self.mutator.apply_mount(rng, perturbation)
         mujoco.mj_forward(self.model, self.data)
         self.perturbation = perturbation
         # robosuite's reset may rebuild the controllers that the stepper reads its goals from

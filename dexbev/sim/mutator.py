@@ -1,6 +1,6 @@
 """Applying the benchmark's perturbations to a robosuite scene in place: the layout (table and scene moved
-together, the robot base moved on its own, the arm re-solved by IK to keep its TCP) and the third-person
-camera (moved until it passes the visibility filter).
+together, the robot base moved on its own, the arm re-solved by IK to keep its TCP), the third-person
+camera (moved until it passes the visibility filter) and the wrist cameras' mounts on their hands.
 
 The canonical model values are read once; ``restore()`` puts them back before every reset, since a soft
 reset keeps the model's edits and a hard one would rebuild the model. Sampling the mutations is
@@ -52,8 +52,10 @@ class SceneMutator:
         cam = camera_id(m, self.spec.third_person)
         table = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "table")
         roots = self._root_bodies()
+        wrist = [camera_id(m, name) for name in self.spec.get("wrist", [])]
         return {
             "cam": (cam, m.cam_pos[cam].copy(), m.cam_quat[cam].copy()),
+            "wrist": [(w, m.cam_pos[w].copy(), m.cam_quat[w].copy()) for w in wrist],
             "table": (table, m.body_pos[table].copy(), m.body_quat[table].copy()),
             "roots": [(b, m.body_pos[b].copy(), m.body_quat[b].copy()) for b in roots],
             "table_offset": np.array(self.env.table_offset, dtype=np.float64).copy(),
@@ -63,6 +65,8 @@ class SceneMutator:
         c, m = self.canonical, self.model
         cam, pos, quat = c["cam"]
         m.cam_pos[cam], m.cam_quat[cam] = pos, quat
+        for w, pos, quat in c["wrist"]:
+            m.cam_pos[w], m.cam_quat[w] = pos, quat
         for body, pos, quat in [c["table"], *c["roots"]]:
             m.body_pos[body], m.body_quat[body] = pos, quat
         self._set_table_offset(c["table_offset"])
@@ -175,6 +179,18 @@ class SceneMutator:
                 perturbation.extra["T_world_cam"] = T_world_cam.tolist()
                 return
         raise RuntimeError(f"{self.task}: no camera pose passed the visibility filter in {tries} samples")
+
+    def apply_mount(self, rng, perturbation: Perturbation):
+        """Move each wrist camera on its hand by a sampled rigid motion in the camera's own (OpenCV) frame."""
+        m = self.model
+        for (w, pos, quat), name in zip(self.canonical["wrist"], self.spec.wrist):
+            mutation = sample_rigid_mutation(rng, self.spec.mount_mutation)
+            T_parent_cam = from_mujoco_pose(pos, quat)
+            T_parent_cam[:3, :3] = T_parent_cam[:3, :3] @ R_GL_CV  # MuJoCo's camera axes -> OpenCV's
+            moved = T_parent_cam @ mutation.T
+            m.cam_pos[w] = moved[:3, 3]
+            m.cam_quat[w] = Rotation.from_matrix(moved[:3, :3] @ R_GL_CV).as_quat(scalar_first=True)
+            perturbation.mounts[name] = mutation
 
     def _set_camera_pose(self, cam: int, T_world_cam: np.ndarray):
         m, d = self.model, self.data

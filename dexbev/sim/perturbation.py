@@ -7,6 +7,10 @@
 * **Layout mutation**: the robot base and the scene (table and objects) are each moved by up to
   10 cm and 5 deg on x, y and z; the arm's start pose is then re-solved so that its TCP keeps its
   canonical world pose, and unreachable samples are rejected.
+* **Mount mutation** (ours, not the paper's): each wrist camera's mount on its hand is moved, as a lab's own
+  bracket would place it, by up to ``mount_mutation.translation_m`` along and ``rotation_deg`` about each of
+  the camera's own axes. The calibration stays known: the observation's ``T_world_cam`` follows the mount, as a
+  hand-eye calibration would give it.
 
 Everything sampled is a plain dict (``Perturbation.to_dict``) stored with each episode and result;
 the same seed gives the same perturbation.
@@ -22,7 +26,8 @@ from scipy.spatial.transform import Rotation
 from dexbev.geometry.camera import look_at
 from dexbev.geometry.se3 import make_transform
 
-CONDITIONS = ("official", "camera", "layout", "camera+layout")
+#: The paper's four conditions, then the wrist mount's (``mount`` combines with the others).
+CONDITIONS = ("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount")
 
 
 def check_condition(condition: str) -> str:
@@ -60,6 +65,7 @@ class Perturbation:
     scene: RigidMutation | None = None
     camera_tries: int = 0
     layout_tries: int = 0
+    mounts: dict[str, RigidMutation] = field(default_factory=dict)  # wrist camera -> its mount's move
     extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:

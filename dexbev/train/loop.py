@@ -18,7 +18,7 @@ from dexbev.data.cache import load_cache_index
 from dexbev.data.loader import BevCacheDataset, make_dataloader
 from dexbev.io import write_json
 from dexbev.policy import FlowPolicy, PolicyConfig
-from dexbev.policy.augment import augment_batch
+from dexbev.policy.augment import augment_batch, augment_fields
 from dexbev.policy.cache_inputs import policy_config, training_fields
 from dexbev.policy.checkpoint import save_checkpoint
 from dexbev.train.report import bev_images, plot_losses
@@ -122,6 +122,9 @@ def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path
     if init is not None:
         policy_cfg = PolicyConfig.from_dict(init["policy"])
     fields, bev_vertex, embodiment = training_fields(FlowPolicy(policy_cfg))
+    augment = OmegaConf.to_container(exp.train.augment, resolve=True) if exp.train.get("augment") else {}
+    shared = set.intersection(*(set(idx["fields"]) for idx in indexes))
+    fields = sorted(set(fields) | augment_fields(augment, fields, policy_cfg.tcp_cameras, shared))
     ds = BevCacheDataset(cache_roots, fields=fields, bev_vertex=bev_vertex, embodiment=embodiment)
     if init is None:
         for key, value in fit_statistics(ds, FlowPolicy(policy_cfg)).items():
@@ -207,7 +210,7 @@ def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
             for group in run.optimiser.param_groups:
                 group["lr"] = lr
             if augment:
-                batch = augment_batch(batch, augment, cell_size, run.aug_generator)
+                batch = augment_batch(batch, augment, cell_size, run.aug_generator, run.model.cfg.tcp_cameras)
             loss = run.trained(batch) if run.world > 1 else run.model.loss(batch)
             run.optimiser.zero_grad(set_to_none=True)
             loss.backward()

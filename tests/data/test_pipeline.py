@@ -12,7 +12,9 @@ from scipy.spatial.transform import Rotation
 
 from dexbev.data.cache import build_cache, build_shard, load_cache_index
 from dexbev.data.loader import BevCacheDataset, make_dataloader
+from dexbev.data.robot_layer import robot_mask
 from dexbev.geometry import BevGrid, aligned_vertex_map, invert_transform
+from dexbev.geometry.mesh import mesh_bev, mesh_depth
 from dexbev.geometry.reference import render_bev_reference
 from dexbev.layout import pack_state
 from dexbev.paths import DatasetPaths
@@ -118,6 +120,7 @@ def test_cache_samples_against_independent_references(sim_storage, sim_cfg):
     offset = aligned.info.episodes[0]["frames"]
     grid = BevGrid(sim_cfg.bev.extent, sim_cfg.bev.resolution, sim_cfg.bev.z_min, sim_cfg.bev.z_max)
     M, spacing = sim_cfg.cache.chunk_steps, sim_cfg.cache.chunk_spacing_s
+    robot = load_robot("panda")
     spline = CubicSpline(ep.tau, ep.tcp_pose[:, 0, :3], axis=0)
     for f in (0, 10, ep.n_frames - 1):
         s = ds[offset + f]
@@ -128,12 +131,22 @@ def test_cache_samples_against_independent_references(sim_storage, sim_cfg):
         assert not s["actions"][:, 10:].any()  # slot 1 empty for a single arm
         t = np.clip(ep.tau[f] + spacing * np.arange(1, M + 1), ep.tau[0], ep.tau[-1])
         np.testing.assert_allclose(s["actions"][:, :3].numpy(), spline(t), atol=1e-5)
-        # The BEV image against the plain numpy (lexsort) rasteriser over the same points.
-        pts = np.concatenate(
-            [aligned_vertex_map(c.depth[f], c.K[f], c.T_ref_cam[f]).reshape(-1, 3) for c in ep.cameras.values()]
-        )
-        cols = np.concatenate([c.rgb[f].reshape(-1, 3) for c in ep.cameras.values()])
-        ref = render_bev_reference(pts, cols, grid)
+        # The BEV image against the plain numpy (lexsort) rasteriser over the same points: every camera's, less
+        # the robot's own pixels (their mask is checked against MuJoCo's segmentation in test_robot_layer.py).
+        vertices, faces = robot.surface(ep.joint_positions[f], ep.gripper[f])
+        pts, cols = [], []
+        for c in ep.cameras.values():
+            T_cam_base = invert_transform(c.T_ref_cam[f]) @ ep.T_ref_base[f]
+            mask = robot_mask(c.depth[f], mesh_depth(vertices, faces, c.K[f], T_cam_base, c.depth[f].shape))
+            pts.append(aligned_vertex_map(c.depth[f], c.K[f], c.T_ref_cam[f])[~mask])
+            cols.append(c.rgb[f][~mask])
+        ref = render_bev_reference(np.concatenate(pts), np.concatenate(cols), grid)
+        # The robot layer: the top and bottom of the robot's model over each cell, in the BEV frame.
+        top, bottom = mesh_bev(vertices @ ep.T_ref_base[f][:3, :3].T + ep.T_ref_base[f][:3, 3], faces, grid)
+        slab = s["bev_robot"].numpy().astype(np.float32)
+        assert np.array_equal(np.isnan(slab[..., 0]), np.isnan(top)) and (~np.isnan(top)).sum() > 100
+        np.testing.assert_allclose(slab[..., 0][~np.isnan(top)], top[~np.isnan(top)], atol=2e-3)
+        np.testing.assert_allclose(slab[..., 1][~np.isnan(top)], bottom[~np.isnan(top)], atol=2e-3)
         got_h = s["bev_height"].numpy().astype(np.float32)
         assert np.array_equal(np.isnan(got_h), np.isnan(ref.height))
         ok = ~np.isnan(ref.height)
@@ -142,6 +155,15 @@ def test_cache_samples_against_independent_references(sim_storage, sim_cfg):
         np.testing.assert_allclose(s["bev_vertex"][..., 2].numpy().astype(np.float32)[ok], got_h[ok])
         # Camera views: the float16 vertex map is the aligned vertex map of the resized depth.
         assert s["agentview.vertex"].shape == (*sim_cfg.cache.view_size, 3)
+
+
+def test_the_cache_knows_which_camera_rides_on_the_tcp_and_how_much_each_sample_saw(sim_storage):
+    _, out = sim_storage
+    cameras = out["cache"]["cameras"]
+    assert cameras["robot0_eye_in_hand"]["on_tcp"] and not cameras["agentview"]["on_tcp"]
+    observed = out["cache"]["observed"]
+    assert 0.0 < observed["min"] <= observed["mean"] < 1.0
+    assert out["cache"]["grid"]["robot_layer"] is True
 
 
 def test_loader_recipe_batches(sim_storage):

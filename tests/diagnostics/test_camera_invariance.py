@@ -31,6 +31,7 @@ def test_only_images_make_a_chunk_depend_on_the_camera(sim_storage, tmp_path):
     assert len(records) == len(same["records"]) >= 5 and [r["step"] for r in records[:3]] == [0, 8, 16]
     assert records[-1]["tcp_to_object_m"] < 0.03 < records[0]["tcp_to_object_m"]  # the expert reached the cube
     assert all(r["bev"]["iou"] == 1.0 and r["bev"]["height_mae"] == 0.0 for r in same["records"])
+    assert all(r["bev_plain"]["iou"] == 1.0 for r in same["records"])
     assert all(c["camera_change_m"] == 0.0 for r in same["records"] for c in r["chunks"].values())
     assert all(r["chunks"][state]["camera_change_m"] == 0.0 for r in records)  # object poses do not see the camera
     assert all(r["chunks"][image]["camera_change_m"] > 0.0 for r in records)

@@ -6,7 +6,7 @@ import torch
 
 from dexbev.policy import FlowPolicy, PolicyConfig
 from dexbev.policy.augment import augment_batch
-from dexbev.policy.transforms import change_frame, invert
+from dexbev.policy.transforms import change_frame, invert, rot6d_to_matrix
 
 
 def _scene(n=6, R=16, cell=0.05):
@@ -180,3 +180,94 @@ def test_soft_prompts_are_chosen_by_the_embodiment():
     b = model.encoder({**obs, "embodiment_id": torch.tensor([1])})
     assert not torch.allclose(a, b)
     assert "embodiment_id" not in FlowPolicy(PolicyConfig(encoder="dexbev", bev=True, views=False, bev_patch=8)).inputs
+
+
+def _two_camera_encoder(**knobs):
+    cfg = PolicyConfig(
+        encoder="dexbev",
+        bev=True,
+        views=True,
+        cameras=("agentview", "wrist"),
+        depth_cameras=("agentview", "wrist"),
+        view_size=(32, 32),
+        patch=8,
+        bev_patch=8,
+        chunk_steps=4,
+        width=32,
+        channels=(8, 16),
+        fusion_latents=4,
+        fusion_per_branch=True,
+        bev_layers=("observed", "robot"),
+        **knobs,
+    )
+    return FlowPolicy(cfg)
+
+
+def _observation(B: int, seed: int = 0) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    obs = {
+        "proprio": torch.zeros(B, 20),
+        "task_id": torch.zeros(B, dtype=torch.int32),
+        "bev_rgb": torch.randint(0, 255, (B, 32, 32, 3), generator=g, dtype=torch.uint8),
+        "bev_vertex": torch.rand(B, 32, 32, 3, generator=g),
+        "bev_robot": torch.full((B, 32, 32, 2), float("nan")),
+    }
+    for cam in ("agentview", "wrist"):
+        obs[f"{cam}.rgb"] = torch.randint(0, 255, (B, 32, 32, 3), generator=g, dtype=torch.uint8)
+        obs[f"{cam}.vertex"] = torch.rand(B, 32, 32, 3, generator=g)
+    return obs
+
+
+def test_view_dropout_leaves_a_dropped_camera_out_of_the_fusion_and_keeps_one():
+    model = _two_camera_encoder(view_dropout=0.5)
+    assert "bev_robot" in model.inputs
+    encoder = model.encoder.train()
+    views = [torch.zeros(400, 16, 32), torch.zeros(400, 16, 32)]
+    torch.manual_seed(0)
+    dropped = encoder._dropped_views(views).reshape(400, 2, 16)[..., 0]
+    assert not dropped.all(dim=1).any()  # never both cameras
+    assert 0.3 < dropped.float().mean() < 0.5  # each camera about half the time, less the kept ones
+    # A sample whose agentview is dropped does not see what the agentview shows.
+    obs, other = _observation(8), _observation(8, seed=1)
+    changed = {**obs, "agentview.rgb": other["agentview.rgb"], "agentview.vertex": other["agentview.vertex"]}
+    torch.manual_seed(3)
+    a = encoder(obs)
+    torch.manual_seed(3)
+    drop = encoder._dropped_views([v[:8] for v in views])  # the same draws as the forward pass makes
+    torch.manual_seed(3)
+    b = encoder(changed)
+    agentview_dropped = drop.reshape(8, 2, 16)[:, 0, 0]
+    assert agentview_dropped.any() and not agentview_dropped.all()
+    assert torch.allclose(a[agentview_dropped], b[agentview_dropped], atol=1e-6)
+    assert not torch.allclose(a[~agentview_dropped], b[~agentview_dropped])
+    # At evaluation every camera is read.
+    encoder.eval()
+    assert not torch.allclose(encoder(obs), encoder(changed))
+
+
+def test_the_tcp_frame_embedding_of_a_wrist_camera_ignores_where_the_arm_is():
+    from scipy.spatial.transform import Rotation
+
+    model = _two_camera_encoder(tcp_embedding=True, tcp_cameras=("wrist",))
+    encoder = model.encoder.eval()
+    obs = _observation(2)
+    R0 = Rotation.from_euler("xyz", [10, -20, 30], degrees=True).as_matrix()
+    obs["proprio"][:, :3] = torch.tensor([0.1, -0.05, 0.2])
+    obs["proprio"][:, 3:9] = torch.tensor(np.concatenate([R0[:, 0], R0[:, 1]]), dtype=torch.float32)
+    obs["wrist.vertex"] = 0.2 * torch.rand(2, 32, 32, 3) + obs["proprio"][:, None, None, :3]
+    # The whole scene (arm and what the wrist sees) moved and turned rigidly in the BEV frame.
+    R = torch.tensor(Rotation.from_euler("z", 40, degrees=True).as_matrix(), dtype=torch.float32)
+    t = torch.tensor([0.05, 0.1, 0.0])
+    moved = dict(obs)
+    moved["wrist.vertex"] = obs["wrist.vertex"] @ R.T + t
+    p = obs["proprio"][:, :3] @ R.T + t
+    rot = R @ rot6d_to_matrix(obs["proprio"][:, 3:9])
+    moved["proprio"] = obs["proprio"].clone()
+    moved["proprio"][:, :3], moved["proprio"][:, 3:9] = p, torch.cat([rot[..., :, 0], rot[..., :, 1]], dim=-1)
+    a, b = encoder._tcp_embedding(obs, "wrist", (32, 32)), encoder._tcp_embedding(moved, "wrist", (32, 32))
+    assert torch.allclose(a, b, atol=1e-4)
+    assert not torch.allclose(
+        encoder.pe.from_vertex(obs["wrist.vertex"], encoder.bounds, 8),
+        encoder.pe.from_vertex(moved["wrist.vertex"], encoder.bounds, 8),
+        atol=1e-3,
+    )

@@ -1,6 +1,7 @@
-"""The checkpoints committed under checkpoints/ still belong to the configs that name them: each one's `key` is
-the resume key today's experiment config and dataset configs give (so `training_run` reuses it instead of
-training again, as checkpoints/README.md promises), and its weights load into the policy its config builds."""
+"""The checkpoints committed under checkpoints/: those at the top level still belong to the configs that name
+them (each one's `key` is the resume key today's experiment config and dataset configs give, so `training_run`
+reuses it instead of training again, as checkpoints/README.md promises); every one, run 6's record included, loads
+into the policy its own config builds."""
 
 from pathlib import Path
 
@@ -16,16 +17,36 @@ from dexbev.train import resume_key
 CHECKPOINTS = Path(__file__).resolve().parents[2] / "checkpoints"
 
 
+def _checkpoint_files(folder: Path) -> list[Path]:
+    """``<name>/checkpoint.pt`` and ``<name>.pt`` directly under ``folder``."""
+    return sorted([*folder.glob("*/checkpoint.pt"), *folder.glob("*.pt")])
+
+
+CURRENT = _checkpoint_files(CHECKPOINTS)
+
+
+def _experiment(path: Path) -> str:
+    return path.parent.name if path.name == "checkpoint.pt" else path.stem
+
+
 def _cache_index(dataset: str) -> dict:
     """The hashes a cache's index records, from the configs alone (no cache is built)."""
     cfg = load_dataset_config(dataset)
     return {"config_hash": dataset_version(cfg), "aligned_hash": aligned_hash(cfg, raw_hash(cfg))}
 
 
-@pytest.mark.parametrize("experiment", ["result_dexbev", "result_dexbev_bev", "result_ablation_2d", "result_state"])
-def test_a_committed_checkpoint_has_the_key_of_its_experiment_today(experiment):
-    folder = CHECKPOINTS / experiment
-    path = folder / "checkpoint.pt" if folder.is_dir() else CHECKPOINTS / f"{experiment}.pt"
+def test_the_record_of_run_6_is_kept():
+    assert {_experiment(p) for p in _checkpoint_files(CHECKPOINTS / "run6")} == {
+        "result_dexbev",
+        "result_dexbev_bev",
+        "result_ablation_2d",
+        "result_state",
+    }
+
+
+@pytest.mark.parametrize("path", CURRENT, ids=[_experiment(p) for p in CURRENT])
+def test_a_current_checkpoint_has_the_key_of_its_experiment_today(path):
+    experiment = _experiment(path)
     exp = load_experiment_config(experiment)
     saved = torch.load(path, map_location="cpu", weights_only=True)
     assert saved["key"] == resume_key(exp, [_cache_index(d) for d in exp.datasets]), (
@@ -34,4 +55,11 @@ def test_a_committed_checkpoint_has_the_key_of_its_experiment_today(experiment):
     )
     lineage = [{k: c[k] for k in ("config_hash", "aligned_hash")} for c in saved["caches"]]
     assert lineage == [_cache_index(d) for d in exp.datasets]
+
+
+RECORDS = [p for folder in sorted(CHECKPOINTS.glob("run*")) for p in _checkpoint_files(folder)]
+
+
+@pytest.mark.parametrize("path", _checkpoint_files(CHECKPOINTS) + RECORDS)
+def test_every_committed_checkpoint_loads_into_the_architecture_of_its_own_config(path):
     load_policy(path)  # a strict state-dict load into the architecture the checkpoint's own config builds

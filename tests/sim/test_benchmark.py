@@ -102,6 +102,44 @@ def test_camera_condition_moves_the_camera_and_keeps_the_roi_in_view(lift):
     assert points_in_roi(points, lift.spec.roi.center, lift.spec.roi.size) >= 400 * (96 * 96) / (64 * 64) * 0.5
 
 
+def _T_tcp_cam(obs, cam="robot0_eye_in_hand"):
+    return np.linalg.inv(obs["T_world_base"] @ obs["T_base_tcp"]["right"]) @ obs["T_world_cam"][cam]
+
+
+def test_mount_condition_moves_the_wrist_camera_on_its_hand_within_the_protocol(lift):
+    from scipy.spatial.transform import Rotation
+
+    official = lift.reset(9, "official")
+    mounted = lift.reset(9, "mount")
+    p = lift.perturbation
+    assert p.camera is None and p.base is None and set(p.mounts) == {"robot0_eye_in_hand"}
+    # The camera moved in the hand's frame by exactly the sampled motion, expressed in its own axes.
+    delta = np.linalg.inv(_T_tcp_cam(official)) @ _T_tcp_cam(mounted)
+    np.testing.assert_allclose(delta, p.mounts["robot0_eye_in_hand"].T, atol=1e-6)
+    limits = lift.spec.mount_mutation
+    assert np.all(np.abs(delta[:3, 3]) <= limits.translation_m + 1e-9)
+    assert np.all(
+        np.abs(Rotation.from_matrix(delta[:3, :3]).as_euler("xyz", degrees=True)) <= limits.rotation_deg + 1e-6
+    )
+    assert np.linalg.norm(delta[:3, 3]) > 1e-3
+    # Nothing else moves, and the next episode gets the canonical mount back.
+    np.testing.assert_allclose(mounted["T_world_cam"]["agentview"], official["T_world_cam"]["agentview"], atol=1e-12)
+    np.testing.assert_allclose(mounted["joint_positions"], official["joint_positions"], atol=1e-12)
+    assert not np.array_equal(mounted["images"]["robot0_eye_in_hand"], official["images"]["robot0_eye_in_hand"])
+    again = lift.reset(9, "official")
+    np.testing.assert_array_equal(again["images"]["robot0_eye_in_hand"], official["images"]["robot0_eye_in_hand"])
+
+
+def test_mount_combines_with_camera_and_layout_keeping_their_samples(lift):
+    lift.reset(11, "camera+layout")
+    first = lift.perturbation.to_dict()
+    lift.reset(11, "camera+layout+mount")
+    both = lift.perturbation.to_dict()
+    for key in ("camera", "base", "scene", "extra"):
+        assert both[key] == first[key]
+    assert both["mounts"] and not first["mounts"]
+
+
 def test_observation_carries_images_depth_and_calibration(lift):
     obs = lift.reset(1, "official")
     for cam in ("agentview", "robot0_eye_in_hand"):

@@ -13,6 +13,7 @@ from dagster._core.definitions.data_version import DATA_VERSION_TAG
 
 from assets.resources import Hydra
 from dexbev.config import conf_dir
+from dexbev.sim.perturbation import CONDITIONS
 from workflows.definitions import build_definitions
 
 
@@ -147,7 +148,7 @@ def test_adding_a_dataset_requests_its_chain_and_the_experiments_that_list_it(se
     assert not sync.run_requests  # a new dataset is picked up by automation (its partition is missing), not re-run
     assert "sim_lift_kinova" in instance.get_dynamic_partitions("dataset")
     requested, ticks = _until_quiet(defs, instance, cursor)
-    conditions = {"official", "camera", "layout", "camera+layout"}
+    conditions = set(CONDITIONS)
     assert requested == {
         "dataset_config": {"sim_lift_kinova"},
         "raw_episodes": {"sim_lift_kinova"},
@@ -178,7 +179,7 @@ def _assert_exactly_the_chain_reruns(defs, instance, cursor, sensor_cursor, data
     # The sensor's run re-materialises that config; automation then takes its chain and its experiments.
     _report(instance, "dataset_config", dataset)
     requested, _ = _until_quiet(defs, instance, cursor)
-    conditions = {"official", "camera", "layout", "camera+layout"}
+    conditions = set(CONDITIONS)
     assert requested == {
         "raw_episodes": {dataset},
         "aligned_episodes": {dataset},

@@ -94,9 +94,10 @@ def test_nightly_schedule_yields_one_request_per_partition(tmp_path):
     with dg.instance_for_test() as instance:
         when = datetime.datetime(2026, 12, 15, 3, 0, tzinfo=datetime.UTC)
         requests = list(schedule(dg.build_schedule_context(instance=instance, scheduled_execution_time=when)))
-    assert sorted(r.partition_key for r in requests) == sorted(["official", "camera", "layout", "camera+layout"])
+    expected = ["official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount"]
+    assert sorted(r.partition_key for r in requests) == sorted(expected)
     assert all([k.to_user_string() for k in r.asset_selection] == ["sim_evaluation/demo"] for r in requests)
-    assert len({r.run_key for r in requests}) == 4
+    assert len({r.run_key for r in requests}) == len(expected)
 
 
 def test_trial_log_sensor_fires_on_new_logs_only(tmp_path):
@@ -138,7 +139,10 @@ def test_data_chain_checks_and_results_db_materialise(sim_storage, tmp_path):
         "bev_view_invariance": True,
         "cache_rows_match_aligned_frames": True,
         "actions_finite": True,
+        "bev_observed": True,
     }
+    cache_meta = result.asset_materializations_for_node("bev_cache")[0].metadata
+    assert 0.0 < cache_meta["observed_coverage"].value < 1.0 and cache_meta["robot_layer"].value is True
     meta = result.asset_materializations_for_node("aligned_episodes")[0].metadata
     assert meta["chunk_cv_after"].value < meta["chunk_cv_before"].value
     assert meta["alignment_preview"].value.startswith("![alignment preview](data:image/png;base64,")

@@ -1,0 +1,148 @@
+"""Triangle meshes rasterised into a camera's depth image and into the BEV grid (the robot layer).
+
+A mesh is ``(vertices (V, 3), faces (F, 3) int)``. Both rasterisers scan-convert each triangle with pixel (or
+cell) centres at integers: every centre inside it gets the value interpolated from its corners, keeping the
+smallest and the largest per pixel. A triangle smaller than a pixel still marks the pixels of its corners,
+so thin parts (a gripper finger seen edge-on) do not vanish.
+
+* ``mesh_depth``: the z-depth of the nearest surface per pixel of a pinhole camera (OpenCV convention, K
+  with integer pixel centres). Inverse depth is affine in screen space, so it is what is interpolated.
+  Triangles are clipped at ``z = near`` (a camera on the wrist sits inside the hand's hull).
+* ``mesh_bev``: the highest and lowest surface point over each BEV cell (DESIGN.md §3 pixel mapping), a
+  slab from which the top-down robot layer is read.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@nb.njit(**_JIT)
+def _raster(x0, y0, v0, x1, y1, v1, x2, y2, v2, lo, hi):
+    """Scan-convert one triangle (u right, v down, centres at integers) into ``lo`` / ``hi`` (min / max)."""
+    h, w = lo.shape
+    for px, py, val in ((x0, y0, v0), (x1, y1, v1), (x2, y2, v2)):  # corners: sub-pixel triangles keep pixels
+        c, r = int(np.floor(px + 0.5)), int(np.floor(py + 0.5))
+        if 0 <= c < w and 0 <= r < h:
+            lo[r, c] = min(lo[r, c], val)
+            hi[r, c] = max(hi[r, c], val)
+    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    if abs(area) < 1e-12:
+        return
+    c0 = max(0, int(np.ceil(min(x0, min(x1, x2)))))
+    c1 = min(w - 1, int(np.floor(max(x0, max(x1, x2)))))
+    r0 = max(0, int(np.ceil(min(y0, min(y1, y2)))))
+    r1 = min(h - 1, int(np.floor(max(y0, max(y1, y2)))))
+    inv = 1.0 / area
+    for r in range(r0, r1 + 1):
+        for c in range(c0, c1 + 1):
+            b0 = ((x1 - c) * (y2 - r) - (x2 - c) * (y1 - r)) * inv
+            b1 = ((x2 - c) * (y0 - r) - (x0 - c) * (y2 - r)) * inv
+            b2 = 1.0 - b0 - b1
+            if b0 >= -1e-9 and b1 >= -1e-9 and b2 >= -1e-9:
+                val = b0 * v0 + b1 * v1 + b2 * v2
+                lo[r, c] = min(lo[r, c], val)
+                hi[r, c] = max(hi[r, c], val)
+
+
+@nb.njit(**_JIT)
+def _project_raster(a, b, c, fx, fy, cx, cy, inv_hi, scratch):
+    """Project one camera-frame triangle (all corners in front) and raster its inverse depth (max kept)."""
+    _raster(
+        fx * a[0] / a[2] + cx,
+        fy * a[1] / a[2] + cy,
+        1.0 / a[2],
+        fx * b[0] / b[2] + cx,
+        fy * b[1] / b[2] + cy,
+        1.0 / b[2],
+        fx * c[0] / c[2] + cx,
+        fy * c[1] / c[2] + cy,
+        1.0 / c[2],
+        scratch,
+        inv_hi,
+    )
+
+
+@nb.njit(**_JIT)
+def _camera_raster(verts, faces, fx, fy, cx, cy, near, inv_hi, scratch):
+    """Inverse depth of the nearest surface per pixel (``inv_hi``), each triangle clipped at ``z = near``."""
+    for i in range(faces.shape[0]):
+        p = (verts[faces[i, 0]], verts[faces[i, 1]], verts[faces[i, 2]])
+        behind = (p[0][2] < near, p[1][2] < near, p[2][2] < near)
+        n = int(behind[0]) + int(behind[1]) + int(behind[2])
+        if n == 0:
+            _project_raster(p[0], p[1], p[2], fx, fy, cx, cy, inv_hi, scratch)
+        elif n < 3:
+            # Corner k is the odd one out: the only one behind (n = 1) or the only one in front (n = 2).
+            k = 0
+            for j in range(3):
+                if behind[j] == (n == 1):
+                    k = j
+            a, b, c = p[k], p[(k + 1) % 3], p[(k + 2) % 3]
+            pb = a + (b - a) * ((near - a[2]) / (b[2] - a[2]))
+            pc = a + (c - a) * ((near - a[2]) / (c[2] - a[2]))
+            if n == 1:
+                _project_raster(pb, b, c, fx, fy, cx, cy, inv_hi, scratch)
+                _project_raster(pb, c, pc, fx, fy, cx, cy, inv_hi, scratch)
+            else:
+                _project_raster(a, pb, pc, fx, fy, cx, cy, inv_hi, scratch)
+
+
+@nb.njit(**_JIT)
+def _bev_raster(verts, faces, half, inv_s, lo, hi):
+    for i in range(faces.shape[0]):
+        a, b, c = verts[faces[i, 0]], verts[faces[i, 1]], verts[faces[i, 2]]
+        _raster(
+            (a[0] + half) * inv_s - 0.5,
+            (half - a[1]) * inv_s - 0.5,
+            a[2],
+            (b[0] + half) * inv_s - 0.5,
+            (half - b[1]) * inv_s - 0.5,
+            b[2],
+            (c[0] + half) * inv_s - 0.5,
+            (half - c[1]) * inv_s - 0.5,
+            c[2],
+            lo,
+            hi,
+        )
+
+
+def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
+        raise ValueError(f"a mesh is vertices (V, 3) and faces (F, 3), got {v.shape} and {f.shape}")
+    if len(f) and (f.min() < 0 or f.max() >= len(v)):
+        raise ValueError(f"mesh faces index vertices 0..{len(v) - 1}, got {f.min()}..{f.max()}")
+    return v, f
+
+
+def mesh_depth(vertices, faces, K, T_cam_mesh, shape: tuple[int, int], near: float = 0.01) -> np.ndarray:
+    """(H, W) float32 z-depth of the nearest triangle per pixel, 0 where none; the mesh in its own frame,
+    ``T_cam_mesh`` that frame in the camera's, ``K`` the pinhole matrix."""
+    v, f = _check_mesh(vertices, faces)
+    T = np.asarray(T_cam_mesh, dtype=np.float64)
+    K = np.asarray(K, dtype=np.float64)
+    inv_hi = np.zeros(shape)
+    scratch = np.zeros(shape)  # the kernel's minimum, unused for depth
+    _camera_raster(v @ T[:3, :3].T + T[:3, 3], f, K[0, 0], K[1, 1], K[0, 2], K[1, 2], near, inv_hi, scratch)
+    return np.where(inv_hi > 0, 1.0 / np.where(inv_hi > 0, inv_hi, 1.0), 0.0).astype(np.float32)
+
+
+def mesh_bev(vertices, faces, grid) -> tuple[np.ndarray, np.ndarray]:
+    """(top, bottom): (R, R) float32 highest and lowest surface height over each cell of a ``BevGrid``, NaN
+    where no triangle covers it; the mesh in the BEV frame. Heights are not clipped to the grid's z range:
+    the robot layer reports the whole arm."""
+    v, f = _check_mesh(vertices, faces)
+    r = grid.resolution
+    lo = np.full((r, r), np.inf)
+    hi = np.full((r, r), -np.inf)
+    _bev_raster(v, f, grid.extent / 2, r / grid.extent, lo, hi)
+    empty = ~np.isfinite(hi)
+    top, bottom = hi.astype(np.float32), lo.astype(np.float32)
+    top[empty] = np.nan
+    bottom[empty] = np.nan
+    return top, bottom

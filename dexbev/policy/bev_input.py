@@ -1,0 +1,64 @@
+"""The BEV image as a policy reads it: RGB, plus the channels that say what the RGB cannot.
+
+* ``observed`` (1 channel): 1 where a camera saw the cell, 0 where none did. Without it an unseen cell is RGB 0,
+  the same as a black object, and a model cannot tell an occlusion shadow from a thing.
+* ``robot`` (2 channels): the robot layer drawn from the robot's model at its joint state
+  (``dexbev.data.robot_layer``): 1 where the robot is over the cell, and the height of its top there, normalised
+  to the RoI's height range. It is the same under every camera, where the robot's own pixels were not.
+
+Unobserved cells keep RGB 0; the ``observed`` channel is what marks them.
+
+``draw_robot`` paints the robot layer into the BEV itself, where the robot's top is the highest thing in a cell
+and within the RoI's height range: the cell takes the robot's top as its height (so the BEV vertex map and its
+3D embedding carry the robot, as they carried its camera points before) and a fixed grey as its colour. The robot
+then looks the same under every camera, drawn from its model instead of seen from one side.
+"""
+
+from __future__ import annotations
+
+import torch
+
+#: The colour the robot is drawn in (``draw_robot``): a neutral grey, the robot channel says what it is.
+ROBOT_RGB = 153
+
+
+def draw_robot(obs: dict, bounds: torch.Tensor) -> dict:
+    """``obs`` with the robot layer painted into ``bev_rgb`` and ``bev_vertex`` (and ``bev_height``) where the
+    robot's top, within the RoI's height range ``bounds[2]``, is above what the cameras saw; ``bounds`` (3, 2) is
+    the RoI, whose x and y span the BEV square (the cell centres of painted cells come from it)."""
+    top = obs["bev_robot"][..., 0].float()
+    vertex = obs["bev_vertex"].float()
+    scene = vertex[..., 2]
+    lo, hi = float(bounds[2, 0]), float(bounds[2, 1])
+    drawn = ~torch.isnan(top) & (top >= lo) & (top < hi) & ~(scene > top)  # NaN scene: nothing seen there
+    R = top.shape[-1]
+    step = (bounds[:2, 1] - bounds[:2, 0]) / R
+    centres = bounds[:2, 0, None] + (torch.arange(R, dtype=torch.float32) + 0.5) * step[:, None]
+    yc, xc = torch.meshgrid(centres[1].flip(0), centres[0], indexing="ij")  # row 0 is +y (DESIGN.md §3)
+    painted = torch.stack([xc.expand_as(top), yc.expand_as(top), top], dim=-1)
+    out = dict(obs)
+    out["bev_vertex"] = torch.where(drawn[..., None], painted, vertex).to(obs["bev_vertex"].dtype)
+    out["bev_rgb"] = obs["bev_rgb"].masked_fill(drawn[..., None], ROBOT_RGB)
+    if "bev_height" in obs:
+        out["bev_height"] = torch.where(drawn, top, obs["bev_height"].float()).to(obs["bev_height"].dtype)
+    return out
+
+
+def bev_input_channels(layers) -> int:
+    """Channels of the BEV image with these extra ``layers``."""
+    return 3 + int("observed" in layers) + 2 * int("robot" in layers)
+
+
+def bev_input(obs: dict, layers, z_bounds: tuple[float, float], observed: torch.Tensor) -> torch.Tensor:
+    """(B, C, R, R) float: ``bev_rgb`` in [0, 1] and the extra ``layers``; ``observed`` (B, R, R) bool comes from
+    the height (or vertex) map, ``bev_robot`` (B, R, R, 2) ``[top, bottom]`` (NaN where no robot) from the cache."""
+    parts = [obs["bev_rgb"].permute(0, 3, 1, 2).float() / 255.0]
+    if "observed" in layers:
+        parts.append(observed[:, None].float())
+    if "robot" in layers:
+        top = obs["bev_robot"][..., 0].float()
+        present = ~torch.isnan(top)
+        lo, hi = z_bounds
+        height = torch.where(present, ((top - lo) / (hi - lo)).clamp(0.0, 2.0), torch.zeros_like(top))
+        parts += [present[:, None].float(), height[:, None]]
+    return torch.cat(parts, dim=1)

@@ -1,0 +1,94 @@
+"""Occlusion augmentation and the BEV image's extra channels, against closed forms."""
+
+import numpy as np
+import torch
+
+from dexbev.geometry import BevGrid
+from dexbev.policy.bev_input import bev_input, bev_input_channels
+from dexbev.policy.occlusion import hide_cells, occlusion_masks, shadow_mask
+
+GRID = BevGrid(extent=0.6, resolution=128)
+
+
+def _column(x: float, y: float, bottom: float, top: float) -> torch.Tensor:
+    """A robot slab (1, R, R, 2) holding one cell's column between ``bottom`` and ``top``."""
+    R = GRID.resolution
+    slab = torch.full((1, R, R, 2), float("nan"))
+    (row,), (col,) = GRID.cell_of([x], [y])
+    slab[0, row, col] = torch.tensor([top, bottom])
+    return slab
+
+
+def test_a_columns_shadow_is_its_central_projection_onto_the_ground():
+    # A column at x = 0.1 from z = 0.1 to 0.2, seen from (0, 0, 1): its shadow on z = 0 spans x = 0.1 / (1 - z),
+    # from 0.111 to 0.125, at y = 0 (the column's cell is 4.7 mm wide; the mask grows by one cell).
+    hidden = shadow_mask(_column(0.1, 0.0, 0.1, 0.2), torch.zeros(1), torch.tensor([[0.0, 0.0, 1.0]]), 0.6, 24)[0]
+    xc, yc = GRID.cell_centers()
+    s = GRID.cell_size
+    assert hidden.any()
+    xs, ys = xc[hidden.numpy()], yc[hidden.numpy()]
+    assert xs.min() > 0.1 / 0.9 - 3 * s and xs.max() < 0.1 / 0.8 + 3 * s
+    assert np.abs(ys).max() < 3 * s
+    (row,), (col,) = GRID.cell_of([0.118], [0.0])
+    assert hidden[row, col]
+    # From straight above the column, the shadow is the column's own cell and its ring.
+    above = shadow_mask(_column(0.1, 0.0, 0.1, 0.2), torch.zeros(1), torch.tensor([[0.1, 0.0, 1.0]]), 0.6, 24)[0]
+    assert above.sum() <= 9
+
+
+def test_occlusion_masks_follow_their_probabilities_and_hide_cells_as_unobserved():
+    B, R = 64, GRID.resolution
+    batch = {
+        "bev_rgb": torch.full((B, R, R, 3), 200, dtype=torch.uint8),
+        "bev_height": torch.zeros(B, R, R, dtype=torch.float16),
+        "bev_robot": _column(0.0, 0.0, 0.0, 0.4).repeat(B, 1, 1, 1),
+    }
+    g = torch.Generator().manual_seed(0)
+    assert occlusion_masks(batch, {}, 0.6, g) is None
+    crop = occlusion_masks(batch, {"crop_p": 0.5, "crop_max": 0.4}, 0.6, g)
+    per_sample = crop.float().mean(dim=(1, 2))
+    assert 15 < int((per_sample > 0).sum()) < 49  # about half the samples
+    assert per_sample.max() < 0.45  # a line cuts off at most about crop_max of the square
+    shadow = occlusion_masks(batch, {"shadow_p": 1.0}, 0.6, g)
+    assert bool((shadow.flatten(1).any(dim=1)).all())
+    out = hide_cells(batch, shadow)
+    assert torch.all(out["bev_rgb"][shadow] == 0) and torch.all(out["bev_rgb"][~shadow] == 200)
+    assert torch.isnan(out["bev_height"][shadow]).all() and not torch.isnan(out["bev_height"][~shadow]).any()
+
+
+def test_the_bev_image_carries_rgb_observed_and_the_robot_layer():
+    R = 8
+    rgb = torch.full((1, R, R, 3), 255, dtype=torch.uint8)
+    robot = torch.full((1, R, R, 2), float("nan"))
+    robot[0, 2, 3] = torch.tensor([0.5, 0.1])
+    observed = torch.zeros(1, R, R, dtype=torch.bool)
+    observed[0, :4] = True
+    x = bev_input({"bev_rgb": rgb, "bev_robot": robot}, ("observed", "robot"), (-0.05, 1.0), observed)
+    assert x.shape == (1, bev_input_channels(("observed", "robot")), R, R) == (1, 6, R, R)
+    assert torch.all(x[0, :3] == 1.0)
+    assert torch.equal(x[0, 3].bool(), observed[0])
+    assert x[0, 4].sum() == 1 and x[0, 4, 2, 3] == 1
+    assert torch.isclose(x[0, 5, 2, 3], torch.tensor((0.5 + 0.05) / 1.05))
+    assert bev_input({"bev_rgb": rgb}, (), (0.0, 1.0), observed).shape[1] == 3
+
+
+def test_the_robot_is_drawn_into_the_bev_where_it_is_on_top():
+    from dexbev.policy.bev_input import ROBOT_RGB, draw_robot
+
+    R = 4
+    bounds = torch.tensor([[-0.2, 0.2], [-0.2, 0.2], [-0.05, 1.0]])
+    vertex = torch.full((1, R, R, 3), float("nan"))
+    vertex[0, 0, 0] = torch.tensor([-0.15, 0.15, 0.02])  # a cube top the cameras saw
+    vertex[0, 1, 1] = torch.tensor([-0.05, 0.05, 0.00])  # table
+    robot = torch.full((1, R, R, 2), float("nan"))
+    robot[0, 0, 0] = torch.tensor([0.01, 0.0])  # under the cube top: not drawn
+    robot[0, 1, 1] = torch.tensor([0.2, 0.1])  # above the table: drawn
+    robot[0, 3, 3] = torch.tensor([0.3, 0.1])  # where no camera saw anything: drawn
+    robot[0, 2, 2] = torch.tensor([1.2, 1.1])  # above the RoI's height range: not drawn
+    rgb = torch.full((1, R, R, 3), 200, dtype=torch.uint8)
+    out = draw_robot({"bev_vertex": vertex, "bev_rgb": rgb, "bev_robot": robot}, bounds)
+    v = out["bev_vertex"][0]
+    assert torch.equal(v[0, 0], vertex[0, 0, 0]) and torch.all(out["bev_rgb"][0, 0, 0] == 200)
+    assert torch.allclose(v[1, 1], torch.tensor([-0.05, 0.05, 0.2])) and torch.all(out["bev_rgb"][0, 1, 1] == ROBOT_RGB)
+    assert torch.allclose(v[3, 3], torch.tensor([0.15, -0.15, 0.3]))  # the cell's centre, from the RoI
+    assert torch.isnan(v[2, 2]).all()
