@@ -10,7 +10,9 @@ from assets.resources import Hydra, Storage
 from dexbev.results import write_rows
 
 
-@data_stage(aligned_episodes, kinds={"numpy"}, code_version="3")  # 2: T_bev_base, object_state; 3: the robot layer
+@data_stage(
+    aligned_episodes, kinds={"numpy"}, code_version="4"
+)  # 2: T_bev_base, object_state; 3: the robot layer; 4: masks
 def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
     """Training-ready, memory-mapped samples: BEV image + height, camera views, proprio, action chunks."""
     from dexbev.data.cache import build_cache

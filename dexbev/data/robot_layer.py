@@ -6,9 +6,9 @@ kinematics, ``Robot.surface``) placed in the BEV frame by ``T_bev_base``. So a s
 
 * **the scene layer**: each depth camera's points without the robot's own pixels. The robot's mask per camera
   is its surface rendered into that camera (``dexbev.geometry.mesh.mesh_depth``, needing only ``K`` and
-  ``T_bev_cam``): a pixel is the robot's where the measured depth reaches the robot's surface (within
-  ``tolerance``) or nothing was measured, so a cube held in front of the fingers stays in the scene. The mask
-  grows by ``margin_px`` to take the mixed pixels at its edge and a calibration's error with it.
+  ``T_bev_cam``): a pixel is the robot's where the model covers it (grown by ``margin_px``, for a calibration's
+  error) and the measured depth agrees with the model's depths there (within ``tolerance``), or nothing was
+  measured. So a cube held in front of the fingers, and the table seen past a finger's edge, stay in the scene.
 * **the robot layer**: the surface's highest and lowest point over each BEV cell (``mesh_bev``), the same
   whichever cameras look at it. Views without depth contribute no points, so they need no mask; the robot
   layer needs no camera at all.
@@ -58,28 +58,36 @@ class SceneBev:
 
 
 def robot_mask(depth: np.ndarray, robot_depth: np.ndarray, masking: RobotMasking = DEFAULT_MASKING) -> np.ndarray:
-    """(H, W) bool: the pixels of a depth image that show the robot, given the robot's rendered depth there."""
+    """(H, W) bool: the pixels of a depth image that show the robot, given the robot's rendered depth there.
+
+    A pixel is the robot's where the model covers it (grown by ``margin_px``) and the measured depth lies within
+    the tolerance of the model's depths around it, or nothing was measured. A pixel the model covers but where the
+    camera sees past it (the table beside a finger, where the model's silhouette is a pixel too wide) stays in the
+    scene, and so does anything in front of the robot (a cube held before the fingers)."""
     d = np.asarray(depth, np.float32)
-    on_robot = robot_depth > 0
+    near, far = (
+        _window(np.where(robot_depth > 0, robot_depth, np.inf), masking.margin_px, np.minimum),
+        _window(np.where(robot_depth > 0, robot_depth, -np.inf), masking.margin_px, np.maximum),
+    )
+    covered = np.isfinite(near)
     measured = np.isfinite(d) & (d > 0)
     tol = np.maximum(masking.tolerance_m, masking.tolerance_frac * np.where(measured, d, 0.0))
-    mask = on_robot & (~measured | (d >= robot_depth - tol))
-    return _grow(mask, masking.margin_px)
+    with np.errstate(invalid="ignore"):
+        on_surface = (d >= near - tol) & (d <= far + tol)
+    return covered & (~measured | on_surface)
 
 
-def _grow(mask: np.ndarray, px: int) -> np.ndarray:
-    if px <= 0 or not mask.any():
-        return mask
-    out = mask.copy()
+def _window(a: np.ndarray, px: int, reduce) -> np.ndarray:
+    """``reduce`` (np.minimum or np.maximum) over each pixel's (2 px + 1)² neighbourhood; edges see fewer pixels."""
+    if px <= 0:
+        return a
+    out = a.copy()
+    h, w = a.shape
     for dy in range(-px, px + 1):
         for dx in range(-px, px + 1):
-            shifted = np.zeros_like(mask)
-            ys = slice(max(0, dy), mask.shape[0] + min(0, dy))
-            yd = slice(max(0, -dy), mask.shape[0] + min(0, -dy))
-            xs = slice(max(0, dx), mask.shape[1] + min(0, dx))
-            xd = slice(max(0, -dx), mask.shape[1] + min(0, -dx))
-            shifted[yd, xd] = mask[ys, xs]
-            out |= shifted
+            ys, yd = slice(max(0, dy), h + min(0, dy)), slice(max(0, -dy), h + min(0, -dy))
+            xs, xd = slice(max(0, dx), w + min(0, dx)), slice(max(0, -dx), w + min(0, -dx))
+            out[yd, xd] = reduce(out[yd, xd], a[ys, xs])
     return out
 
 
