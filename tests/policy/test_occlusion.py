@@ -92,3 +92,17 @@ def test_the_robot_is_drawn_into_the_bev_where_it_is_on_top():
     assert torch.allclose(v[1, 1], torch.tensor([-0.05, 0.05, 0.2])) and torch.all(out["bev_rgb"][0, 1, 1] == ROBOT_RGB)
     assert torch.allclose(v[3, 3], torch.tensor([0.15, -0.15, 0.3]))  # the cell's centre, from the RoI
     assert torch.isnan(v[2, 2]).all()
+
+
+def test_a_virtual_camera_above_the_table_sees_the_square_its_field_of_view_allows():
+    from dexbev.policy.occlusion import DEFAULTS, frustum_mask
+
+    cfg = {**DEFAULTS, "shadow_fov_deg": (60.0, 60.0), "shadow_target_m": 0.0, "shadow_roll_deg": 0.0}
+    eye = torch.tensor([[0.0, -1e-3, 1.0]])  # all but straight down at the origin, 1 m up
+    seen = frustum_mask(eye, torch.zeros(1), 100, 2.0, cfg, torch.Generator().manual_seed(0))[0]
+    half = np.tan(np.radians(30.0))  # 0.577 m either side at 1 m
+    grid = BevGrid(extent=2.0, resolution=100)
+    xc, yc = grid.cell_centers()
+    inside = (np.abs(xc) < half - 0.02) & (np.abs(yc) < half - 0.02)
+    outside = (np.abs(xc) > half + 0.02) | (np.abs(yc) > half + 0.02)
+    assert seen.numpy()[inside].all() and not seen.numpy()[outside].any()
