@@ -10,9 +10,14 @@ frame: bev
 channels: [16, 32, 64]
 patch: 16                  # 128² views -> 8x8 tokens each
 bev_patch: 16              # 224² BEV -> 14x14 tokens
-# The BEV image's channels besides RGB (dexbev/policy/bev_input.py): the cells a camera saw, and the robot layer
-# drawn from the robot's model (needs a cache built with bev.robot_layer).
-bev_layers: [observed, robot]
+# The BEV as run 7 of issue 19 left it (docs/results.md): the robot's own pixels left out (the cache's robot masks)
+# and every cell no camera saw filled as the ground (dexbev/policy/bev_input.py), so the BEV is the same under
+# every camera. No extra channels: the robot layer (`robot`, `draw_robot`) cost 8-11 of 30 tuning episodes against
+# 19 without it, and `observed` would still show each camera's shadow.
+# Without the robot layer nothing shows which robot is driven: the UR5e collapsed (docs/results.md, run 7).
+bev_layers: []
+draw_robot: false
+bev_fill: ground
 # Each camera's tokens are left out of the fusion for a quarter of the training samples (one camera always kept),
 # so the view branch cannot lean on one view's appearance (issue 19: a moved camera or wrist mount).
 view_dropout: 0.25

@@ -10,10 +10,9 @@ ema_decay: 0.999           # the checkpoint holds the exponential moving average
 augment:
   bev_shift_m: 0.03        # the scene moved in the BEV plane by whole cells, with proprio, actions and poses
   view_shift_px: 4         # camera images shifted (edge-padded), their vertex maps and principal points with them
-  occlusion:               # BEV cells hidden as no camera saw them (dexbev/policy/occlusion.py), per sample:
-    shadow_p: 0.5          #   the robot's shadow from a random virtual camera (needs the robot layer)
-    crop_p: 0.25           #   a frustum's edge: the square cut by a random line
-    occluder_p: 0.25       #   an unknown object: a random rectangle
+  # BEV cells hidden as no camera saw them (dexbev/policy/occlusion.py): off, since model.bev_fill fills them as
+  # the ground anyway; run 7a's setting was {shadow_p: 0.5, crop_p: 0.25, occluder_p: 0.25}.
+  occlusion: null
 max_minutes: 45
 checkpoint_every: 500      # steps between resume states (<out>/resume.pt)
 log_images_every: 1000     # steps between BEV inputs logged to wandb

@@ -14,6 +14,9 @@ step (evaluation's replanning interval) it measures
   BEV (every camera point, the robot's included; checkpoints before the robot layer read it) and the scene
   BEV (the robot's pixels left out, the robot drawn from its model: ``dexbev.data.robot_layer``). For each, the
   occupancy IoU of the observed cells and the height error on shared cells (``bev_consistency``);
+* the share of BEV cells whose colour changed (by more than ``CHANGED_LEVELS`` in a channel; an unobserved cell
+  is black): for the plain BEV, the scene BEV and, with a checkpoint that fills unseen cells or draws the robot
+  (``model.bev_fill``, ``model.draw_robot``), the BEV as that policy reads it (``bev_input.as_read``);
 * for each checkpoint, the chunk from each observation sampled with the same noise. ``camera change`` is
   the mean TCP distance between their first ``--steps`` actions; ``noise spread`` is the same distance
   between two chunks from the ``official`` observation with different noise, how much the chunk varies
@@ -39,12 +42,28 @@ from dexbev.evaluation.adapter import PolicyChunks, bev_frame, observation_bev
 from dexbev.geometry import BevGrid, bev_consistency
 from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
+from dexbev.policy.bev_input import as_read
 from dexbev.policy.checkpoint import load_policy
 from dexbev.sim.benchmark import BenchmarkEnv
 from dexbev.sim.experts import ScriptedExpert
 
 SEED_BASE = 5000
 CONDITIONS = ("official", "camera")
+#: A cell counts as changed where its colour differs by more than this in some channel (of 255).
+CHANGED_LEVELS = 32
+
+
+def _changed(rgb_a: np.ndarray, rgb_b: np.ndarray) -> float:
+    """The share of cells whose colour differs by more than ``CHANGED_LEVELS`` in some channel."""
+    diff = np.abs(rgb_a.astype(np.int16) - rgb_b.astype(np.int16)).max(axis=-1)
+    return float((diff > CHANGED_LEVELS).mean())
+
+
+def _as_read(chunker, obs: dict, T_world_bev) -> np.ndarray:
+    """(R, R, 3) uint8: the BEV colour as ``chunker``'s policy reads it (``bev_input.as_read``)."""
+    model = chunker.model
+    read, _ = as_read(chunker.observation(obs, T_world_bev), model.cfg, model.encoder.bounds)
+    return read["bev_rgb"][0].numpy()
 
 
 def _tcp_distance(a: np.ndarray, b: np.ndarray, steps: int) -> float:
@@ -85,7 +104,8 @@ def camera_invariance(
 ) -> dict:
     """Measurements at every ``steps``-th step of the scripted expert's episode of each seed, under ``conditions``
     (a, b): ``{"records": [{seed, step, tcp_to_object_m, bev_plain / bev: BevConsistency dicts, chunks:
-    {checkpoint: {camera_change_m, noise_spread_m}}}], "pictures": [(label, plain a, plain b, scene a, scene b)],
+    {checkpoint: {camera_change_m, noise_spread_m}}, changed: {bev_plain, bev[, bev_read]}}], "pictures": [(label,
+    plain a, plain b, scene a, scene b, read a or None, read b or None)],
     "experiments": {checkpoint: the experiment it was trained by}}``."""
 
     policies = [(str(c), *load_policy(c)) for c in checkpoints]
@@ -105,6 +125,15 @@ def camera_invariance(
         chunkers = [
             (c, PolicyChunks(m, s["tasks"], s.get("grid"), env.robot, s.get("objects", []))) for c, m, s in policies
         ]
+        # the first policy that reads a BEV it changes first (fills, draws the robot into): its input is measured too
+        reader = next(
+            (
+                ch
+                for _, ch in chunkers
+                if "bev_vertex" in ch.model.inputs and (ch.model.cfg.bev_fill or ch.model.cfg.draw_robot)
+            ),
+            None,
+        )
         for seed in seeds:
             path_a, path_b = (_expert_path(env, expert, seed, c, steps) for c in conditions)
             for k, (a, b) in enumerate(zip(path_a, path_b)):
@@ -118,11 +147,18 @@ def camera_invariance(
                     "tcp_to_object_m": _tcp_to_object(a),
                     "bev_plain": bev_consistency(*plain).as_dict(),
                     "bev": bev_consistency(scene[0].image, scene[1].image).as_dict(),
+                    "changed": {
+                        "bev_plain": _changed(plain[0].rgb, plain[1].rgb),
+                        "bev": _changed(scene[0].image.rgb, scene[1].image.rgb),
+                    },
                     "chunks": {name: _chunk_change(chunker, a, b, T_a, T_b, k, steps) for name, chunker in chunkers},
                 }
+                read = [_as_read(reader, o, T) for o, T in ((a, T_a), (b, T_b))] if reader else [None, None]
+                if reader:
+                    record["changed"]["bev_read"] = _changed(*read)
                 out["records"].append(record)
                 if seed == seeds[0] and k in {0, len(path_a) // 3, 2 * len(path_a) // 3, len(path_a) - 1}:
-                    out["pictures"].append((f"seed {seed}, step {k * steps}", *plain, *scene))
+                    out["pictures"].append((f"seed {seed}, step {k * steps}", *plain, *scene, *read))
     return out
 
 
@@ -175,6 +211,14 @@ def markdown(result: dict, labels: dict[str, str] | None = None) -> str:
         if all(key in r for r in records):
             ious = [f"{np.median([r[key]['iou'] for r in by_phase[p]]):.2f}" for p in phases]
             lines.append(f"| {label}: observed-cell IoU | " + " | ".join(ious) + " |")
+    for key, label in (
+        ("bev_plain", "plain BEV"),
+        ("bev", "scene BEV"),
+        ("bev_read", "BEV as the policy reads it"),
+    ):
+        if records and all(key in r.get("changed", {}) for r in records):
+            shares = [f"{100 * np.median([r['changed'][key] for r in by_phase[p]]):.1f}%" for p in phases]
+            lines.append(f"| {label}: cells whose colour changed | " + " | ".join(shares) + " |")
     for name in records[0]["chunks"] if records else []:
         cells = []
         for p in phases:
@@ -201,8 +245,9 @@ def save_pictures(pictures, path: str | Path, conditions: tuple[str, str] = COND
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(pictures), 6, figsize=(18, 3 * len(pictures)), squeeze=False)
-    for row, (label, plain_a, plain_b, scene_a, scene_b) in zip(axes, pictures):
+    columns = 8 if pictures and pictures[0][5] is not None else 6
+    fig, axes = plt.subplots(len(pictures), columns, figsize=(3 * columns, 3 * len(pictures)), squeeze=False)
+    for row, (label, plain_a, plain_b, scene_a, scene_b, read_a, read_b) in zip(axes, pictures):
         panels = (
             (bev_picture(plain_a), f"{label}\nbefore: {conditions[0]}"),
             (bev_picture(plain_b), f"before: {conditions[1]}"),
@@ -217,6 +262,8 @@ def save_pictures(pictures, path: str | Path, conditions: tuple[str, str] = COND
                 f"after: seen only by red {conditions[0]}, blue {conditions[1]}",
             ),
         )
+        if read_a is not None:
+            panels += ((read_a, f"policy reads: {conditions[0]}"), (read_b, f"policy reads: {conditions[1]}"))
         for ax, (image, title) in zip(row, panels):
             ax.imshow(image)
             ax.set_title(title, fontsize=9)

@@ -8,6 +8,11 @@
 
 Unobserved cells keep RGB 0; the ``observed`` channel is what marks them.
 
+``fill_ground`` fills every unobserved cell as the support surface: the sample's ground height (the median observed
+height) and the ground's median colour. Which cells a camera could not see is what changes when the camera moves
+(its shadow behind the arm and the cube, its frustum's edge); filled, those cells look like the table they almost
+always are, and the ``observed`` channel, when the model reads it, still says they were guessed.
+
 ``draw_robot`` paints the robot layer into the BEV itself, where the robot's top is the highest thing in a cell
 and within the RoI's height range: the cell takes the robot's top as its height (so the BEV vertex map and its
 3D embedding carry the robot, as they carried its camera points before) and a fixed grey as its colour. The robot
@@ -22,6 +27,39 @@ import torch
 ROBOT_RGB = 153
 
 
+def cell_centres(bounds: torch.Tensor, R: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(R, R) x and y of the BEV cells' centres in the RoI ``bounds`` (3, 2); row 0 is +y (DESIGN.md §3)."""
+    step = (bounds[:2, 1] - bounds[:2, 0]) / R
+    centres = bounds[:2, 0, None] + (torch.arange(R, dtype=torch.float32) + 0.5) * step[:, None]
+    yc, xc = torch.meshgrid(centres[1].flip(0), centres[0], indexing="ij")
+    return xc, yc
+
+
+def fill_ground(obs: dict, observed: torch.Tensor, bounds: torch.Tensor, tolerance_m: float = 0.01) -> dict:
+    """``obs`` with the cells no camera saw (``observed`` (B, R, R) False) filled as the ground: in ``bev_vertex``
+    the cell centre at the ground height (each sample's median observed height; the RoI's floor if it saw nothing),
+    in ``bev_rgb`` the median colour of the observed cells within ``tolerance_m`` of that height."""
+    vertex = obs["bev_vertex"].float()
+    z = vertex[..., 2]
+    B, R = z.shape[0], z.shape[-1]
+    floor = float(bounds[2, 0])
+    ground = torch.nan_to_num(z.flatten(1).nanmedian(dim=1).values, nan=floor)
+    on_ground = observed & ((z - ground[:, None, None]).abs() <= tolerance_m)
+    rgb = obs["bev_rgb"].float().masked_fill(~on_ground[..., None], float("nan"))
+    colour = torch.nan_to_num(rgb.reshape(B, R * R, 3).nanmedian(dim=1).values, nan=0.0)  # (B, 3)
+    xc, yc = cell_centres(bounds, R)
+    guess = torch.stack([xc.expand(B, R, R), yc.expand(B, R, R), ground[:, None, None].expand(B, R, R)], dim=-1)
+    hidden = ~observed
+    out = dict(obs)
+    out["bev_vertex"] = torch.where(hidden[..., None], guess, vertex).to(obs["bev_vertex"].dtype)
+    filled_rgb = torch.where(hidden[..., None], colour[:, None, None].round(), obs["bev_rgb"].float())
+    out["bev_rgb"] = filled_rgb.to(obs["bev_rgb"].dtype)
+    if "bev_height" in obs:
+        h = obs["bev_height"].float()
+        out["bev_height"] = torch.where(hidden, ground[:, None, None].expand_as(h), h).to(obs["bev_height"].dtype)
+    return out
+
+
 def draw_robot(obs: dict, bounds: torch.Tensor) -> dict:
     """``obs`` with the robot layer painted into ``bev_rgb`` and ``bev_vertex`` (and ``bev_height``) where the
     robot's top, within the RoI's height range ``bounds[2]``, is above what the cameras saw; ``bounds`` (3, 2) is
@@ -31,10 +69,7 @@ def draw_robot(obs: dict, bounds: torch.Tensor) -> dict:
     scene = vertex[..., 2]
     lo, hi = float(bounds[2, 0]), float(bounds[2, 1])
     drawn = ~torch.isnan(top) & (top >= lo) & (top < hi) & ~(scene > top)  # NaN scene: nothing seen there
-    R = top.shape[-1]
-    step = (bounds[:2, 1] - bounds[:2, 0]) / R
-    centres = bounds[:2, 0, None] + (torch.arange(R, dtype=torch.float32) + 0.5) * step[:, None]
-    yc, xc = torch.meshgrid(centres[1].flip(0), centres[0], indexing="ij")  # row 0 is +y (DESIGN.md §3)
+    xc, yc = cell_centres(bounds, top.shape[-1])
     painted = torch.stack([xc.expand_as(top), yc.expand_as(top), top], dim=-1)
     out = dict(obs)
     out["bev_vertex"] = torch.where(drawn[..., None], painted, vertex).to(obs["bev_vertex"].dtype)
@@ -42,6 +77,17 @@ def draw_robot(obs: dict, bounds: torch.Tensor) -> dict:
     if "bev_height" in obs:
         out["bev_height"] = torch.where(drawn, top, obs["bev_height"].float()).to(obs["bev_height"].dtype)
     return out
+
+
+def as_read(obs: dict, cfg, bounds: torch.Tensor) -> tuple[dict, torch.Tensor]:
+    """``obs`` with its BEV as a policy of config ``cfg`` reads it (filled by ``cfg.bev_fill``, the robot drawn by
+    ``cfg.draw_robot``), and (B, R, R) bool the cells the cameras saw, before either."""
+    observed = torch.isfinite(obs["bev_vertex"][..., 2])
+    if cfg.bev_fill == "ground":
+        obs = fill_ground(obs, observed, bounds)
+    if cfg.draw_robot:
+        obs = draw_robot(obs, bounds)
+    return obs, observed
 
 
 def bev_input_channels(layers) -> int:

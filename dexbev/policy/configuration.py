@@ -48,6 +48,10 @@ class PolicyConfig:
     #: Paint the robot layer into the BEV's colour and height where the robot is on top (``bev_input.draw_robot``),
     #: so the vertex map's 3D embedding carries the robot drawn from its model. Needs the ``robot`` layer.
     draw_robot: bool = False
+    #: What the BEV shows where no camera saw: null (RGB 0, no height) or ``ground`` (the support surface: the
+    #: ground's median colour and height, ``bev_input.fill_ground``), so a moved camera's shadows and frustum edge
+    #: look like the table. Token encoder only.
+    bev_fill: str | None = None
     # --- the Dex-BEV token encoder (encoder: dexbev) -------------------------------------------------
     #: Camera views as tokens, and the BEV branch. ``cameras`` picks which of the cache's views become tokens
     #: (empty: all of them; the BEV is built from all of them either way); which have depth comes from the data.
@@ -130,6 +134,8 @@ class PolicyConfig:
             raise ValueError(f"bev_layers: unknown {unknown}; the BEV image's extra channels are {BEV_LAYERS}")
         if self.draw_robot and "robot" not in self.bev_layers:
             raise ValueError("draw_robot paints the robot layer into the BEV: bev_layers must include robot")
+        if self.bev_fill not in (None, "ground") or (self.bev_fill and self.encoder != "dexbev"):
+            raise ValueError(f"bev_fill must be null or ground (encoder dexbev), got {self.bev_fill!r}")
         if self.bev_layers and self.backbone == "resnet18":
             raise ValueError("bev_layers need a backbone trained from scratch (cnn, strided_cnn): ResNet-18 reads RGB")
         if self.encoder == "state" and self.object_dim <= 0:

@@ -7,7 +7,7 @@ import torch
 from torch import nn
 
 from dexbev.geometry.spectrum import lid_depths
-from dexbev.policy.bev_input import bev_input, bev_input_channels, draw_robot
+from dexbev.policy.bev_input import as_read, bev_input, bev_input_channels
 from dexbev.policy.configuration import PolicyConfig
 from dexbev.policy.embeddings import PositionalEmbedding3D
 from dexbev.policy.layers import Fusion, image_backbone, resnet18_backbone
@@ -152,10 +152,8 @@ class TokenEncoder(nn.Module):
                     f = f + self._tcp_embedding(obs, cam, rgb.shape[-2:])
                 views.append(self._tokens(f) + self.camera_embed[i])
         if self.use_bev:
+            obs, observed = as_read(obs, cfg, self.bounds)
             if cfg.bev_layers:
-                observed = torch.isfinite(obs["bev_vertex"][..., 2])  # what the cameras saw, before any drawing
-                if cfg.draw_robot:
-                    obs = draw_robot(obs, self.bounds)
                 image = bev_input(obs, cfg.bev_layers, cfg.roi_bounds[2], observed)
             else:
                 image = self._rgb(obs["bev_rgb"])

@@ -17,14 +17,15 @@ def test_only_images_make_a_chunk_depend_on_the_camera(sim_storage, tmp_path):
     from dexbev.diagnostics.camera_invariance import camera_invariance, markdown, save_pictures
 
     _, out = sim_storage
-    state, image = (
+    state, image, filled = (
         _checkpoint("ladder_state", sim_storage, tmp_path / "state"),
         _checkpoint("result_ablation_2d", sim_storage, tmp_path / "image"),
+        _checkpoint("result_dexbev_bev", sim_storage, tmp_path / "filled"),  # bev_fill: ground
     )
     bev = dict(out["aligned"].info.bev)
-    moved = camera_invariance([state, image], "panda", bev, [5000], image_size=(128, 128))
+    moved = camera_invariance([state, image, filled], "panda", bev, [5000], image_size=(128, 128))
     same = camera_invariance(
-        [state, image], "panda", bev, [5000], image_size=(128, 128), conditions=("official", "official")
+        [state, image, filled], "panda", bev, [5000], image_size=(128, 128), conditions=("official", "official")
     )
 
     records = moved["records"]
@@ -37,7 +38,12 @@ def test_only_images_make_a_chunk_depend_on_the_camera(sim_storage, tmp_path):
     assert all(r["chunks"][image]["camera_change_m"] > 0.0 for r in records)
     assert all(c["noise_spread_m"] > 0.0 for r in records for c in r["chunks"].values())
     assert np.median([r["bev"]["iou"] for r in records]) < 1.0
+    # What the filling policy reads changes less than the scene BEV it is made from, and not at all without a move.
+    assert all(r["changed"]["bev_read"] == 0.0 for r in same["records"])
+    changed = {k: np.median([r["changed"][k] for r in records]) for k in ("bev_plain", "bev", "bev_read")}
+    assert changed["bev_read"] < changed["bev"] and changed["bev_read"] < changed["bev_plain"], changed
     table = markdown(moved, {state: "state", image: "image"})
     assert "| state: camera change / noise spread (cm) | 0.0 / " in table and "| image: " in table and "0-3 cm" in table
     save_pictures(moved["pictures"], tmp_path / "pairs.png")
     assert len(moved["pictures"]) >= 3 and (tmp_path / "pairs.png").stat().st_size > 0
+    assert "BEV as the policy reads it" in table and all(p[5] is not None for p in moved["pictures"])

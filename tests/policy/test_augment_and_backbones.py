@@ -271,3 +271,28 @@ def test_the_tcp_frame_embedding_of_a_wrist_camera_ignores_where_the_arm_is():
         encoder.pe.from_vertex(moved["wrist.vertex"], encoder.bounds, 8),
         atol=1e-3,
     )
+
+
+def test_with_the_ground_fill_a_bev_encoder_reads_the_same_whichever_table_cells_went_unseen():
+    cfg = dict(encoder="dexbev", bev=True, views=False, chunk_steps=4, width=32, bev_patch=8, channels=(8, 16))
+    R, table = 32, torch.tensor([210, 200, 190], dtype=torch.uint8)
+    from dexbev.geometry import BevGrid
+
+    xc, yc = BevGrid(extent=1.5, resolution=R).cell_centers()  # the default RoI's cells
+    vertex = torch.stack([torch.tensor(xc), torch.tensor(yc), torch.full((R, R), 0.02)], -1)[None].float()
+    rgb = table.expand(1, R, R, 3).clone()
+    vertex[0, 10:14, 10:14, 2], rgb[0, 10:14, 10:14] = 0.06, torch.tensor([200, 30, 30], dtype=torch.uint8)
+    obs = {"proprio": torch.zeros(1, 20), "task_id": torch.zeros(1, dtype=torch.int32)}
+    seen_a = {**obs, "bev_rgb": rgb.clone(), "bev_vertex": vertex.clone()}
+    seen_b = {**obs, "bev_rgb": rgb.clone(), "bev_vertex": vertex.clone()}
+    seen_a["bev_rgb"][0, 20:, :8], seen_a["bev_vertex"][0, 20:, :8] = 0, float("nan")  # one camera's shadow
+    seen_b["bev_rgb"][0, :6, 24:], seen_b["bev_vertex"][0, :6, 24:] = 0, float("nan")  # another's frustum edge
+    torch.manual_seed(0)
+    filled = FlowPolicy(PolicyConfig(**cfg, bev_fill="ground")).encoder.eval()
+    torch.manual_seed(0)
+    plain = FlowPolicy(PolicyConfig(**cfg)).encoder.eval()
+    with torch.no_grad():
+        assert torch.allclose(filled(seen_a), filled(seen_b), atol=1e-6)
+        assert not torch.allclose(plain(seen_a), plain(seen_b), atol=1e-3)
+    with pytest.raises(ValueError, match="bev_fill"):
+        PolicyConfig(**cfg, bev_fill="inpaint")

@@ -106,3 +106,32 @@ def test_a_virtual_camera_above_the_table_sees_the_square_its_field_of_view_allo
     inside = (np.abs(xc) < half - 0.02) & (np.abs(yc) < half - 0.02)
     outside = (np.abs(xc) > half + 0.02) | (np.abs(yc) > half + 0.02)
     assert seen.numpy()[inside].all() and not seen.numpy()[outside].any()
+
+
+def test_unobserved_cells_are_filled_as_the_ground_and_a_moved_shadow_then_changes_nothing():
+    from dexbev.policy.bev_input import fill_ground
+
+    R, extent = 8, 0.4
+    bounds = torch.tensor([[-0.2, 0.2], [-0.2, 0.2], [-0.05, 1.0]])
+    xc, yc = BevGrid(extent=extent, resolution=R).cell_centers()  # the reference cell centres
+    table = torch.tensor([200, 190, 180], dtype=torch.uint8)
+    vertex = torch.stack([torch.tensor(xc), torch.tensor(yc), torch.full((R, R), 0.01)], -1)[None].float()
+    rgb = table.expand(1, R, R, 3).clone()
+    vertex[0, 2, 3, 2], rgb[0, 2, 3] = 0.05, torch.tensor([180, 20, 20], dtype=torch.uint8)  # a cube top
+    rgb[0, 0, 0] = torch.tensor([100, 100, 100], dtype=torch.uint8)  # one odd table cell: the median ignores it
+
+    def seen_by(hidden_cells):
+        v, c = vertex.clone(), rgb.clone()
+        for r, k in hidden_cells:
+            v[0, r, k], c[0, r, k] = float("nan"), 0
+        return {"bev_vertex": v, "bev_rgb": c}, torch.isfinite(v[..., 2])
+
+    official, observed = seen_by([(5, 1), (5, 2), (6, 1)])  # one camera's shadow behind the cube...
+    moved, moved_observed = seen_by([(1, 6), (1, 7), (3, 4)])  # ... and a moved camera's
+    a, b = fill_ground(official, observed, bounds), fill_ground(moved, moved_observed, bounds)
+    assert torch.allclose(a["bev_vertex"], vertex) and torch.allclose(b["bev_vertex"], vertex)
+    assert torch.equal(a["bev_rgb"][0, 5, 1], table) and torch.equal(b["bev_rgb"][0, 3, 4], table)
+    assert torch.equal(a["bev_rgb"], rgb) and torch.equal(b["bev_rgb"], rgb)  # the same BEV from both cameras
+    nothing, none_seen = seen_by([(r, k) for r in range(R) for k in range(R)])
+    empty = fill_ground(nothing, none_seen, bounds)
+    assert torch.allclose(empty["bev_vertex"][..., 2], torch.tensor(-0.05))  # no ground seen: the RoI's floor
