@@ -211,11 +211,7 @@ def markdown(result: dict, labels: dict[str, str] | None = None) -> str:
         if all(key in r for r in records):
             ious = [f"{np.median([r[key]['iou'] for r in by_phase[p]]):.2f}" for p in phases]
             lines.append(f"| {label}: observed-cell IoU | " + " | ".join(ious) + " |")
-    for key, label in (
-        ("bev_plain", "plain BEV"),
-        ("bev", "scene BEV"),
-        ("bev_read", "BEV as the policy reads it"),
-    ):
+    for key, label in (("bev_plain", "plain BEV"), ("bev", "scene BEV"), ("bev_read", "BEV as the policy reads it")):
         if records and all(key in r.get("changed", {}) for r in records):
             shares = [f"{100 * np.median([r['changed'][key] for r in by_phase[p]]):.1f}%" for p in phases]
             lines.append(f"| {label}: cells whose colour changed | " + " | ".join(shares) + " |")
