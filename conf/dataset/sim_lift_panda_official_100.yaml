@@ -10,3 +10,5 @@ defaults:
 name: sim_lift_panda_official_100
 source:
   condition: official
+bev:
+  z_min: -0.05   # without the layout the table top stays at 0 in this frame (the mutated datasets need -0.15)

@@ -28,4 +28,8 @@ bev:
   extent: 0.6
   resolution: 128
   fill: 1
+  # The layout moves the table by up to 10 cm and 5° (docs/benchmark.md) while this frame stays with the world, so the
+  # table top lies between -13 and +13 cm here. Below -5 cm (the default floor) the table left the raster and the
+  # BEV showed the cube on black: 17 of the first 100 camera+layout+mount demos saw < 10% of their cells (run 8).
+  z_min: -0.15
 cameras: {}

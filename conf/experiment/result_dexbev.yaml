@@ -17,5 +17,12 @@ model:
   # tokens do not dilute the 128 view tokens' softmax (docs/results.md, probes: without the BEV branch the
   # same model fits like the 2D ablation).
   fusion_per_branch: true
+  # Run 8 (docs/results.md): the third-person camera reaches the policy through the BEV alone, which a moved camera
+  # does not change; only the wrist camera, which rides on the hand, becomes view tokens, embedded in the TCP frame
+  # as well as the BEV frame, and the BEV tokens are embedded in the TCP frame too. Run 7c's agentview tokens
+  # took official_dexbev from 64% / 74% under `official` to 16% / 20% under `camera`.
+  cameras: [robot0_eye_in_hand]
+  tcp_embedding: true
+  bev_tcp_embedding: true
 train:
   max_minutes: 60                            # one thread: its 6000 steps take ~60 min (run 4: 59.7 min)

@@ -10,11 +10,10 @@ frame: bev
 channels: [16, 32, 64]
 patch: 16                  # 128² views -> 8x8 tokens each
 bev_patch: 16              # 224² BEV -> 14x14 tokens
-# The BEV as run 7 of issue 19 left it (docs/results.md): the robot's own pixels left out (the cache's robot masks)
-# and every cell no camera saw filled as the ground (dexbev/policy/bev_input.py), so the BEV is the same under
-# every camera. No extra channels: the robot layer (`robot`, `draw_robot`) cost 8-11 of 30 tuning episodes against
-# 19 without it, and `observed` would still show each camera's shadow.
-# Without the robot layer nothing shows which robot is driven: the UR5e collapsed (docs/results.md, run 7).
+# The BEV as issue 19 left it (docs/results.md, runs 7 and 8): the robot's own pixels left out (the cache's robot
+# masks) and every cell no camera saw filled as the ground (dexbev/policy/bev_input.py), so the BEV is the same under
+# every camera. No extra channels: the robot layer as channels cost 8-11 of 30 tuning episodes, and `observed` would
+# still show each camera's shadow. The BEV-only model (dexbev_bev.yaml) draws the robot in, under what the cameras saw.
 bev_layers: []
 draw_robot: false
 bev_fill: ground

@@ -60,15 +60,20 @@ def fill_ground(obs: dict, observed: torch.Tensor, bounds: torch.Tensor, toleran
     return out
 
 
-def draw_robot(obs: dict, bounds: torch.Tensor) -> dict:
+def draw_robot(obs: dict, bounds: torch.Tensor, under: bool = False, tolerance_m: float = 0.01) -> dict:
     """``obs`` with the robot layer painted into ``bev_rgb`` and ``bev_vertex`` (and ``bev_height``) where the
     robot's top, within the RoI's height range ``bounds[2]``, is above what the cameras saw; ``bounds`` (3, 2) is
-    the RoI, whose x and y span the BEV square (the cell centres of painted cells come from it)."""
+    the RoI, whose x and y span the BEV square (the cell centres of painted cells come from it). ``under``: only
+    where the cameras saw the ground (within ``tolerance_m`` of the median observed height) or nothing, so a thing
+    the cameras saw (the cube under the hand) stays in the BEV."""
     top = obs["bev_robot"][..., 0].float()
     vertex = obs["bev_vertex"].float()
     scene = vertex[..., 2]
     lo, hi = float(bounds[2, 0]), float(bounds[2, 1])
     drawn = ~torch.isnan(top) & (top >= lo) & (top < hi) & ~(scene > top)  # NaN scene: nothing seen there
+    if under:
+        ground = torch.nan_to_num(scene.flatten(1).nanmedian(dim=1).values, nan=lo)[:, None, None]
+        drawn &= ~((scene - ground) > tolerance_m)  # NaN (unseen) compares False: drawn
     xc, yc = cell_centres(bounds, top.shape[-1])
     painted = torch.stack([xc.expand_as(top), yc.expand_as(top), top], dim=-1)
     out = dict(obs)
@@ -86,7 +91,7 @@ def as_read(obs: dict, cfg, bounds: torch.Tensor) -> tuple[dict, torch.Tensor]:
     if cfg.bev_fill == "ground":
         obs = fill_ground(obs, observed, bounds)
     if cfg.draw_robot:
-        obs = draw_robot(obs, bounds)
+        obs = draw_robot(obs, bounds, under=cfg.draw_robot == "under")
     return obs, observed
 
 

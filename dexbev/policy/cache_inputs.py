@@ -39,11 +39,13 @@ def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
             f"experiment '{exp.get('name')}': model.cameras names {missing}, which cache '{first['name']}' "
             f"does not hold (it has {sorted(cameras)})"
         )
-    if "robot" in knobs.get("bev_layers", ()) and not all(idx["grid"].get("robot_layer") for idx in indexes):
+    uses_robot = "robot" in knobs.get("bev_layers", ()) or knobs.get("draw_robot")
+    if uses_robot and not all(idx["grid"].get("robot_layer") for idx in indexes):
         # Like a view without depth, a dataset without joint positions has no robot layer: the policy goes without.
         without = [idx["name"] for idx in indexes if not idx["grid"].get("robot_layer")]
         log.warning("caches %s have no robot layer (no joint positions): the policy reads the BEV without it", without)
-        knobs["bev_layers"] = tuple(layer for layer in knobs["bev_layers"] if layer != "robot")
+        knobs["bev_layers"] = tuple(layer for layer in knobs.get("bev_layers", ()) if layer != "robot")
+        knobs["draw_robot"] = False
     half = float(grid["extent"]) / 2
     tasks = tuple(sorted({t for idx in indexes for t in idx["tasks"]}))  # the loader's order (BevCacheDataset.tasks)
     return PolicyConfig(

@@ -45,9 +45,10 @@ class PolicyConfig:
     #: camera saw, so an unseen cell is not a black one) and ``robot`` (the robot layer drawn from its model:
     #: occupancy and top height). Empty: RGB alone, as checkpoints before the robot layer were trained.
     bev_layers: tuple[str, ...] = ()
-    #: Paint the robot layer into the BEV's colour and height where the robot is on top (``bev_input.draw_robot``),
-    #: so the vertex map's 3D embedding carries the robot drawn from its model. Needs the ``robot`` layer.
-    draw_robot: bool = False
+    #: Paint the robot layer into the BEV's colour and height (``bev_input.draw_robot``), so the vertex map's 3D
+    #: embedding carries the robot drawn from its model: ``over`` (or true) wherever the robot is on top, ``under``
+    #: only over the ground, so the robot never hides an object (the cube under a closing hand); false: not drawn.
+    draw_robot: bool | str = False
     #: What the BEV shows where no camera saw: null (RGB 0, no height) or ``ground`` (the support surface: the
     #: ground's median colour and height, ``bev_input.fill_ground``), so a moved camera's shadows and frustum edge
     #: look like the table. Token encoder only.
@@ -95,6 +96,11 @@ class PolicyConfig:
     tcp_embedding: bool = False
     tcp_cameras: tuple[str, ...] = ()
     tcp_bounds: tuple = ((-0.4, 0.4), (-0.4, 0.4), (-0.4, 0.4))
+    #: Also embed each BEV token's 3D position in the first arm's TCP frame (within ``tcp_bounds``), so a token says
+    #: where it is relative to the gripper, a relation that is the same for every robot and camera; the BEV shows
+    #: no robot without the robot layer, and the BEV-frame embedding alone leaves the model to subtract the
+    #: proprioception itself. Needs ``frame: bev`` and ``positional: 3d``.
+    bev_tcp_embedding: bool = False
     #: Probability, per training sample and camera, that the camera's tokens are left out of the fusion (one
     #: camera is always kept), so the view branch cannot lean on any one view; needs ``fusion_latents`` > 0.
     view_dropout: float = 0.0
@@ -127,13 +133,16 @@ class PolicyConfig:
             )
         if not 0.0 <= self.view_dropout < 1.0 or (self.view_dropout and not self.fusion_latents):
             raise ValueError(f"view_dropout must be in [0, 1) and needs fusion_latents > 0, got {self.view_dropout}")
-        if self.tcp_embedding and (self.frame != "bev" or self.positional != "3d"):
-            raise ValueError("tcp_embedding needs frame: bev and positional: 3d (the TCP pose from BEV-frame proprio)")
+        for knob in ("tcp_embedding", "bev_tcp_embedding"):
+            if getattr(self, knob) and (self.frame != "bev" or self.positional != "3d"):
+                raise ValueError(f"{knob} needs frame: bev and positional: 3d (the TCP pose from BEV-frame proprio)")
         unknown = sorted(set(self.bev_layers) - set(BEV_LAYERS))
         if unknown:
             raise ValueError(f"bev_layers: unknown {unknown}; the BEV image's extra channels are {BEV_LAYERS}")
-        if self.draw_robot and "robot" not in self.bev_layers:
-            raise ValueError("draw_robot paints the robot layer into the BEV: bev_layers must include robot")
+        if self.draw_robot is True:
+            self.draw_robot = "over"
+        if self.draw_robot not in (False, None, "over", "under"):
+            raise ValueError(f"draw_robot must be false, over (true) or under, got {self.draw_robot!r}")
         if self.bev_fill not in (None, "ground") or (self.bev_fill and self.encoder != "dexbev"):
             raise ValueError(f"bev_fill must be null or ground (encoder dexbev), got {self.bev_fill!r}")
         if self.bev_layers and self.backbone == "resnet18":

@@ -79,7 +79,10 @@ class TokenEncoder(nn.Module):
             if cfg.tcp_embedding and cfg.tcp_cameras and self.use_views
             else None
         )
-        if self.pe_tcp is not None:  # a buffer only where used, so checkpoints without it still load strictly
+        self.pe_bev_tcp = (
+            PositionalEmbedding3D(d, cfg.spectrum_depths) if cfg.bev_tcp_embedding and self.use_bev else None
+        )
+        if self.pe_tcp is not None or self.pe_bev_tcp is not None:  # a buffer only where used: old checkpoints load
             self.register_buffer("tcp_bounds", torch.tensor(cfg.tcp_bounds, dtype=torch.float32))
         h, w = cfg.view_size
         self.view_pe_2d = (
@@ -103,7 +106,8 @@ class TokenEncoder(nn.Module):
     def inputs(self) -> tuple[str, ...]:
         out = ["proprio"] + (["embodiment_id"] if self.prompts is not None else [])
         if self.use_bev:
-            out += ["bev_rgb", "bev_vertex"] + (["bev_robot"] if "robot" in self.cfg.bev_layers else [])
+            robot = "robot" in self.cfg.bev_layers or self.cfg.draw_robot
+            out += ["bev_rgb", "bev_vertex"] + (["bev_robot"] if robot else [])
         if self.use_views:
             for cam in self.cfg.cameras:
                 out.append(f"{cam}.rgb")
@@ -160,6 +164,9 @@ class TokenEncoder(nn.Module):
             f = self.to_token(self.bev_backbone(image))
             if self.pe is not None:
                 f = f + self.pe.from_vertex(obs["bev_vertex"], self.bounds, cfg.bev_patch)
+            if self.pe_bev_tcp is not None:
+                vertex_tcp = self._in_tcp_frame(obs["bev_vertex"].float(), self._T_tcp_bev(obs))
+                f = f + self.pe_bev_tcp.from_vertex(vertex_tcp, self.tcp_bounds, cfg.bev_patch)
             bev.append(self._tokens(f) + self.bev_embed)
         ignore = self._dropped_views(views) if views and self.training and cfg.view_dropout > 0 else None
         if self.fusion.cross_rest is not None:
@@ -171,15 +178,24 @@ class TokenEncoder(nn.Module):
             masks = [ignore]
         return self.fusion(torch.cat(queries, dim=1), groups, masks)
 
-    def _tcp_embedding(self, obs: dict, cam: str, size) -> torch.Tensor:
-        """The 3D embedding of a wrist camera's tokens in the first arm's TCP frame (from the BEV-frame proprio)."""
+    @staticmethod
+    def _T_tcp_bev(obs: dict) -> torch.Tensor:
+        """(B, 4, 4) the BEV frame in the first arm's TCP frame, from the BEV-frame proprio."""
         p = obs["proprio"].float()
         T_bev_tcp = torch.eye(4).repeat(p.shape[0], 1, 1)
         T_bev_tcp[:, :3, :3], T_bev_tcp[:, :3, 3] = rot6d_to_matrix(p[:, 3:9]), p[:, :3]
-        T_tcp_bev = invert(T_bev_tcp)
+        return invert(T_bev_tcp)
+
+    @staticmethod
+    def _in_tcp_frame(vertex: torch.Tensor, T_tcp_bev: torch.Tensor) -> torch.Tensor:
+        """(B, H, W, 3) BEV-frame points (NaN stays NaN) -> the same points in the TCP frame."""
+        return vertex @ T_tcp_bev[:, None, :3, :3].transpose(-1, -2) + T_tcp_bev[:, None, None, :3, 3]
+
+    def _tcp_embedding(self, obs: dict, cam: str, size) -> torch.Tensor:
+        """The 3D embedding of a wrist camera's tokens in the first arm's TCP frame (from the BEV-frame proprio)."""
+        T_tcp_bev = self._T_tcp_bev(obs)
         if cam in self.cfg.depth_cameras:
-            v = obs[f"{cam}.vertex"].float()
-            v_tcp = v @ T_tcp_bev[:, None, :3, :3].transpose(-1, -2) + T_tcp_bev[:, None, None, :3, 3]
+            v_tcp = self._in_tcp_frame(obs[f"{cam}.vertex"].float(), T_tcp_bev)
             return self.pe_tcp.from_vertex(v_tcp, self.tcp_bounds, self.cfg.patch)
         T_tcp_cam = T_tcp_bev @ obs[f"{cam}.T_bev_cam"].float()
         return self.pe_tcp.from_spectrum(obs[f"{cam}.K"], T_tcp_cam, size, self.cfg.patch, self.depths, self.tcp_bounds)

@@ -296,3 +296,53 @@ def test_with_the_ground_fill_a_bev_encoder_reads_the_same_whichever_table_cells
         assert not torch.allclose(plain(seen_a), plain(seen_b), atol=1e-3)
     with pytest.raises(ValueError, match="bev_fill"):
         PolicyConfig(**cfg, bev_fill="inpaint")
+    with pytest.raises(ValueError, match="draw_robot"):
+        PolicyConfig(**cfg, draw_robot="beside")
+    assert PolicyConfig(**cfg, draw_robot=True).draw_robot == "over"  # checkpoints before `under` stored a bool
+    assert "bev_robot" in FlowPolicy(PolicyConfig(**cfg, draw_robot="under")).inputs  # drawn without its channels
+
+
+def test_the_tcp_frame_embedding_of_the_bev_says_where_each_cell_is_from_the_gripper():
+    from scipy.spatial.transform import Rotation
+
+    cfg = dict(encoder="dexbev", bev=True, views=False, chunk_steps=4, width=32, bev_patch=8, channels=(8, 16))
+    encoder = FlowPolicy(PolicyConfig(**cfg, bev_tcp_embedding=True)).encoder.eval()
+    obs = _observation(2)
+    R0 = Rotation.from_euler("xyz", [180, 0, 25], degrees=True)  # a gripper pointing down, turned about z
+    p0 = torch.tensor([0.1, -0.05, 0.2])
+    obs["proprio"][:, :3] = p0
+    obs["proprio"][:, 3:9] = torch.tensor(np.concatenate([R0.as_matrix()[:, 0], R0.as_matrix()[:, 1]]))
+    # The points in the TCP frame, against scipy: R0^-1 (v - p0).
+    T_tcp_bev = encoder._T_tcp_bev(obs)
+    v_tcp = encoder._in_tcp_frame(obs["bev_vertex"].float(), T_tcp_bev)
+    expected = R0.inv().apply((obs["bev_vertex"] - p0).reshape(-1, 3).numpy()).reshape(v_tcp.shape)
+    assert np.allclose(v_tcp.numpy(), expected, atol=1e-5)
+    # Scene and gripper moved together: the TCP-frame embedding stays, the BEV-frame one does not.
+    R = torch.tensor(Rotation.from_euler("z", 30, degrees=True).as_matrix(), dtype=torch.float32)
+    t = torch.tensor([0.08, -0.1, 0.0])
+    moved = dict(obs, bev_vertex=obs["bev_vertex"] @ R.T + t, proprio=obs["proprio"].clone())
+    rot = R @ rot6d_to_matrix(obs["proprio"][:, 3:9])
+    moved["proprio"][:, :3] = p0 @ R.T + t
+    moved["proprio"][:, 3:9] = torch.cat([rot[..., :, 0], rot[..., :, 1]], dim=-1)
+
+    def tcp_embedding(o):
+        return encoder.pe_bev_tcp.from_vertex(
+            encoder._in_tcp_frame(o["bev_vertex"].float(), encoder._T_tcp_bev(o)), encoder.tcp_bounds, 8
+        )
+
+    assert torch.allclose(tcp_embedding(obs), tcp_embedding(moved), atol=1e-4)
+    assert not torch.allclose(
+        encoder.pe.from_vertex(obs["bev_vertex"], encoder.bounds, 8),
+        encoder.pe.from_vertex(moved["bev_vertex"], encoder.bounds, 8),
+        atol=1e-3,
+    )
+    # The BEV tokens now depend on where the gripper is; without the knob only the proprio token does.
+    gripper_moved = dict(obs, proprio=obs["proprio"].clone())
+    gripper_moved["proprio"][:, 0] += 0.1
+    plain = FlowPolicy(PolicyConfig(**cfg)).encoder.eval()
+    assert encoder.pe_bev_tcp is not None and plain.pe_bev_tcp is None
+    with torch.no_grad():
+        assert not torch.allclose(tcp_embedding(obs), tcp_embedding(gripper_moved), atol=1e-4)
+    for knob in ("tcp_embedding", "bev_tcp_embedding"):
+        with pytest.raises(ValueError, match=f"{knob} needs frame: bev"):
+            PolicyConfig(**cfg, frame="base", **{knob: True})

@@ -92,6 +92,15 @@ def test_the_robot_is_drawn_into_the_bev_where_it_is_on_top():
     assert torch.allclose(v[1, 1], torch.tensor([-0.05, 0.05, 0.2])) and torch.all(out["bev_rgb"][0, 1, 1] == ROBOT_RGB)
     assert torch.allclose(v[3, 3], torch.tensor([0.15, -0.15, 0.3]))  # the cell's centre, from the RoI
     assert torch.isnan(v[2, 2]).all()
+    # Drawn under what the cameras saw: the hand over the cube leaves the cube, over the table it is drawn.
+    robot[0, 0, 0] = torch.tensor([0.08, 0.06])  # the closing hand above the cube top
+    over = draw_robot({"bev_vertex": vertex, "bev_rgb": rgb, "bev_robot": robot}, bounds)
+    under = draw_robot({"bev_vertex": vertex, "bev_rgb": rgb, "bev_robot": robot}, bounds, under=True)
+    assert torch.all(over["bev_rgb"][0, 0, 0] == ROBOT_RGB)
+    assert torch.isclose(over["bev_vertex"][0, 0, 0, 2], torch.tensor(0.08))
+    assert torch.all(under["bev_rgb"][0, 0, 0] == 200) and torch.equal(under["bev_vertex"][0, 0, 0], vertex[0, 0, 0])
+    assert torch.equal(under["bev_vertex"][0, 1, 1], over["bev_vertex"][0, 1, 1])  # the table cell: drawn either way
+    assert torch.equal(under["bev_vertex"][0, 3, 3], over["bev_vertex"][0, 3, 3])  # unseen: drawn either way
 
 
 def test_a_virtual_camera_above_the_table_sees_the_square_its_field_of_view_allows():
