@@ -23,16 +23,23 @@ from __future__ import annotations
 
 import torch
 
+from dexbev.geometry import BevGrid
+
 #: The colour the robot is drawn in (``draw_robot``): a neutral grey, the robot channel says what it is.
 ROBOT_RGB = 153
 
 
 def cell_centres(bounds: torch.Tensor, R: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """(R, R) x and y of the BEV cells' centres in the RoI ``bounds`` (3, 2); row 0 is +y (DESIGN.md §3)."""
-    step = (bounds[:2, 1] - bounds[:2, 0]) / R
-    centres = bounds[:2, 0, None] + (torch.arange(R, dtype=torch.float32) + 0.5) * step[:, None]
-    yc, xc = torch.meshgrid(centres[1].flip(0), centres[0], indexing="ij")
-    return xc, yc
+    """(R, R) x and y of the centres of the ``R``-cell BEV grid over the RoI ``bounds`` (3, 2), whose square is
+    centred on the BEV origin (the caches' grid: ``BevGrid.cell_centers``)."""
+    xc, yc = BevGrid(extent=float(bounds[0, 1] - bounds[0, 0]), resolution=R).cell_centers()
+    return torch.from_numpy(xc), torch.from_numpy(yc)
+
+
+def ground_height(z: torch.Tensor, floor: float) -> torch.Tensor:
+    """(B,) each sample's ground height: the median of its observed heights ``z`` (B, R, R; NaN unseen), or
+    ``floor`` where it saw nothing."""
+    return torch.nan_to_num(z.flatten(1).nanmedian(dim=1).values, nan=floor)
 
 
 def fill_ground(obs: dict, observed: torch.Tensor, bounds: torch.Tensor, tolerance_m: float = 0.01) -> dict:
@@ -42,8 +49,7 @@ def fill_ground(obs: dict, observed: torch.Tensor, bounds: torch.Tensor, toleran
     vertex = obs["bev_vertex"].float()
     z = vertex[..., 2]
     B, R = z.shape[0], z.shape[-1]
-    floor = float(bounds[2, 0])
-    ground = torch.nan_to_num(z.flatten(1).nanmedian(dim=1).values, nan=floor)
+    ground = ground_height(z, float(bounds[2, 0]))
     on_ground = observed & ((z - ground[:, None, None]).abs() <= tolerance_m)
     rgb = obs["bev_rgb"].float().masked_fill(~on_ground[..., None], float("nan"))
     colour = torch.nan_to_num(rgb.reshape(B, R * R, 3).nanmedian(dim=1).values, nan=0.0)  # (B, 3)
@@ -72,7 +78,7 @@ def draw_robot(obs: dict, bounds: torch.Tensor, under: bool = False, tolerance_m
     lo, hi = float(bounds[2, 0]), float(bounds[2, 1])
     drawn = ~torch.isnan(top) & (top >= lo) & (top < hi) & ~(scene > top)  # NaN scene: nothing seen there
     if under:
-        ground = torch.nan_to_num(scene.flatten(1).nanmedian(dim=1).values, nan=lo)[:, None, None]
+        ground = ground_height(scene, lo)[:, None, None]
         drawn &= ~((scene - ground) > tolerance_m)  # NaN (unseen) compares False: drawn
     xc, yc = cell_centres(bounds, top.shape[-1])
     painted = torch.stack([xc.expand_as(top), yc.expand_as(top), top], dim=-1)
