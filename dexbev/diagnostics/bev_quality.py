@@ -22,7 +22,9 @@ centre of the sim datasets) and scored against the simulator's ground truth:
 * ``ms``: the BEV build from the RGB-D images, with the robot's masks and layer, median.
 
 The BEV is the scene BEV of the caches (``dexbev.data.robot_layer``: the robot's pixels left out, its model drawn
-as the robot layer); ``--plain`` builds the BEV before it, every camera point kept.
+as the robot layer); ``--plain`` builds the BEV before it, every camera point kept. The RoI and the height range are
+the robot's result dataset's (``conf/eval/result.yaml``): its floor lies below the lowest table the layout draws, so
+no layout sample leaves the table off the raster (docs/results.md, run 8: a -5 cm floor made one BEV in six blind).
 """
 
 from __future__ import annotations
@@ -32,16 +34,18 @@ import statistics
 import time
 
 import numpy as np
+from omegaconf import OmegaConf
 
 from dexbev.align.frames import roi_frame
+from dexbev.config import load_config
+from dexbev.data.checks import load_dataset_config
 from dexbev.evaluation.adapter import observation_bev
 from dexbev.geometry import BevGrid, bev_consistency, invert_transform
 from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
 from dexbev.sim.benchmark import BenchmarkEnv
 
-ROI = {"center": [0.0, 0.0, 0.95], "size": [0.8, 0.8, 0.3]}
-CONDITIONS = ("official", "camera", "layout", "camera+layout", "mount")
+CONDITIONS = ("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount")
 CAMERA_SIZES = (128, 256)
 #: (extent m, resolution, fill cells): the paper's default, then grids fitted to Lift's RoI.
 GRIDS = ((1.5, 224, 0), (0.8, 160, 0), (0.8, 160, 1), (0.6, 128, 0), (0.6, 128, 1), (0.6, 128, 2))
@@ -73,9 +77,19 @@ def gap_cells(occupied: np.ndarray, reach: int = 2) -> np.ndarray:
     return ~occupied & (rows | cols)
 
 
-def measure(robot_name: str, seeds: int, plain: bool, grids) -> tuple[dict, dict, float]:
+def result_bev(robot_name: str) -> dict:
+    """The BEV settings (RoI, height range) of ``robot_name``'s result dataset."""
+    robots = load_config("eval/result").eval.robots
+    if robot_name not in robots:
+        raise SystemExit(
+            f"bev_quality: no result dataset for robot {robot_name!r} (conf/eval/result.yaml has {list(robots)})"
+        )
+    return OmegaConf.to_container(load_dataset_config(robots[robot_name]).bev, resolve=True)
+
+
+def measure(robot_name: str, seeds: int, plain: bool, grids, roi: dict) -> tuple[dict, dict, float]:
     """Scores per (camera size, grid) and condition, the picture sheet's images, and the cube's half side."""
-    T_world_bev = roi_frame(ROI)
+    T_world_bev = roi_frame(roi)
     T_bev_world = invert_transform(T_world_bev)
     scores: dict[tuple, list] = {}
     pictures: dict[tuple, np.ndarray] = {}
@@ -113,12 +127,14 @@ def main(argv=None) -> int:
     parser.add_argument("--plain", action="store_true", help="the BEV before the robot layer: every camera point")
     parser.add_argument("--out", default="docs/bev_quality.png")
     args = parser.parse_args(argv)
-    grids = [BevGrid(e, r, -0.05, 0.5, f) for e, r, f in GRIDS]
-    scores, pictures, half = measure(args.robot, args.seeds, args.plain, grids)
+    bev = result_bev(args.robot)
+    grids = [BevGrid(e, r, float(bev["z_min"]), float(bev["z_max"]), f) for e, r, f in GRIDS]
+    scores, pictures, half = measure(args.robot, args.seeds, args.plain, grids, bev["roi"])
     cube_side = 2 * half
     print(
         f"BEV input quality, Lift / {args.robot}, {args.seeds} seeds x {len(CONDITIONS)} conditions "
-        f"(cube side {cube_side * 100:.1f} cm), {'plain BEV' if args.plain else 'scene BEV with the robot layer'}\n"
+        f"(cube side {cube_side * 100:.1f} cm), {'plain BEV' if args.plain else 'scene BEV with the robot layer'}, "
+        f"heights {bev['z_min']} to {bev['z_max']} m\n"
     )
     print("| camera | extent | cells | fill | cube px | cube top | gaps | seen | IoU cam | IoU mount | ms |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")

@@ -23,6 +23,9 @@ RESULT_EXPERIMENTS = (
     "probe_ablation_strided",
     "probe_ablation_no_wrist",
     "probe_dexbev_no_wrist",
+    "probe_dexbev_all_views",
+    "probe_dexbev_drawn",
+    "probe_dexbev_no_wrist_drawn",
 )
 EXPECTED_DEPS = {
     "dataset_config": set(),
