@@ -43,7 +43,7 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
     def training_run(
         context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage, wandb: Wandb
     ) -> dg.MaterializeResult:
-        from dexbev.train import train, train_distributed
+        from dexbev.train import train_distributed, train_experiment
 
         cfg = hydra.experiment(name)
         caches = [storage.dataset(d).cache for d in cfg.datasets]
@@ -61,7 +61,8 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
             run = wandb.init(name, OmegaConf.to_container(cfg, resolve=True))
             wandb_dir = str(Path(run.dir).parent)
             try:
-                result = train(cfg, caches, storage.training(name), wandb_run=run)
+                datasets = [storage.dataset(d) for d in cfg.datasets]
+                result = train_experiment(cfg, datasets, storage.training(name), wandb_run=run)
             finally:
                 run.finish()
         write_rows(

@@ -53,3 +53,27 @@ def print_table(header: Sequence[str], rows: Sequence[Sequence[object]], numeric
     text = "\n".join(lines)
     print(text)
     return text
+
+
+def lerobot_baseline(kind: str, storage: str):
+    """A freshly initialised LeRobot baseline (``act`` or ``diffusion``, conf/model/lerobot_<kind>.yaml) on the
+    LeRobot export of ``sim_lift_panda`` with 2 demos (built once under ``storage`` by the real stages), with its
+    processors: ``(experiment, dataset metadata, LeRobotDataset with the policy's delta timestamps, config,
+    policy, pre-processor, post-processor)``."""
+    from lerobot.datasets.factory import resolve_delta_timestamps
+
+    from dexbev.config import load_experiment_config
+    from dexbev.data.store import EpisodeStore
+    from dexbev.paths import DatasetPaths
+    from dexbev.pipeline import run
+    from dexbev.policy.lerobot_baselines import baseline_config, make_baseline, make_processors
+    from dexbev.train.lerobot_loop import training_dataset
+
+    run("sim_lift_panda", storage, ["source.n_episodes=2"], stages=("raw", "aligned"), progress=False)
+    exp = load_experiment_config(f"result_lerobot_{kind}", ["datasets=[sim_lift_panda]"])
+    store = EpisodeStore(DatasetPaths(storage, "sim_lift_panda").aligned)
+    repo_id, root, meta, dataset_cls = training_dataset(exp, [store], storage)
+    config = baseline_config(dict(exp.model), meta.features)
+    dataset = dataset_cls(repo_id, root=root, delta_timestamps=resolve_delta_timestamps(config, meta))
+    pre, post = make_processors(config, meta.stats)
+    return exp, meta, dataset, config, make_baseline(config), pre, post

@@ -10,7 +10,13 @@ Lift with 2 cameras at 128², the same seed for every row, in one process:
 * render every step: what evaluation did before this issue (the observation of every control step rendered);
 * the evaluation loop: ``dexbev.evaluation.runner``'s controller (BEV build + a policy sample every
   ``replan_steps`` steps, renders only then, the ``ChunkTracker`` on every step) with a freshly
-  initialised policy of ``conf/model/small.yaml`` (the weights do not change the cost).
+  initialised policy of ``conf/model/small.yaml`` (the weights do not change the cost);
+* the same loop with each result model (the committed ``checkpoints/result_*``, in the Lift result datasets' BEV
+  frame and raster, at their evaluation settings) and with LeRobot's ACT and Diffusion Policy
+  (``dexbev.evaluation.lerobot_adapter``: a chunk every ``n_action_steps``, images rendered only for the
+  observations the policy's queues read; freshly initialised, on ``sim_lift_panda``'s LeRobot export).
+
+    .venv/bin/python benchmarks/eval.py --models         # adds the result-model and baseline rows
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ BEV = {
     "resolution": 224,
     "z_min": -0.05,
     "z_max": 1.0,
+    "robot_layer": True,  # small.yaml reads the robot layer (issue 19); without it the loop had no `bev_robot`
 }
 
 
@@ -46,6 +53,41 @@ def steps_per_second(env, step, steps: int, seed: int) -> float:
     for _ in range(steps):
         step()
     return steps / (time.perf_counter() - start)
+
+
+def policy_loop(env, controller):
+    """One control step of ``controller`` per call, rendering what it asks for (as ``rollout`` does)."""
+    state = {}
+
+    def step():
+        obs = state.get("obs") or env.observation(render=True)
+        state["obs"], _ = env.step(controller.act(obs)[0], render=controller.needs_images)
+
+    return step
+
+
+def model_controllers(env, storage: str, replan: int) -> dict:
+    """The result models' controllers (committed checkpoints) and the LeRobot baselines' (fresh weights)."""
+    from dexbev.data.checks import load_dataset_config
+    from dexbev.evaluation.lerobot_adapter import LeRobotController
+    from dexbev.paths import project_path
+    from dexbev.policy.checkpoint import load_policy
+
+    eval_cfg = load_config("eval/result").eval
+    bev = OmegaConf.to_container(load_dataset_config(eval_cfg.robots[env.robot.name]).bev, resolve=True)
+    out = {}
+    for name in ("result_dexbev", "result_dexbev_bev", "result_ablation_2d"):
+        model, state = load_policy(project_path(f"checkpoints/{name}/checkpoint.pt"))
+        out[name] = policy_controller(
+            model, state["tasks"], bev, env, float(state["chunk_spacing"]), int(eval_cfg.replan_steps),
+            OmegaConf.to_container(eval_cfg.control), state.get("objects", []), state.get("grid"),
+            float(eval_cfg.noise_scale),
+        )  # fmt: skip
+    for kind in ("act", "diffusion"):
+        exp, _, _, _, policy, pre, post = _common.lerobot_baseline(kind, storage)
+        record = {"cameras": list(exp.model.cameras), "image_size": list(exp.model.image_size), "tasks": []}
+        out[f"lerobot_{kind}"] = LeRobotController(policy.eval(), pre, post, record, env.robot, bev)
+    return out
 
 
 def main(argv=None) -> int:
@@ -59,6 +101,8 @@ def main(argv=None) -> int:
         action="store_true",
         help="every row on robosuite's own env.step instead of OscStepper (the loop before it)",
     )
+    parser.add_argument("--models", action="store_true", help="also time the result models and the baselines")
+    parser.add_argument("--storage", default="outputs/bench")
     args = parser.parse_args(argv)
     model_cfg = OmegaConf.to_container(load_config("model/small").model, resolve=True)
     model = FlowPolicy(PolicyConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in model_cfg.items()})).eval()
@@ -77,6 +121,9 @@ def main(argv=None) -> int:
             obs = state.get("obs") or env.observation(render=True)
             state["obs"], _ = env.step(controller.act(obs)[0], render=controller.needs_images)
 
+        controllers = model_controllers(env, args.storage, args.replan) if args.models else {}
+        for name in controllers:
+            rows[f"evaluation loop, {name}"] = []
         for r in range(args.repeats):
             rows["physics only (no rendering)"].append(
                 steps_per_second(env, lambda: env.step(zero, render=False), args.steps, r)
@@ -92,6 +139,9 @@ def main(argv=None) -> int:
             controller.reset(r)
             state.clear()
             rows["evaluation loop"].append(steps_per_second(env, loop_step, args.steps, r))
+            for name, other in controllers.items():
+                other.reset(r)
+                rows[f"evaluation loop, {name}"].append(steps_per_second(env, policy_loop(env, other), args.steps, r))
     floor = statistics.median(rows["physics only (no rendering)"])
     print(
         f"Lift / {args.robot}, 2 cameras at {env.image_size[0]}x{env.image_size[1]}, one core, {args.steps} steps, "

@@ -7,6 +7,10 @@
 * inference latency per chunk: ``dexbev.evaluation.runner.PolicyChunks`` on a live benchmark observation (Lift,
   2 cameras at 128²), which includes the BEV build from the raw RGB-D, the views' preparation and the
   10-step flow sampling; the reference row is the BEV build alone.
+* LeRobot's ACT and Diffusion Policy (``conf/model/lerobot_*.yaml``): their training step as
+  ``dexbev.train.lerobot_loop`` takes it (LeRobot's pre-processor, ``forward``, the preset optimiser) on batches of
+  LeRobot's default size 8 from their LeRobot export, and one chunk predicted by ``select_action`` on an empty
+  queue (pre- and post-processing included; the image resize is the evaluation loop's, ``benchmarks/eval.py``).
 
 It builds (once, then reuses) ``sim_lift_panda`` with 2 demos through the real stages.
 """
@@ -55,6 +59,46 @@ def train_rate(model: FlowPolicy, cache, batch_size: int, repeats: int, threads:
     return batch_size / statistics.median(times)
 
 
+def baseline_rate(kind: str, storage: str, repeats: int, threads: int) -> float:
+    torch.set_num_threads(threads)
+    _, _, dataset, config, policy, pre, _ = _common.lerobot_baseline(kind, storage)
+    generator = torch.Generator().manual_seed(0)
+    loader = torch.utils.data.DataLoader(dataset, batch_size=8, shuffle=True, generator=generator)
+    batches = [pre(b) for b, _ in zip(loader, range(repeats + 1))]
+    optimiser = config.get_optimizer_preset().build(policy.get_optim_params())
+    policy.train()
+    times = []
+    for i, batch in enumerate(batches):
+        start = time.perf_counter()
+        loss, _ = policy.forward(batch)
+        loss.backward()
+        optimiser.step()
+        optimiser.zero_grad()
+        if i:
+            times.append(time.perf_counter() - start)
+    return 8 / statistics.median(times)
+
+
+def baseline_row(kind: str, storage: str, repeats: int) -> tuple:
+    """(name, parameters, train samples/s at 1 and 2 threads, ms per predicted chunk) of a LeRobot baseline."""
+    one, two = baseline_rate(kind, storage, repeats, 1), baseline_rate(kind, storage, repeats, 2)
+    torch.set_num_threads(1)
+    _, _, dataset, config, policy, pre, post = _common.lerobot_baseline(kind, storage)
+    n_obs = int(getattr(config, "n_obs_steps", 1))  # Diffusion Policy's items hold its 2 observation steps
+    item = dataset[0]
+    frame = {k: v[-1] if n_obs > 1 else v for k, v in item.items() if k.startswith("observation.")}
+    policy.eval()
+    latency = []
+    with torch.no_grad():
+        for _ in range(repeats):
+            policy.reset()
+            start = time.perf_counter()
+            post(policy.select_action(pre(dict(frame))))
+            latency.append(1000 * (time.perf_counter() - start))
+    params = sum(p.numel() for p in policy.parameters())
+    return (f"lerobot_{kind}", params, one, two, statistics.median(latency))
+
+
 def main(argv=None) -> int:
     from dexbev.evaluation.adapter import PolicyChunks, bev_frame
     from dexbev.geometry import CameraView, bev_from_views, invert_transform
@@ -98,7 +142,9 @@ def main(argv=None) -> int:
                 chunks(obs, T_world_bev)
                 latency.append(1000 * (time.perf_counter() - start))
             rows.append((name, params, one, two, statistics.median(latency)))
-    print(f"one CPU core (two for the second column), batch {args.batch}, median of {args.repeats}\n")
+    for kind in ("act", "diffusion"):
+        rows.append(baseline_row(kind, args.storage, args.repeats))
+    print(f"one CPU core (two for the second column), batch {args.batch} (LeRobot's: 8), median of {args.repeats}\n")
     table = [
         (f"`{n}`", f"{p / 1e6:.2f} M", f"{one:.0f}", f"{two:.0f}", f"{two / one:.2f}", f"{ms:.1f}")
         for n, p, one, two, ms in rows

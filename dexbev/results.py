@@ -86,25 +86,26 @@ def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dic
             {r[0] for r in con.execute("DESCRIBE sim_evaluation").fetchall()} if "sim_evaluation" in counts else set()
         )
         if {"experiment", "robot", "condition", "success"} <= columns:
-            con.execute(SIM_SUCCESS_VIEW)
+            con.execute(SIM_SUCCESS_VIEW.format(task="coalesce(task, '')" if "task" in columns else "''"))
             counts["sim_success"] = con.execute("SELECT count(*) FROM sim_success").fetchall()[0][0]
     return counts
 
 
-#: Success per experiment x robot x condition with its Wilson score 95% interval (z = 1.96), in percent.
+#: Success per experiment x task x robot x condition with its Wilson score 95% interval (z = 1.96), in percent
+#: (``{task}``: the column, or an empty one for rows written before tasks were recorded).
 SIM_SUCCESS_VIEW = """
 CREATE OR REPLACE VIEW sim_success AS
 WITH cells AS (
-    SELECT experiment, robot, condition, count(*) AS episodes, sum(success::INT) AS successes,
+    SELECT experiment, {task} AS task, robot, condition, count(*) AS episodes, sum(success::INT) AS successes,
            sum(success::INT) / count(*) AS p
     FROM sim_evaluation GROUP BY ALL
 )
-SELECT experiment, robot, condition, episodes, successes, round(100 * p, 1) AS success_pct,
+SELECT experiment, task, robot, condition, episodes, successes, round(100 * p, 1) AS success_pct,
        round(100 * ((p + 1.96^2 / (2 * episodes)) - 1.96 * sqrt(p * (1 - p) / episodes + 1.96^2 / (4 * episodes^2)))
              / (1 + 1.96^2 / episodes), 1) AS wilson_lo_pct,
        round(100 * ((p + 1.96^2 / (2 * episodes)) + 1.96 * sqrt(p * (1 - p) / episodes + 1.96^2 / (4 * episodes^2)))
              / (1 + 1.96^2 / episodes), 1) AS wilson_hi_pct
-FROM cells ORDER BY experiment, robot, condition
+FROM cells ORDER BY experiment, task, robot, condition
 """
 
 
@@ -133,7 +134,7 @@ def success_grid(
     like: str = "%",
     conditions=("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount"),
 ) -> str:
-    """The markdown table of ``sim_success``: one row per experiment x robot (experiments matching the SQL
+    """The markdown table of ``sim_success``: one row per experiment x task x robot (experiments matching the SQL
     pattern ``like``), one column per condition, each cell "k/n = p% [lo, hi]" (Wilson 95%), "–" if not run."""
     cells = ", ".join(
         "max(CASE WHEN condition = ? THEN successes || '/' || episodes || ' = ' || round(success_pct)::INT || '% [' "
@@ -144,25 +145,52 @@ def success_grid(
 
     with duckdb.connect(str(db_file), read_only=True) as con:
         rows = con.execute(
-            f"SELECT experiment, robot, {cells} FROM sim_success WHERE experiment LIKE ? GROUP BY ALL ORDER BY ALL",
+            f"SELECT experiment, task, robot, {cells} FROM sim_success WHERE experiment LIKE ? "
+            "GROUP BY ALL ORDER BY ALL",
             [*conditions, like],
         ).fetchall()
-    lines = ["| experiment | robot | " + " | ".join(conditions) + " |", "|---|---|" + "---:|" * len(conditions)]
+    header = "| experiment | task | robot | " + " | ".join(conditions) + " |"
+    lines = [header, "|---|---|---|" + "---:|" * len(conditions)]
+    lines += ["| " + " | ".join("–" if v is None else str(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def suite_summary(
+    db_file: str | Path, like: str = "%", conditions=("official", "camera+layout", "camera+layout+mount")
+):
+    """Tab. 2's shape: per experiment, each condition's success averaged over its tasks and robots (each cell
+    weighted equally), with the number of cells averaged; "–" where a condition has none."""
+    import duckdb
+
+    cells = ", ".join(
+        "max(CASE WHEN condition = ? THEN round(mean_pct, 1) || ' (' || cells || ')' END)" for _ in conditions
+    )
+    with duckdb.connect(str(db_file), read_only=True) as con:
+        rows = con.execute(
+            "WITH c AS (SELECT experiment, condition, avg(success_pct) AS mean_pct, count(*) AS cells "
+            "FROM sim_success WHERE experiment LIKE ? GROUP BY ALL) "
+            f"SELECT experiment, {cells} FROM c GROUP BY ALL ORDER BY ALL",
+            [like, *conditions],
+        ).fetchall()
+    lines = ["| experiment | " + " | ".join(f"{c} % (cells)" for c in conditions) + " |"]
+    lines.append("|---|" + "---:|" * len(conditions))
     lines += ["| " + " | ".join("–" if v is None else str(v) for v in row) + " |" for row in rows]
     return "\n".join(lines)
 
 
 #: Columns of ``failure_modes``: where a failed episode failed, from its outcome columns (``OutcomeTracker``).
-FAILURE_MODES = ("missed_reach", "missed_grasp", "lifted_not_held", "no_outcome")
+FAILURE_MODES = ("missed_reach", "missed_grasp", "lifted_not_held", "placed_off_target", "no_outcome")
 
 
 def failure_modes(
-    db_file: str | Path, like: str = "%", reach_m: float = 0.03, lift_m: float = 0.01
+    db_file: str | Path, like: str = "%", reach_m: float = 0.03, lift_m: float = 0.01, target_m: float = 0.05
 ) -> tuple[list[str], list[tuple]]:
-    """Per experiment x robot x condition: episodes, successes, and the failures split by where they failed:
-    the TCP never came within ``reach_m`` of the object (``missed_reach``); it did, but the object never rose
-    ``lift_m`` (``missed_grasp``); it rose but the episode did not succeed (``lifted_not_held``: dropped, or
-    not high enough by the horizon); episodes evaluated before the outcome columns existed (``no_outcome``)."""
+    """Per experiment x task x robot x condition: episodes, successes, and the failures split by where they
+    failed: the TCP never came within ``reach_m`` of the object (``missed_reach``); it did, but the object never
+    rose ``lift_m`` (``missed_grasp``); it rose and ended more than ``target_m`` from the task's target object
+    (``placed_off_target``: dropped on the way or set down at the wrong place; tasks with a target only); it rose
+    but the episode did not succeed otherwise (``lifted_not_held``: dropped, not high enough, or at the target but
+    not released); episodes evaluated before the outcome columns existed (``no_outcome``)."""
     import duckdb
 
     with duckdb.connect(str(db_file), read_only=True) as con:
@@ -172,17 +200,21 @@ def failure_modes(
                 f"{db_file}: sim_evaluation has no outcome columns (min_tcp_object_m, max_object_lift_m); "
                 f"evaluate again with this version to record them"
             )
+        task = "coalesce(task, '')" if "task" in columns else "''"
+        target = "final_target_m" if "final_target_m" in columns else "NULL::DOUBLE"
+        lifted = "NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m >= $lift"
         rel = con.execute(
-            "SELECT experiment, robot, condition, count(*) AS episodes, sum(success::INT) AS successes, "
+            f"SELECT experiment, {task} AS task, robot, condition, count(*) AS episodes, "
+            "sum(success::INT) AS successes, "
             "count(*) FILTER (WHERE NOT success AND min_tcp_object_m > $reach) AS missed_reach, "
             "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m < $lift) "
             "AS missed_grasp, "
-            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m >= $lift) "
-            "AS lifted_not_held, "
+            f"count(*) FILTER (WHERE {lifted} AND coalesce({target} <= $target, true)) AS lifted_not_held, "
+            f"count(*) FILTER (WHERE {lifted} AND {target} > $target) AS placed_off_target, "
             "count(*) FILTER (WHERE NOT success AND (min_tcp_object_m IS NULL OR max_object_lift_m IS NULL)) "
             "AS no_outcome "
             "FROM sim_evaluation WHERE experiment LIKE $like GROUP BY ALL ORDER BY ALL",
-            {"reach": reach_m, "lift": lift_m, "like": like},
+            {"reach": reach_m, "lift": lift_m, "target": target_m, "like": like},
         )
         return [d[0] for d in rel.description], rel.fetchall()
 
@@ -191,7 +223,7 @@ def main(argv=None) -> int:
     import argparse
 
     parser = argparse.ArgumentParser(
-        description="Print the success grid (experiment x robot x condition) of a results file."
+        description="Print the success grid (experiment x task x robot x condition) of a results file."
     )
     parser.add_argument("db_file", type=Path)
     parser.add_argument("--like", default="%", help="SQL LIKE pattern on the experiment name, e.g. 'result_%%'")
@@ -200,10 +232,16 @@ def main(argv=None) -> int:
         action="store_true",
         help="also print where the failed episodes failed (missed reach / missed grasp / lifted, not held)",
     )
+    parser.add_argument("--conditions", default=None, help="comma-separated condition columns (default: all six)")
+    parser.add_argument("--summary", action="store_true", help="first the mean over tasks and robots (Tab. 2's shape)")
     args = parser.parse_args(argv)
     if not args.db_file.is_file():
         parser.error(f"{args.db_file}: no such results file (materialise results_db, or run an evaluation first)")
-    print(success_grid(args.db_file, args.like))
+    if args.summary:
+        print(suite_summary(args.db_file, args.like))
+        print()
+    conditions = args.conditions.split(",") if args.conditions else None
+    print(success_grid(args.db_file, args.like, *([conditions] if conditions else [])))
     if args.failures:
         print()
         print(format_table(*failure_modes(args.db_file, args.like)))

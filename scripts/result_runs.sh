@@ -10,15 +10,19 @@
 #  4. the tables, from DuckDB.
 #
 # The experiments: the Lift grid (issue 19 §3: trained on camera+layout+mount demos, evaluated under the paper's four
-# conditions and the wrist mount's two) and the fixed-camera test (§2: trained on official demos, evaluated under
-# official and camera). Logs in <storage>/logs.
+# conditions and the wrist mount's two), the fixed-camera test (§2: trained on official demos, evaluated under
+# official and camera), LeRobot's ACT and Diffusion Policy on Lift (issue 20 §1: the paper's four conditions), and the
+# multi-task suite (issue 20 §2-3: Lift + Stack + pick-and-place, evaluated under official, camera+layout and
+# camera+layout+mount). Logs in <storage>/logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 STORAGE=${1:-outputs/result}
 shift || true
 GRID="result_dexbev result_dexbev_bev result_ablation_2d probe_dexbev_no_wrist"
 FIXED="official_dexbev_bev official_dexbev"
-EXPERIMENTS=${*:-$FIXED $GRID}
+BASELINES="result_lerobot_act result_lerobot_diffusion"
+SUITE="suite_dexbev suite_ablation_2d suite_lerobot_act suite_lerobot_diffusion suite_dexbev_head suite_ablation_2d_head"
+EXPERIMENTS=${*:-$FIXED $GRID $BASELINES $SUITE}
 LOGS=$STORAGE/logs
 mkdir -p "$LOGS"
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 WANDB_MODE=${WANDB_MODE:-offline} DEXBEV_STORAGE=$STORAGE
@@ -27,7 +31,10 @@ mkdir -p "$DAGSTER_HOME"
 PY=.venv/bin/python
 
 conditions() {  # the cells an experiment is evaluated in
-  case " $FIXED " in *" $1 "*) echo "official camera" ;; *) echo "official camera layout camera+layout mount camera+layout+mount" ;; esac
+  case " $FIXED " in *" $1 "*) echo "official camera"; return ;; esac
+  case " $BASELINES " in *" $1 "*) echo "official camera layout camera+layout"; return ;; esac
+  case " $SUITE " in *" $1 "*) echo "official camera+layout camera+layout+mount"; return ;; esac
+  echo "official camera layout camera+layout mount camera+layout+mount"
 }
 datasets() { $PY -c "from dexbev.config import load_experiment_config as l; print(' '.join(l('$1').datasets))"; }
 
@@ -56,9 +63,10 @@ from pathlib import Path
 import duckdb
 
 from dexbev.config import load_experiment_config
+from dexbev.evaluation.runner import eval_cells
 
 exp = load_experiment_config(sys.argv[1])
-wanted = int(exp.eval.episodes) * len(exp.eval.robots)
+wanted = int(exp.eval.episodes) * len(eval_cells(exp.eval))
 db = Path(os.environ["DEXBEV_STORAGE"]) / "results" / "results.duckdb"
 try:
     with duckdb.connect(str(db), read_only=True) as con:

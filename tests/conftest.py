@@ -1,9 +1,17 @@
+import atexit
 import os
+import shutil
+import tempfile
 
 # Headless, offline defaults for every test (must precede any mujoco import).
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+# Hugging Face datasets' Arrow copies of every LeRobot dataset the tests open go to a folder of this session, deleted
+# at its end, not to ~/.cache/huggingface (where they had grown to 14 GB).
+_HF_CACHE = tempfile.mkdtemp(prefix="dexbev-tests-hf-")
+os.environ["HF_DATASETS_CACHE"] = _HF_CACHE
+atexit.register(shutil.rmtree, _HF_CACHE, True)
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -63,10 +63,10 @@ def test_success_view_has_wilson_intervals(tmp_path):
     )
     assert (round(lo, 1), round(hi, 1)) == (58.3, 82.5)
     grid = success_grid(tmp_path / "results.duckdb").splitlines()
-    assert (
-        grid[0] == "| experiment | robot | official | camera | layout | camera+layout | mount | camera+layout+mount |"
+    assert grid[0] == (
+        "| experiment | task | robot | official | camera | layout | camera+layout | mount | camera+layout+mount |"
     )
-    assert grid[2] == "| e | panda | 36/50 = 72% [58.3, 82.5] | – | 0/20 = 0% [0.0, 16.1] | – | – | – |"
+    assert grid[2] == "| e |  | panda | 36/50 = 72% [58.3, 82.5] | – | 0/20 = 0% [0.0, 16.1] | – | – | – |"
     assert len(success_grid(tmp_path / "results.duckdb", like="result_%").splitlines()) == 2  # the header only
 
 
@@ -96,9 +96,29 @@ def test_failure_modes_split_the_failures_by_their_outcome(tmp_path):
         tmp_path, "sim_evaluation", "e__old", [{**row, "condition": "camera", "success": False}]
     )  # before the columns
     refresh_views(tmp_path)
+    # A task with a target: where the lifted object ended tells a wrong placement from one not let go.
+    placed = [(False, 0.01, 0.1, 0.15), (False, 0.01, 0.1, 0.01), (False, 0.2, 0.0, 0.25), (True, 0.004, 0.1, 0.0)]
+    write_rows(
+        tmp_path,
+        "sim_evaluation",
+        "e__place",
+        [
+            {
+                **row,
+                "task": "pick_place",
+                "success": s,
+                "min_tcp_object_m": d,
+                "max_object_lift_m": z,
+                "final_target_m": f,
+            }
+            for s, d, z, f in placed
+        ],
+    )
+    refresh_views(tmp_path)
     columns, rows = failure_modes(db)
     assert columns == [
         "experiment",
+        "task",
         "robot",
         "condition",
         "episodes",
@@ -106,7 +126,29 @@ def test_failure_modes_split_the_failures_by_their_outcome(tmp_path):
         "missed_reach",
         "missed_grasp",
         "lifted_not_held",
+        "placed_off_target",
         "no_outcome",
     ]
-    assert rows == [("e", "panda", "camera", 1, 0, 0, 0, 0, 1), ("e", "panda", "official", 6, 1, 2, 1, 2, 0)]
-    assert failure_modes(db, reach_m=0.05)[1][1][5:8] == (1, 2, 2)
+    assert rows == [
+        ("e", "", "panda", "camera", 1, 0, 0, 0, 0, 0, 1),
+        ("e", "", "panda", "official", 6, 1, 2, 1, 2, 0, 0),
+        ("e", "pick_place", "panda", "official", 4, 1, 1, 0, 1, 1, 0),
+    ]
+    assert failure_modes(db, reach_m=0.05)[1][1][6:9] == (1, 2, 2)
+
+
+def test_suite_summary_averages_the_cells_of_each_condition(tmp_path):
+    from dexbev.results import suite_summary
+
+    rows = []
+    for task, robot, k in [("lift", "panda", 40), ("lift", "ur5e", 30), ("stack", "panda", 20), ("stack", "ur5e", 10)]:
+        rows += [
+            {"experiment": "s", "task": task, "robot": robot, "condition": "official", "success": i < k}
+            for i in range(50)
+        ]
+    rows += [{"experiment": "s", "task": "lift", "robot": "panda", "condition": "camera+layout", "success": True}]
+    write_rows(tmp_path, "sim_evaluation", "s__all", rows)
+    refresh_views(tmp_path)
+    table = suite_summary(tmp_path / "results.duckdb").splitlines()
+    assert table[0] == "| experiment | official % (cells) | camera+layout % (cells) | camera+layout+mount % (cells) |"
+    assert table[2] == "| s | 50.0 (4) | 100.0 (1) | – |"  # (80 + 60 + 40 + 20) / 4

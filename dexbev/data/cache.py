@@ -39,7 +39,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from dexbev.data.checks import check_dataset_config
+from dexbev.data.checks import check_bev_cameras, check_dataset_config
 from dexbev.data.robot_layer import RobotMasking, scene_bev
 from dexbev.data.stages import CACHE_FORMAT, cache_hash
 from dexbev.data.store import EpisodeStore
@@ -72,6 +72,7 @@ class CacheSpec:
     n_objects: int = 0
     robot_config: dict | None = None  # the robot's config (plain), when the robot layer is drawn
     robot_margin_px: int = 1
+    bev_cameras: tuple[str, ...] | None = None  # the RGB-D cameras the BEV is built from (None: all of them)
 
     @property
     def robot_layer(self) -> bool:
@@ -87,6 +88,7 @@ class CacheSpec:
             "fill": self.fill,
             "robot_layer": self.robot_layer,
             "robot_mask_margin_px": self.robot_margin_px,
+            **({"cameras": list(self.bev_cameras)} if self.bev_cameras is not None else {}),  # only when set
         }
 
     def fields(self) -> dict[str, tuple[str, tuple[int, ...]]]:
@@ -123,6 +125,7 @@ def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
     c = cfg.cache
     # The robot is drawn from its joint positions: a dataset that records none gets no robot layer (its index says so).
     robot_layer = bool(cfg.bev.get("robot_layer", False)) and bool(aligned.info.joint_names)
+    bev_cameras = check_bev_cameras(cfg, aligned.info.cameras)
     return CacheSpec(
         aligned_root=str(aligned.root),
         extent=float(cfg.bev.extent),
@@ -141,6 +144,7 @@ def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
         n_objects=len(aligned.info.objects),
         robot_config=OmegaConf.to_container(cfg.robot, resolve=True) if robot_layer else None,
         robot_margin_px=int(cfg.bev.get("robot_mask_margin_px", 1)),
+        bev_cameras=bev_cameras,
     )
 
 
@@ -326,7 +330,7 @@ def _image_fields(spec: CacheSpec, ep, frames: np.ndarray, out: dict) -> None:
         views = [
             CameraView(cam.rgb[f], cam.depth[f], cam.K[f], cam.T_ref_cam[f], name)
             for name, cam in ep.cameras.items()
-            if cam.depth is not None
+            if cam.depth is not None and (spec.bev_cameras is None or name in spec.bev_cameras)
         ]
         surface = None if robot is None else robot.surface(ep.joint_positions[f], ep.gripper[f])
         if views or surface is not None:

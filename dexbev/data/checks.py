@@ -116,6 +116,18 @@ def _check_camera(where: str, cam: str, settings: dict) -> None:
                 _vector(where, f"{prefix}.extrinsic_override.{key}", override[key], 3)
 
 
+def check_bev_cameras(cfg: DictConfig, cameras: dict) -> tuple[str, ...] | None:
+    """``bev.cameras`` (the RGB-D cameras the BEV is built from; None: all), checked against the store's ``cameras``."""
+    wanted = cfg.bev.get("cameras")
+    if wanted is None:
+        return None
+    depth = [k for k, v in cameras.items() if v["depth"]]
+    unknown = sorted(set(wanted) - set(depth))
+    if unknown:
+        raise ValueError(f"{cfg.name}: bev.cameras names {unknown}, which are not RGB-D cameras here: {depth}")
+    return tuple(str(c) for c in wanted)
+
+
 def load_dataset_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
     """Compose ``conf/dataset/<name>.yaml`` (with its robot, BEV, temporal, alignment and cache groups), its
     values checked (``check_dataset_config``)."""

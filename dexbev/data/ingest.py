@@ -17,6 +17,7 @@ from tqdm import tqdm
 from dexbev.data.calibration import Calibration, load_calibration, undistort_frames
 from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import Episode, depth_warnings
+from dexbev.data.sources.lerobot import scratch_hf_cache
 from dexbev.data.stages import camera_settings, raw_hash
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
 from dexbev.geometry.se3 import poses_to_transforms
@@ -53,6 +54,11 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
     done = committed_store(out_root, key)
     if done is not None:
         return done
+    with scratch_hf_cache(Path(work_dir)):  # LeRobot sources' Arrow copies go when the store is written
+        return _ingest(cfg, key, out_root, work_dir, progress)
+
+
+def _ingest(cfg: DictConfig, key: str, out_root: str | Path, work_dir: str | Path, progress: bool) -> EpisodeStore:
     robot = robot_from_config(cfg.robot, f"dataset '{cfg.name}' robot")
     robot.model  # noqa: B018  a robot config naming joints its model lacks is reported as such, not blamed on the data
     source = make_source(cfg, robot, Path(work_dir))

@@ -32,19 +32,33 @@ def bev_frame(bev: dict):
 
 
 def observation_bev(
-    obs: dict, T_world_bev: np.ndarray, grid: BevGrid, robot=None, masking: RobotMasking = DEFAULT_MASKING
+    obs: dict,
+    T_world_bev: np.ndarray,
+    grid: BevGrid,
+    robot=None,
+    masking: RobotMasking = DEFAULT_MASKING,
+    cameras: list[str] | None = None,
 ) -> SceneBev:
-    """The BEV of a benchmark observation: all its RGB-D cameras, in the BEV frame ``T_world_bev``; with the
-    ``robot`` (``dexbev.robots.Robot``), its pixels left out and its model drawn as the robot layer."""
+    """The BEV of a benchmark observation: its RGB-D ``cameras`` (default: all), in the BEV frame ``T_world_bev``;
+    with the ``robot`` (``dexbev.robots.Robot``), its pixels left out and its model drawn as the robot layer."""
     T_bev_world = invert_transform(T_world_bev)
     views = [
         CameraView(obs["images"][c], obs["depth"][c], obs["K"][c], T_bev_world @ obs["T_world_cam"][c], c)
         for c in obs["images"]
+        if cameras is None or c in cameras
     ]
     if robot is None:
         return scene_bev(views, grid)
     surface = robot.surface(obs["joint_positions"], obs["gripper"])
     return scene_bev(views, grid, surface, T_bev_world @ obs["T_world_base"], masking)
+
+
+def bev_proprio(obs: dict, robot, T_bev_world: np.ndarray) -> np.ndarray:
+    """The 20-D proprioception (``dexbev.layout``) of a benchmark observation in the BEV frame, as the aligned
+    stores and the cache hold it."""
+    T_bev_tcp = np.stack([T_bev_world @ obs["T_world_base"] @ obs["T_base_tcp"][a] for a in robot.arm_names])
+    g = np.array([obs["gripper"][a] for a in robot.arm_names])
+    return pack_state(T_bev_tcp[:, :3, 3], matrix_to_quat(T_bev_tcp[:, :3, :3]), g)[0]
 
 
 class PolicyChunks:
@@ -73,6 +87,7 @@ class PolicyChunks:
         # The robot layer, as the policy's training cache drew it (its grid records it).
         self.robot_layer = bool(grid and grid.get("robot_layer", False))
         self.masking = RobotMasking(margin_px=int((grid or {}).get("robot_mask_margin_px", 1)))
+        self.bev_cameras = (grid or {}).get("cameras")  # the cameras the training cache built its BEV from
         self.generator = torch.Generator().manual_seed(int(seed))
 
     @property
@@ -86,9 +101,7 @@ class PolicyChunks:
     def observation(self, obs: dict, T_world_bev: np.ndarray) -> dict:
         """The policy's input tensors (batch of one) from a benchmark observation."""
         T_bev_world = invert_transform(T_world_bev)
-        T_bev_tcp = np.stack([T_bev_world @ obs["T_world_base"] @ obs["T_base_tcp"][a] for a in self.robot.arm_names])
-        g = np.array([obs["gripper"][a] for a in self.robot.arm_names])
-        proprio, _ = pack_state(T_bev_tcp[:, :3, 3], matrix_to_quat(T_bev_tcp[:, :3, :3]), g)
+        proprio = bev_proprio(obs, self.robot, T_bev_world)
         task = self.tasks.index(obs["instruction"]) if obs["instruction"] in self.tasks else 0
         out = {
             "proprio": torch.from_numpy(proprio[None]).float(),
@@ -99,7 +112,8 @@ class PolicyChunks:
         if "embodiment_id" in inputs:
             out["embodiment_id"] = torch.tensor([self.model.cfg.embodiments.index(self.robot.name)])
         if inputs & {"bev_rgb", "bev_height", "bev_vertex", "bev_robot"}:
-            scene = observation_bev(obs, T_world_bev, self.grid, self.robot if self.robot_layer else None, self.masking)
+            robot = self.robot if self.robot_layer else None
+            scene = observation_bev(obs, T_world_bev, self.grid, robot, self.masking, self.bev_cameras)
             bev = scene.image
             out["bev_rgb"], out["bev_height"] = torch.from_numpy(bev.rgb[None]), torch.from_numpy(bev.height[None])
             out["bev_vertex"] = torch.from_numpy(bev_vertex_map(bev.height, self.cell_centers)[None])

@@ -1,7 +1,8 @@
 """Closed-loop evaluation of a trained policy in the simulated benchmark: the library behind ``sim_evaluation``.
 
 On each replanning step the controller builds the BEV image from the simulator's RGB-D cameras in
-the BEV frame of the robot's dataset (``eval.robots`` maps robot -> dataset), samples an action chunk
+the BEV frame of the robot's dataset (``eval.robots`` maps robot -> dataset; a multi-task checkpoint's
+``eval.tasks`` maps task -> robot -> dataset), samples an action chunk
 (absolute 20-D TCP poses in that frame; ``dexbev.evaluation.adapter``) and hands it to the
 ``ChunkTracker`` (``dexbev.evaluation.control``), which follows it at a pace the arm can keep for the
 next ``eval.replan_steps`` control steps. Images are rendered only on replanning steps; an episode ends
@@ -23,7 +24,8 @@ from tqdm import tqdm
 
 from dexbev.data.checks import load_dataset_config
 from dexbev.evaluation.adapter import policy_controller
-from dexbev.policy.checkpoint import load_policy
+from dexbev.evaluation.lerobot_adapter import LeRobotController
+from dexbev.policy.checkpoint import flow_policy, read_checkpoint
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
 
 
@@ -48,21 +50,24 @@ def run_episodes(job: EvalJob, on_episode=None) -> list[dict]:
     """Run ``job``'s episodes; one result row each. ``on_episode()``, in-process only, is called after each
     episode, for a progress bar."""
     torch.set_num_threads(1)
-    model, state = load_policy(job.checkpoint)
+    state = read_checkpoint(job.checkpoint)
     rows = []
     with BenchmarkEnv(job.task, job.robot, image_size=job.image_size) as env:
-        controller = policy_controller(
-            model,
-            state["tasks"],
-            job.bev,
-            env,
-            float(state["chunk_spacing"]),
-            job.replan_steps,
-            job.control,
-            state.get("objects", []),
-            state.get("grid"),
-            job.noise_scale,
-        )
+        if "lerobot" in state:  # LeRobot's ACT or Diffusion Policy: its own actions, stepped as they are
+            controller = LeRobotController.from_checkpoint(state, env.robot, job.bev)
+        else:
+            controller = policy_controller(
+                flow_policy(state),
+                state["tasks"],
+                job.bev,
+                env,
+                float(state["chunk_spacing"]),
+                job.replan_steps,
+                job.control,
+                state.get("objects", []),
+                state.get("grid"),
+                job.noise_scale,
+            )
         for seed in job.seeds:
             start = time.perf_counter()
             result = rollout(controller, job.task, job.robot, job.condition, int(seed), env=env)
@@ -79,6 +84,7 @@ def run_episodes(job: EvalJob, on_episode=None) -> list[dict]:
                     "checkpoint_steps": int(state["steps"]),
                     "min_tcp_object_m": result.min_tcp_object_m,
                     "max_object_lift_m": result.max_object_lift_m,
+                    "final_target_m": result.final_target_m,
                 }
             )
             if on_episode is not None:
@@ -86,21 +92,30 @@ def run_episodes(job: EvalJob, on_episode=None) -> list[dict]:
     return rows
 
 
+def eval_cells(ev: DictConfig) -> list[tuple[str, str, str]]:
+    """(task, robot, dataset) of every cell an evaluation covers: ``eval.task`` with ``eval.robots`` (robot ->
+    dataset), or for a multi-task checkpoint ``eval.tasks`` (task -> robot -> dataset)."""
+    if ev.get("tasks"):
+        return [(str(t), str(r), str(d)) for t, robots in ev.tasks.items() for r, d in robots.items()]
+    return [(str(ev.task), str(r), str(d)) for r, d in ev.robots.items()]
+
+
 def eval_jobs(exp: DictConfig, checkpoint: str, condition: str, dataset_config=None, bev_for=None) -> list[EvalJob]:
-    """The experiment's episodes under ``condition`` as jobs: per robot, its seeds split over ``eval.workers``."""
+    """The experiment's episodes under ``condition`` as jobs: per task and robot, its seeds split over
+    ``eval.workers``."""
     dataset_config = dataset_config or load_dataset_config
     ev = exp.eval
     control = OmegaConf.to_container(ev.control, resolve=True) if ev.get("control") else None
     workers = max(1, int(ev.get("workers", 1)))
     seeds = list(range(int(ev.seed), int(ev.seed) + int(ev.episodes)))
     jobs = []
-    for robot, dataset in ev.robots.items():
+    for task, robot, dataset in eval_cells(ev):
         cfg = dataset_config(dataset)
         bev = dict(bev_for(dataset)) if bev_for else OmegaConf.to_container(cfg.bev, resolve=True)
         size = tuple(cfg.source.image_size) if cfg.source.get("image_size") else None
         job = EvalJob(
             str(checkpoint),
-            str(ev.task),
+            task,
             robot,
             condition,
             (),
@@ -119,7 +134,7 @@ def eval_jobs(exp: DictConfig, checkpoint: str, condition: str, dataset_config=N
 def evaluate(
     exp: DictConfig, checkpoint: str, condition: str, progress: bool = True, dataset_config=None, bev_for=None
 ) -> list[dict]:
-    """Run ``exp.eval.episodes`` seeded episodes per robot under ``condition``; one result row each.
+    """Run ``exp.eval.episodes`` seeded episodes per task and robot under ``condition``; one result row each.
 
     ``dataset_config(name)`` composes a dataset's config (default: ``load_dataset_config`` on ``conf/``);
     ``bev_for(name)`` gives its BEV settings (default: the config's ``bev``; the asset passes the aligned
@@ -143,4 +158,4 @@ def evaluate(
                     rows.append({"experiment": str(exp.name), "dataset": futures[fut].dataset, **row})
                 bar.update(len(fut.result()))
     bar.close()
-    return sorted(rows, key=lambda r: (r["robot"], r["seed"]))
+    return sorted(rows, key=lambda r: (r["task"], r["robot"], r["seed"]))

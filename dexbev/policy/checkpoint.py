@@ -23,10 +23,22 @@ def save_checkpoint(path: str | Path, state_dict: dict, policy: PolicyConfig, **
     return Path(path)
 
 
-def load_policy(checkpoint: str | Path) -> tuple[FlowPolicy, dict]:
-    """Rebuild the policy from a checkpoint (safe loading: ``weights_only=True``); returns it in eval mode
-    and the checkpoint's whole dict."""
-    state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+def read_checkpoint(checkpoint: str | Path) -> dict:
+    """A checkpoint's whole dict (safe loading: ``weights_only=True``): a flow policy's, or a LeRobot baseline's
+    (its ``lerobot`` entry, ``dexbev.policy.lerobot_baselines``)."""
+    return torch.load(checkpoint, map_location="cpu", weights_only=True)
+
+
+def flow_policy(state: dict) -> FlowPolicy:
+    """The flow policy of a checkpoint's dict, in eval mode."""
+    if "lerobot" in state:
+        raise ValueError(f"checkpoint of {state.get('experiment')!r} holds a LeRobot {state['lerobot']['type']} policy")
     model = FlowPolicy(PolicyConfig.from_dict(state["policy"]))
     model.load_state_dict(state["state_dict"])
-    return model.eval(), state
+    return model.eval()
+
+
+def load_policy(checkpoint: str | Path) -> tuple[FlowPolicy, dict]:
+    """Rebuild the flow policy from a checkpoint; returns it in eval mode and the checkpoint's whole dict."""
+    state = read_checkpoint(checkpoint)
+    return flow_policy(state), state

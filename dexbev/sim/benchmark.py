@@ -42,6 +42,8 @@ class BenchmarkEnv:
     def __init__(self, task: str, robot: str, image_size: tuple[int, int] | None = None, osc_stepper: bool = True):
         import robosuite
 
+        import dexbev.sim.tasks  # noqa: F401  (registers our own tasks' environments with robosuite)
+
         self.spec = load_benchmark(task)
         if robot not in self.spec.robots:
             raise ValueError(f"task {task!r} runs with robots {list(self.spec.robots)}, not {robot!r}")
@@ -174,6 +176,9 @@ class EpisodeResult:
     #: and the most that object rose above its height at reset (m); None for a task without objects.
     min_tcp_object_m: float | None = None
     max_object_lift_m: float | None = None
+    #: For a task with a target (its second object: Stack's green cube, pick_place's plate), the horizontal
+    #: distance from the first object to it at the end (m).
+    final_target_m: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -181,13 +186,16 @@ class EpisodeResult:
 
 class OutcomeTracker:
     """Per step of an episode, the closest TCP-to-object distance and the object's rise, for the task's first
-    object: what tells a missed reach from a missed grasp from a drop, when an episode fails."""
+    object, and where it ended relative to the second (the target, where the task has one): what tells a missed
+    reach from a missed grasp from a drop or a wrong placement, when an episode fails."""
 
     def __init__(self, obs: dict):
         poses = obs.get("object_poses") or {}
-        self.name = next(iter(poses), None)
+        names = list(poses)
+        self.name = names[0] if names else None
+        self.target = names[1] if len(names) > 1 else None
         self.z0 = float(poses[self.name][2, 3]) if self.name else None
-        self.min_distance, self.max_lift = np.inf, -np.inf
+        self.min_distance, self.max_lift, self.final_target = np.inf, -np.inf, None
 
     def update(self, obs: dict):
         if self.name is None:
@@ -198,11 +206,15 @@ class OutcomeTracker:
             self.min_distance, min(float(np.linalg.norm(T[:3, 3] - T_world_obj[:3, 3])) for T in tcps)
         )
         self.max_lift = max(self.max_lift, float(T_world_obj[2, 3]) - self.z0)
+        if self.target is not None:
+            target = obs["object_poses"][self.target][:2, 3]
+            self.final_target = float(np.linalg.norm(T_world_obj[:2, 3] - target))
 
     def fields(self) -> dict:
         if self.name is None:
             return {}
-        return {"min_tcp_object_m": self.min_distance, "max_object_lift_m": self.max_lift}
+        out = {"min_tcp_object_m": self.min_distance, "max_object_lift_m": self.max_lift}
+        return {**out, "final_target_m": self.final_target} if self.target is not None else out
 
 
 def rollout(policy, task: str, robot: str, condition: str, seed: int, env: BenchmarkEnv | None = None) -> EpisodeResult:

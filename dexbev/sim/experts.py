@@ -120,6 +120,25 @@ class ScriptedExpert:
         d = np.asarray(away_from[:2]) / max(np.linalg.norm(away_from[:2]), 1e-9)
         return {0: min(axes, key=lambda a: abs(a[:2] @ d))}
 
+    @staticmethod
+    def _pick_and_place(s: dict, obj: str, target: str, place: float, jaw, approach: tuple[float, float]):
+        """Grasp ``obj``, lift it 12 cm, move above ``target`` (``approach``: height above the place, tolerance),
+        lower it to ``place`` metres above the target's centre, open, and back off."""
+        up = np.array([0.0, 0.0, 1.0])
+        at = lambda key, offset=0.0: lambda st: {0: np.asarray(st[key]) + offset * up}  # noqa: E731
+        start = np.asarray(s[f"{obj}_pos"])
+        grasp, goal = f"{obj}_pos", f"{target}_pos"
+        return [
+            Waypoint(at(grasp, 0.10), {0: OPEN}, tol=0.02, jaw=jaw),
+            Waypoint(at(grasp), {0: OPEN}, tol=0.008, jaw=jaw),
+            Waypoint(at(grasp), {0: CLOSE}, timed=15),
+            Waypoint(lambda st: {0: start + 0.12 * up}, {0: CLOSE}, tol=0.02),
+            Waypoint(at(goal, place + approach[0]), {0: CLOSE}, tol=approach[1]),
+            Waypoint(at(goal, place), {0: CLOSE}, tol=0.006),
+            Waypoint(at(goal, place), {0: OPEN}, timed=10),
+            Waypoint(at(goal, place + 0.10), {0: OPEN}),
+        ]
+
     def _make_plan(self, s: dict, observation: dict) -> list[Waypoint]:
         up = np.array([0.0, 0.0, 1.0])
         at = lambda key, offset=0.0: lambda st: {0: np.asarray(st[key]) + offset * up}  # noqa: E731
@@ -136,16 +155,13 @@ class ScriptedExpert:
             a, b = np.asarray(s["cubeA_pos"]), np.asarray(s["cubeB_pos"])
             jaw = self._cube_jaw(observation, s["cubeA_quat"], away_from=b - a)
             place = 0.047  # cubeB half height 0.025 + cubeA half height 0.02, plus 2 mm
-            return [
-                Waypoint(at("cubeA_pos", 0.10), {0: OPEN}, tol=0.02, jaw=jaw),
-                Waypoint(at("cubeA_pos"), {0: OPEN}, tol=0.008, jaw=jaw),
-                Waypoint(at("cubeA_pos"), {0: CLOSE}, timed=15),
-                Waypoint(lambda st: {0: a + 0.12 * up}, {0: CLOSE}, tol=0.02),
-                Waypoint(at("cubeB_pos", place + 0.06), {0: CLOSE}, tol=0.01),
-                Waypoint(at("cubeB_pos", place), {0: CLOSE}, tol=0.006),
-                Waypoint(at("cubeB_pos", place), {0: OPEN}, timed=10),
-                Waypoint(at("cubeB_pos", place + 0.10), {0: OPEN}),
-            ]
+            return self._pick_and_place(s, "cubeA", "cubeB", place, jaw, approach=(0.06, 0.01))
+        if self.task == "pick_place":
+            from dexbev.sim.tasks import CUBE_HALF, PLATE_HALF  # robosuite's import is slow: only when needed
+
+            jaw = self._cube_jaw(observation, s["cube_quat"])
+            place = PLATE_HALF[2] + CUBE_HALF + 0.004  # the cube's centre over the plate's centre, 4 mm above
+            return self._pick_and_place(s, "cube", "plate", place, jaw, approach=(0.10, 0.015))
         if self.task == "two_arm_lift":
             h = [np.asarray(s["handle0_xpos"]), np.asarray(s["handle1_xpos"])]
             # Grasp across each handle bar: the jaw line along the line between the two handles.

@@ -20,12 +20,25 @@ checkpoint's lineage names it (path, sha256, and the caches it was trained on). 
 time budget: after timing the first ``TIMING_STEPS`` steps, a run that would overrun it shortens its schedule
 (the cosine decay then ends at the budget; the checkpoint records the steps done and ``planned_steps``), and it
 stops at the budget in any case.
+
+``train_experiment`` picks the loop from the model: an experiment with ``model=lerobot_act`` or
+``model=lerobot_diffusion`` trains LeRobot's own policy on the aligned stores (``dexbev.train.lerobot_loop``).
 """
 
 from __future__ import annotations
 
 from dexbev.train.cli import train_distributed
+from dexbev.train.experiment import train_experiment
 from dexbev.train.loop import TrainingRun, learning_rate, train
 from dexbev.train.resume import load_resume, resume_key, save_resume
 
-__all__ = ["TrainingRun", "learning_rate", "load_resume", "resume_key", "save_resume", "train", "train_distributed"]
+__all__ = [
+    "TrainingRun",
+    "learning_rate",
+    "load_resume",
+    "resume_key",
+    "save_resume",
+    "train",
+    "train_distributed",
+    "train_experiment",
+]

@@ -13,6 +13,7 @@ import torch
 
 from dexbev.config import load_experiment_config
 from dexbev.paths import DatasetPaths, default_storage
+from dexbev.train.experiment import train_experiment
 from dexbev.train.loop import train
 
 
@@ -63,8 +64,11 @@ def main(argv=None) -> int:
     args = parser.parse_intermixed_args(sys.argv[1:] if argv is None else argv)
     exp = load_experiment_config(args.experiment, args.overrides)
     storage = default_storage()
-    roots = args.caches.split(",") if args.caches else [DatasetPaths(storage, d).cache for d in exp.datasets]
-    result = train(exp, roots, args.out or storage / "training" / exp.name)
+    out = args.out or storage / "training" / exp.name
+    if args.caches:
+        result = train(exp, args.caches.split(","), out)
+    else:
+        result = train_experiment(exp, [DatasetPaths(storage, d) for d in exp.datasets], out)
     if int(os.environ.get("RANK", 0)) == 0:
         print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=2))
     if torch.distributed.is_initialized():

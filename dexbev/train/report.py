@@ -16,7 +16,7 @@ def bev_images(batch: dict, n: int = 4) -> list:
     return [wandb.Image(img.numpy(), caption=f"sample {i}") for i, img in enumerate(batch["bev_rgb"][:n])]
 
 
-def plot_losses(losses: list[float], path: Path, title: str) -> Path:
+def plot_losses(losses: list[float], path: Path, title: str, ylabel: str = "flow-matching loss") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -28,7 +28,7 @@ def plot_losses(losses: list[float], path: Path, title: str) -> Path:
     if len(losses) > k:
         smooth = np.convolve(losses, np.ones(k) / k, mode="valid")
         ax.plot(np.arange(k - 1, len(losses)), smooth, lw=1.8, label=f"mean of {k}")
-    ax.set(xlabel="step", ylabel="flow-matching loss", title=f"{title}: training loss", yscale="log")
+    ax.set(xlabel="step", ylabel=ylabel, title=f"{title}: training loss", yscale="log")
     ax.legend()
     fig.tight_layout()
     with atomic_path(path) as tmp:

@@ -218,3 +218,20 @@ def test_stage_hashes_follow_what_each_stage_reads(sim_cfg):
     other_robot = OmegaConf.merge(sim_cfg, {"robot": {"arms": {"right": {"tcp": {"offset": [0.0, 0.0, 0.01]}}}}})
     assert raw_hash(other_robot) != raw_hash(sim_cfg)
     json.dumps(OmegaConf.to_container(sim_cfg, resolve=True))  # the config is plain data
+
+
+def test_lerobot_arrow_copies_go_to_a_scratch_cache_that_is_deleted(tmp_path):
+    """``datasets.load_dataset`` (what LeRobotDataset opens parquet with) writes its Arrow copy under the scratch
+    folder while the block runs, and the folder is gone afterwards; the global cache setting is restored."""
+    import datasets
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from dexbev.data.sources.lerobot import scratch_hf_cache
+
+    pq.write_table(pa.table({"x": list(range(100))}), tmp_path / "part.parquet")
+    before = datasets.config.HF_DATASETS_CACHE
+    with scratch_hf_cache(tmp_path / "work") as scratch:
+        ds = datasets.load_dataset("parquet", data_files=str(tmp_path / "part.parquet"), split="train")
+        assert len(ds) == 100 and any(p.suffix == ".arrow" for p in scratch.rglob("*"))
+    assert not scratch.exists() and datasets.config.HF_DATASETS_CACHE == before

@@ -110,3 +110,38 @@ def test_evaluation_builds_the_inputs_the_policy_trained_on(sim_storage):
         assert row["nan_mismatch"] == 0.0, row
         tolerance = 1.0 if row["input"].endswith("rgb") else 2e-3  # one grey level; float16 at ~1 m
         assert row["max_abs"] <= tolerance, row
+
+
+def test_a_bev_from_the_head_camera_alone_is_built_the_same_live(sim_storage, tmp_path):
+    """`bev.cameras: [agentview]` (the head-camera-only rows): the cache's BEV leaves the wrist camera out, its grid
+    says so, and the evaluation builds the same BEV live from the same camera."""
+    from dexbev.data.cache import build_cache, load_cache_index
+    from dexbev.data.checks import load_dataset_config
+    from dexbev.data.store import EpisodeStore
+    from dexbev.diagnostics.input_check import check_inputs
+    from tests.conftest import SIM_OVERRIDES
+
+    storage, _ = sim_storage
+    cfg = load_dataset_config("sim_lift_panda", [*SIM_OVERRIDES, "+bev.cameras=[agentview]"])
+    aligned = EpisodeStore(storage / "aligned" / "sim_lift_panda")
+    index = build_cache(cfg, aligned, tmp_path / "cache", workers=1, progress=False)
+    assert (
+        index["grid"]["cameras"] == ["agentview"]
+        and "cameras" not in load_cache_index(storage / "cache" / "sim_lift_panda")["grid"]
+    )
+    head = np.load(tmp_path / "cache" / "shards" / "episode_000000" / "bev_height.npy").astype(np.float32)
+    both = np.load(storage / "cache" / "sim_lift_panda" / "shards" / "episode_000000" / "bev_height.npy").astype(
+        np.float32
+    )
+    seen_head, seen_both = np.isfinite(head).mean(), np.isfinite(both).mean()
+    assert seen_head < seen_both  # the wrist camera's cells are gone
+    rows = check_inputs(aligned.root, tmp_path / "cache", episodes=1, progress=False)
+    for row in rows:
+        assert row["nan_mismatch"] == 0.0, row
+        assert row["max_abs"] <= (1.0 if row["input"].endswith("rgb") else 2e-3), row
+    with pytest.raises(ValueError, match="not RGB-D cameras"):
+        build_cache(
+            load_dataset_config("sim_lift_panda", [*SIM_OVERRIDES, "+bev.cameras=[frontview]"]),
+            aligned,
+            tmp_path / "bad",
+        )

@@ -26,6 +26,12 @@ RESULT_EXPERIMENTS = (
     "probe_dexbev_all_views",
     "probe_dexbev_drawn",
     "probe_dexbev_no_wrist_drawn",
+    "result_lerobot_act",
+    "result_lerobot_diffusion",
+    *(
+        f"suite_{m}"
+        for m in ("dexbev", "ablation_2d", "lerobot_act", "lerobot_diffusion", "dexbev_head", "ablation_2d_head")
+    ),
 )
 EXPECTED_DEPS = {
     "dataset_config": set(),

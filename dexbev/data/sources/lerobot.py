@@ -30,6 +30,9 @@ A camera whose ``K`` / ``T_world_cam`` feature is null takes them from its calib
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +43,26 @@ from dexbev.data.sources.mapping import gripper_sources, joint_indices, joint_ma
 from dexbev.data.store import read_parquet
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+
+@contextmanager
+def scratch_hf_cache(parent: str | Path):
+    """Point Hugging Face ``datasets``' cache at a fresh folder under ``parent`` while the block runs, then delete it.
+
+    ``LeRobotDataset`` loads its parquet files with ``datasets.load_dataset``, which copies them into an Arrow cache
+    (by default under ``~/.cache/huggingface/datasets``) that nothing reads again: ingesting one 100-episode sim
+    dataset left 1-2.5 GB there, and the caches of a few sessions filled the disk."""
+    import datasets
+
+    Path(parent).mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix="hf-datasets-", dir=parent))
+    before = datasets.config.HF_DATASETS_CACHE
+    datasets.config.HF_DATASETS_CACHE = scratch
+    try:
+        yield scratch
+    finally:
+        datasets.config.HF_DATASETS_CACHE = before
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 class LeRobotSource:
