@@ -30,8 +30,7 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
         description=f"Closed-loop success of experiment '{name}' in the simulated benchmark, per condition.",
     )
     def sim_evaluation(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
-        from dexbev.data.store import EpisodeStore
-        from dexbev.evaluation.runner import evaluate
+        from dexbev.evaluation.runner import bev_frame_for, evaluate
 
         cfg = hydra.experiment(name)
         condition = context.partition_key
@@ -40,7 +39,7 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
             str(storage.training(name) / "checkpoint.pt"),
             condition,
             dataset_config=hydra.dataset,
-            bev_for=lambda d: EpisodeStore(storage.dataset(d).aligned).info.bev,
+            bev_for=lambda d: bev_frame_for(hydra.dataset(d), storage.dataset(d).aligned),
         )
         write_rows(storage.results, "sim_evaluation", f"{name}__{condition.replace('+', '_')}", rows)
         table = success_table(rows)

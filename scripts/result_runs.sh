@@ -1,6 +1,7 @@
 #!/bin/bash
 # The result campaign (docs/results.md) as a resumable queue on one 2-core machine: rerunning skips what is done.
 #   scripts/result_runs.sh [storage] [experiment ...]      (default outputs/result and every experiment below)
+#   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, evaluate and build; do nothing)
 #
 #  1. the datasets each experiment trains on (dexbev.pipeline: every stage is reused by its config hash);
 #  2. the trainings, one thread each, two at a time (dexbev.train: a finished run is reused by its resume key, an
@@ -9,11 +10,18 @@
 #     robot (conf/eval/result.yaml); a cell whose episodes are already in the results database is skipped;
 #  4. the tables, from DuckDB.
 #
+# Across machines (a session's machine may not survive): a finished training is published to checkpoints/<exp>/ and
+# each evaluated cell's episodes to checkpoints/<exp>/sim_evaluation/, both committed; on a fresh machine they are
+# restored into the storage first, so a rerun trains and evaluates only what no commit holds. A restored training
+# needs no data: evaluation runs from the checkpoint and the configs. A training cut off by a session's end goes on
+# from its resume state where one is committed as checkpoints/<exp>/resume.pt (after its caches are rebuilt).
+#
 # The experiments: the Lift grid (issue 19 §3: trained on camera+layout+mount demos, evaluated under the paper's four
 # conditions and the wrist mount's two), the fixed-camera test (§2: trained on official demos, evaluated under
 # official and camera), LeRobot's ACT and Diffusion Policy on Lift (issue 20 §1: the paper's four conditions), and the
 # multi-task suite (issue 20 §2-3: Lift + Stack + pick-and-place, evaluated under official, camera+layout and
-# camera+layout+mount). Logs in <storage>/logs.
+# camera+layout+mount; with the privileged-state reference `suite_state` and the scripted expert's episodes in the
+# same cells, `suite_expert`). Logs in <storage>/logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 STORAGE=${1:-outputs/result}
@@ -21,7 +29,8 @@ shift || true
 GRID="result_dexbev result_dexbev_bev result_ablation_2d probe_dexbev_no_wrist"
 FIXED="official_dexbev_bev official_dexbev"
 BASELINES="result_lerobot_act result_lerobot_diffusion"
-SUITE="suite_dexbev suite_ablation_2d suite_lerobot_act suite_lerobot_diffusion suite_dexbev_head suite_ablation_2d_head"
+SUITE="suite_dexbev suite_ablation_2d suite_lerobot_act suite_lerobot_diffusion suite_dexbev_head suite_ablation_2d_head suite_state"
+EXPERT=suite_expert  # the scripted expert's row of the suite's table: episodes, no checkpoint (dexbev.sim.expert_success)
 EXPERIMENTS=${*:-$FIXED $GRID $BASELINES $SUITE}
 LOGS=$STORAGE/logs
 mkdir -p "$LOGS"
@@ -36,27 +45,29 @@ conditions() {  # the cells an experiment is evaluated in
   case " $SUITE " in *" $1 "*) echo "official camera+layout camera+layout+mount"; return ;; esac
   echo "official camera layout camera+layout mount camera+layout+mount"
 }
-datasets() { $PY -c "from dexbev.config import load_experiment_config as l; print(' '.join(l('$1').datasets))"; }
-
-for d in $(for e in $EXPERIMENTS; do datasets "$e"; done | tr ' ' '\n' | sort -u); do
-  echo "== dataset $d"
-  $PY -m dexbev.pipeline "$d" --storage "$STORAGE" --stages raw,aligned,cache > "$LOGS/data_$d.log" 2>&1
+RECORD=${RECORD:-checkpoints}  # committed: finished trainings and their evaluation rows
+trained() { [[ -f $STORAGE/training/$1/checkpoint.pt && -f $STORAGE/training/$1/result.json ]]; }
+for e in $EXPERIMENTS $EXPERT; do  # restore what earlier machines committed
+  if [[ -f $RECORD/$e/checkpoint.pt ]] && ! trained "$e"; then
+    echo "== restore training $e from $RECORD/$e"
+    mkdir -p "$STORAGE/training/$e" && cp "$RECORD/$e"/*.* "$STORAGE/training/$e/"
+  elif [[ -f $RECORD/$e/resume.pt && ! -f $STORAGE/training/$e/resume.pt ]] && ! trained "$e"; then
+    echo "== restore $e's resume state from $RECORD/$e"  # a training cut off at a session's end, committed
+    mkdir -p "$STORAGE/training/$e" && cp "$RECORD/$e/resume.pt" "$STORAGE/training/$e/"
+  fi
+  if [[ -d $RECORD/$e/sim_evaluation ]]; then
+    mkdir -p "$STORAGE/results/sim_evaluation"
+    cp -n "$RECORD/$e"/sim_evaluation/*.parquet "$STORAGE/results/sim_evaluation/"
+  fi
 done
+mkdir -p "$STORAGE/results"
+$PY -c "from dexbev.results import refresh_views as r; r('$STORAGE/results')" >/dev/null
 
-# Two trainings at a time, one thread each (a training's time budget is for one core).
-set -- $EXPERIMENTS
-while (($#)); do
-  for e in "$1" "${2:-}"; do
-    [[ -n $e ]] || continue
-    echo "== train $e"
-    OMP_NUM_THREADS=1 $PY -m dexbev.train "$e" > "$LOGS/train_$e.log" 2>&1 &
-  done
-  wait
-  shift $(($# > 1 ? 2 : 1))
-done
-
-evaluated() {  # prints 1 when every episode of an experiment's cell is in the results database
-  $PY - "$1" "$2" <<'EOF'
+# Per experiment: its datasets, and the conditions whose episodes are not all in the results database yet.
+CONDITIONS=$(for e in $EXPERIMENTS; do echo "$e:$(conditions "$e")"; done)
+declare -A DATASETS PENDING
+while read -r e ds pending; do DATASETS[$e]=${ds//,/ }; PENDING[$e]=${pending//,/ }; done < <(
+  CONDITIONS=$CONDITIONS $PY - $EXPERIMENTS <<'EOF'
 import os, sys
 from pathlib import Path
 
@@ -65,26 +76,81 @@ import duckdb
 from dexbev.config import load_experiment_config
 from dexbev.evaluation.runner import eval_cells
 
-exp = load_experiment_config(sys.argv[1])
-wanted = int(exp.eval.episodes) * len(eval_cells(exp.eval))
+conditions = dict(line.split(":") for line in os.environ["CONDITIONS"].splitlines())
 db = Path(os.environ["DEXBEV_STORAGE"]) / "results" / "results.duckdb"
-try:
-    with duckdb.connect(str(db), read_only=True) as con:
+with duckdb.connect(str(db), read_only=True) as con:
+    for name in sys.argv[1:]:
+        exp = load_experiment_config(name)
+        wanted = int(exp.eval.episodes) * len(eval_cells(exp.eval))
         q = "SELECT count(*) FROM sim_evaluation WHERE experiment = ? AND condition = ?"
-        print(int(con.execute(q, sys.argv[1:]).fetchone()[0] >= wanted))
-except duckdb.Error:  # no database or table yet
-    print(0)
+        try:
+            pending = [c for c in conditions[name].split() if con.execute(q, [name, c]).fetchone()[0] < wanted]
+        except duckdb.Error:  # no evaluation rows yet
+            pending = conditions[name].split()
+        print(name, ",".join(exp.datasets), ",".join(pending) or "-")
 EOF
+)
+for e in $EXPERIMENTS; do [[ ${PENDING[$e]} == - ]] && PENDING[$e]=""; done
+publish_training() {  # $1: a finished experiment (a baseline's pretrained_model/, LeRobot's float32 copy, stays out)
+  local out=$STORAGE/training/$1
+  trained "$1" || return 0
+  mkdir -p "$RECORD/$1" && rm -f "$RECORD/$1/resume.pt"
+  cp "$out/checkpoint.pt" "$out/result.json" "$out/losses.json" "$out/loss_curve.png" "$RECORD/$1/"
+  echo "scripts/result_runs.sh $STORAGE $1    # commit $(git rev-parse --short HEAD), $(date -u +%F)" >"$RECORD/$1/command.txt"
 }
+
+# The data each untrained experiment needs (every stage; each is reused by its config hash). Evaluation needs none:
+# it takes the BEV frame from the dataset config where its RoI is configured, as every result dataset's is.
+declare -A STAGES
 for e in $EXPERIMENTS; do
-  for c in $(conditions "$e"); do
-    if (($(evaluated "$e" "$c"))); then echo "== $e $c: in the database"; continue; fi
+  if [[ -n ${PENDING[$e]} ]] && ! trained "$e"; then for d in ${DATASETS[$e]}; do STAGES[$d]=raw,aligned,cache; done; fi
+done
+if [[ -n ${PLAN:-} ]]; then  # PLAN=1: print what a run would do, and stop
+  for e in $EXPERIMENTS; do
+    echo "$e: $(trained "$e" && echo trained || echo "to train"); to evaluate: ${PENDING[$e]:-nothing}"
+  done
+  for d in $(printf '%s\n' "${!STAGES[@]}" | sort); do echo "dataset $d: ${STAGES[$d]}"; done
+  exit 0
+fi
+for d in $(printf '%s\n' "${!STAGES[@]}" | sort); do
+  echo "== dataset $d (${STAGES[$d]})"
+  $PY -m dexbev.pipeline "$d" --storage "$STORAGE" --stages "${STAGES[$d]}" >"$LOGS/data_$d.log" 2>&1
+done
+
+# Two trainings at a time, one thread each (a training's budget is CPU time of one core).
+set -- $(for e in $EXPERIMENTS; do [[ -n ${PENDING[$e]} ]] && ! trained "$e" && echo "$e"; done)
+while (($#)); do
+  for e in "$1" "${2:-}"; do
+    [[ -n $e ]] || continue
+    echo "== train $e"
+    OMP_NUM_THREADS=1 $PY -m dexbev.train "$e" >"$LOGS/train_$e.log" 2>&1 &
+  done
+  wait
+  for e in "$1" "${2:-}"; do [[ -n $e ]] && publish_training "$e"; done
+  shift $(($# > 1 ? 2 : 1))
+done
+
+for e in $EXPERIMENTS; do
+  for c in ${PENDING[$e]}; do
     echo "== evaluate $e $c"
     .venv/bin/dagster asset materialize -m workflows.definitions --select "sim_evaluation/$e" --partition "$c" \
-      > "$LOGS/eval_${e}_$c.log" 2>&1
-    .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >> "$LOGS/results_db.log" 2>&1
+      >"$LOGS/eval_${e}_$c.log" 2>&1
+    .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
+    part=$STORAGE/results/sim_evaluation/${e}__${c//+/_}.parquet
+    mkdir -p "$RECORD/$e/sim_evaluation" && cp "$part" "$RECORD/$e/sim_evaluation/"
   done
 done
+# The expert's row, once per storage: the suite's cells and seeds, as the policies are evaluated.
+if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT/sim_evaluation" 2>/dev/null | wc -l) < 3)); then
+  echo "== evaluate $EXPERT"
+  $PY -m dexbev.sim.expert_success tasks=[lift,stack,pick_place] robots=[panda,ur5e] n_episodes=50 seed=1000 \
+    conditions=[official,camera+layout,camera+layout+mount] out="$STORAGE/results/$EXPERT.jsonl" \
+    results="$STORAGE/results" experiment=$EXPERT >"$LOGS/eval_$EXPERT.log" 2>&1
+  mkdir -p "$RECORD/$EXPERT/sim_evaluation" && cp "$STORAGE/results/sim_evaluation/${EXPERT}__"*.parquet "$RECORD/$EXPERT/sim_evaluation/"
+  .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
+fi
+$PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'suite_%' --summary --failures \
+  --conditions official,camera+layout,camera+layout+mount
 $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'result_%' --failures
 $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'probe_%' --failures
 $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'official_%' --failures

@@ -47,7 +47,7 @@ def episode_bev_frame(cfg: DictConfig, ep: Episode, roi: dict | None) -> np.ndar
     raise ValueError(f"dataset '{cfg.name}': bev.frame must be robot_base or roi_bottom_center, got {frame!r}")
 
 
-def dataset_roi(cfg: DictConfig, first: Episode) -> tuple[dict | None, str]:
+def dataset_roi(cfg: DictConfig, first: Episode | None) -> tuple[dict | None, str]:
     """The RoI (world frame) and where it came from: configured, or suggested from the first episode."""
     roi = cfg.bev.get("roi")
     if roi is not None and roi != "suggest":
@@ -65,6 +65,16 @@ def dataset_roi(cfg: DictConfig, first: Episode) -> tuple[dict | None, str]:
     cam = first.cameras[reference]
     roi = suggest_roi(cloud_in_bev([cam.depth[0]], cam.K[0], poses[reference][0]))
     return roi, f"suggested from camera '{reference}' in episode {first.index} (RANSAC table plane)"
+
+
+def configured_bev_frame(cfg: DictConfig) -> dict | None:
+    """The aligned store's BEV frame record (``info.bev``) from the config alone, where it does not depend on the
+    data (a configured RoI, or a frame that needs none); None where the RoI is suggested from the first episode."""
+    roi = cfg.bev.get("roi")
+    if roi == "suggest" or (roi is None and cfg.bev.frame == "roi_bottom_center"):
+        return None
+    roi, roi_origin = dataset_roi(cfg, None)
+    return {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin}
 
 
 def overridden_extrinsics(cfg: DictConfig, ep: Episode) -> tuple[dict[str, np.ndarray], dict]:

@@ -64,6 +64,14 @@ class BevCacheDataset(torch.utils.data.Dataset):
                 self._robot_id.append(self.robots.index(idx["robot"]))
                 counts.append(shard["samples"])
         self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        # The object state of several tasks: one 9-wide slot per object name (the union), zeros where a task has none.
+        self.objects = union_objects(self.indexes)
+        slots = [[self.objects.index(o) for o in idx.get("objects", [])] for idx in self.indexes]
+        self._object_slots = [  # per shard; None where the cache's objects are the slots in order
+            None if own == list(range(len(self.objects))) else np.array(own, np.int64)
+            for own, idx in zip(slots, self.indexes)
+            for _ in idx["shards"]
+        ]
         self._cell_centers = None
         if bev_vertex:
             g = self.indexes[0]["grid"]
@@ -83,6 +91,11 @@ class BevCacheDataset(torch.utils.data.Dataset):
         s, row = self.locate(int(i))
         shard = self._shards[s]
         out = {k: torch.from_numpy(np.array(v[row])) for k, v in shard.items()}
+        slots = self._object_slots[s]
+        if "object_state" in out and slots is not None:
+            padded = torch.zeros(len(self.objects), 9)
+            padded[slots] = out["object_state"].reshape(-1, 9)
+            out["object_state"] = padded.reshape(-1)
         if "task_id" in out:
             out["task_id"] = torch.tensor(int(self._task_map[s][int(out["task_id"])]), dtype=torch.int32)
         if self._embodiment:
@@ -90,6 +103,14 @@ class BevCacheDataset(torch.utils.data.Dataset):
         if self._cell_centers is not None:
             out["bev_vertex"] = torch.from_numpy(bev_vertex_map(shard["bev_height"][row], self._cell_centers))
         return out
+
+
+def union_objects(indexes: Sequence[dict]) -> list[str]:
+    """The object names of several caches in first-seen order: the object state's slots (one cache: its own)."""
+    names: list[str] = []
+    for idx in indexes:
+        names += [o for o in idx.get("objects", []) if o not in names]
+    return names
 
 
 def make_dataloader(

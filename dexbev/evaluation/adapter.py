@@ -130,8 +130,12 @@ class PolicyChunks:
             for key, value in view.items():
                 out[f"{cam}.{key}"] = torch.from_numpy(np.asarray(value)[None])
         if "object_state" in self.model.inputs:
-            poses = np.stack([transforms_to_poses(T_bev_world @ obs["object_poses"][o]) for o in self.objects])
-            out["object_state"] = torch.from_numpy(object_state(poses)[None]).float()
+            # One slot per object the policy trained on, zeros for those this task has not (BevCacheDataset).
+            state = np.zeros((len(self.objects), 9), np.float32)
+            for i, name in enumerate(self.objects):
+                if name in obs["object_poses"]:
+                    state[i] = object_state(transforms_to_poses(T_bev_world @ obs["object_poses"][name])[None])
+            out["object_state"] = torch.from_numpy(state.reshape(1, -1))
         return out
 
     def __call__(self, obs: dict, T_world_bev: np.ndarray) -> np.ndarray:

@@ -22,7 +22,9 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from dexbev.align.stage import configured_bev_frame
 from dexbev.data.checks import load_dataset_config
+from dexbev.data.store import EpisodeStore, StoreError
 from dexbev.evaluation.adapter import policy_controller
 from dexbev.evaluation.lerobot_adapter import LeRobotController
 from dexbev.policy.checkpoint import flow_policy, read_checkpoint
@@ -98,6 +100,22 @@ def eval_cells(ev: DictConfig) -> list[tuple[str, str, str]]:
     if ev.get("tasks"):
         return [(str(t), str(r), str(d)) for t, robots in ev.tasks.items() for r, d in robots.items()]
     return [(str(ev.task), str(r), str(d)) for r, d in ev.robots.items()]
+
+
+def bev_frame_for(cfg: DictConfig, aligned_root) -> dict:
+    """The BEV frame an evaluation in dataset ``cfg``'s frame uses: its aligned store's record, or, with no aligned
+    store, the same record from a config whose RoI is configured (so a committed checkpoint is evaluated on a fresh
+    machine without regenerating its demos)."""
+    try:
+        return dict(EpisodeStore(aligned_root).info.bev)
+    except StoreError:
+        frame = configured_bev_frame(cfg)
+        if frame is None:
+            raise FileNotFoundError(
+                f"dataset '{cfg.name}': no aligned store at {aligned_root}, and its BEV RoI is suggested from the "
+                "demos (bev.roi: suggest or unset): build the dataset's aligned stage first"
+            ) from None
+        return frame
 
 
 def eval_jobs(exp: DictConfig, checkpoint: str, condition: str, dataset_config=None, bev_for=None) -> list[EvalJob]:

@@ -70,8 +70,9 @@ def augment_batch(batch: dict, settings: dict, cell_size: float, generator: torc
             out["T_bev_base"] = T
         if "object_state" in batch:
             obj = batch["object_state"].clone()
-            for k in range(0, obj.shape[-1], 9):
-                obj[:, k : k + 3] += delta
+            for k in range(0, obj.shape[-1], 9):  # an absent object's slot (all zeros, no rotation) stays zero
+                present = (obj[:, k + 3 : k + 9] != 0).any(-1, keepdim=True)
+                obj[:, k : k + 3] += delta * present
             out["object_state"] = obj
         for key, fill in (
             ("bev_rgb", 0),

@@ -7,6 +7,7 @@ import logging
 
 from omegaconf import DictConfig, OmegaConf
 
+from dexbev.data.loader import union_objects
 from dexbev.policy.configuration import PolicyConfig
 from dexbev.policy.modeling import FlowPolicy
 
@@ -52,7 +53,7 @@ def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
         **knobs,
         n_tasks=len(tasks),
         chunk_steps=int(first["chunk"]["steps"]),
-        object_dim=int(fields["object_state"]["shape"][0]) if "object_state" in fields else 0,
+        object_dim=9 * len(union_objects(indexes)) if "object_state" in fields else 0,
         tasks=tasks,
         cameras=tuple(chosen),
         embodiments=tuple(sorted({idx["robot"] for idx in indexes})),

@@ -95,13 +95,18 @@ def make_baseline(config):
 
 
 def baseline_state(config, policy, stats: dict) -> dict:
-    """The ``lerobot`` entry of a checkpoint."""
+    """The ``lerobot`` entry of a checkpoint. Its weights are float16 (ACT's and Diffusion Policy's checkpoints are
+    committed, at half the size; ``load_state_dict`` casts them back into the float32 policy), so what is evaluated
+    from a fresh clone is what was evaluated where it was trained."""
     import draccus
 
     return {
         "type": config.type,
         "config": json.dumps(draccus.encode(config)),
-        "state_dict": {k: v.detach().clone() for k, v in policy.state_dict().items()},
+        "state_dict": {
+            k: v.detach().half() if v.is_floating_point() else v.detach().clone()
+            for k, v in policy.state_dict().items()
+        },
         "stats": used_statistics(config, stats),
     }
 

@@ -4,6 +4,10 @@
     python -m dexbev.sim.expert_success tasks=[lift] robots=[panda] n_episodes=5
     python -m dexbev.sim.expert_success out=outputs/expert_success.jsonl
     python -m dexbev.sim.expert_success report=[a.jsonl,b.jsonl]    # the table of earlier runs
+    python -m dexbev.sim.expert_success ... results=outputs/result/results experiment=suite_expert
+
+``results=`` also writes the episodes into the results store as ``sim_evaluation`` rows of ``experiment`` (one
+partition per condition, the columns a policy's evaluation writes), so the expert is a row of the results tables.
 
 Each episode's result (success, steps, timing, and the sampled perturbation) is one JSON line, so the
 table can be rebuilt and every episode reproduced from its seed.
@@ -32,6 +36,8 @@ DEFAULTS = {
     "seed": 0,
     "out": "outputs/expert_success.jsonl",
     "report": None,
+    "results": None,  # a results folder (<storage>/results): write the episodes as sim_evaluation rows too
+    "experiment": "expert",
 }
 
 
@@ -50,6 +56,23 @@ def evaluate(tasks, robots, conditions, n_episodes: int, seed: int, out: Path) -
                         log.write(json.dumps(result) + "\n")
                         log.flush()
     return results
+
+
+def write_evaluation_rows(results: list[dict], folder: str | Path, experiment: str) -> list[Path]:
+    """The episodes as ``sim_evaluation`` rows of ``experiment``, one partition per condition (as the asset writes)."""
+    from dexbev.results import write_rows
+
+    skip = {"perturbation"}
+    by_condition: dict[str, list[dict]] = {}
+    for r in results:
+        row = {"experiment": experiment, "dataset": None, **{k: v for k, v in r.items() if k not in skip}}
+        by_condition.setdefault(r["condition"], []).append(
+            {**row, "checkpoint": "scripted expert", "checkpoint_steps": 0}
+        )
+    return [
+        write_rows(folder, "sim_evaluation", f"{experiment}__{c.replace('+', '_')}", rows)
+        for c, rows in by_condition.items()
+    ]
 
 
 def table(results: list[dict]) -> str:
@@ -79,6 +102,9 @@ def main(argv=None) -> int:
     results = evaluate(cfg.tasks, cfg.robots, cfg.conditions, cfg.n_episodes, cfg.seed, Path(cfg.out))
     steps = sum(r["steps"] for r in results)
     print(table(results))
+    if cfg.results:
+        written = write_evaluation_rows(results, cfg.results, str(cfg.experiment))
+        print(f"sim_evaluation rows of '{cfg.experiment}': {', '.join(str(p) for p in written)}")
     print(f"\n{len(results)} episodes, {steps} env steps in {time.perf_counter() - start:.0f} s; episodes in {cfg.out}")
     return 0
 

@@ -16,7 +16,7 @@ losses, random states; also ``weights_only``-loadable). A rerun with the same mo
 and caches continues from it: the weights, EMA, optimiser and LR schedule exactly, the data order from a
 fresh shuffle seeded by the saved step. ``train.init_checkpoint`` starts from a checkpoint of
 ``train`` instead of from scratch (fine-tuning): its policy config and normalisation are kept, and the new
-checkpoint's lineage names it (path, sha256, and the caches it was trained on). ``train.max_minutes`` is a
+checkpoint's lineage names it (path, sha256, and the caches it was trained on). ``train.max_minutes`` is a CPU
 time budget: after timing the first ``TIMING_STEPS`` steps, a run that would overrun it shortens its schedule
 (the cosine decay then ends at the budget; the checkpoint records the steps done and ``planned_steps``), and it
 stops at the budget in any case.

@@ -73,10 +73,12 @@ def training_dataset(exp: DictConfig, stores: list[EpisodeStore], storage: Path)
     return repo_id, root, meta, LeRobotDataset
 
 
-def baseline_key(exp: DictConfig, stores: list[EpisodeStore]) -> str:
+def baseline_key(exp: DictConfig, aligned_hashes: list[str]) -> str:
+    """A baseline run's identity: its model and training settings and its aligned stores' hashes (which the dataset
+    configs give, so a committed checkpoint's key is checked without its data)."""
     train_cfg = {k: v for k, v in OmegaConf.to_container(exp.train, resolve=True).items() if k not in EXECUTION_KEYS}
     model = OmegaConf.to_container(exp.model, resolve=True)
-    return config_hash({"model": model, "train": train_cfg, "stores": [s.info.config_hash for s in stores]})
+    return config_hash({"model": model, "train": train_cfg, "stores": list(aligned_hashes)})
 
 
 def train_baseline(
@@ -87,7 +89,7 @@ def train_baseline(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stores = [EpisodeStore(r) for r in aligned_roots]
-    key = baseline_key(exp, stores)
+    key = baseline_key(exp, [s.info.config_hash for s in stores])
     done = finished_run(out, key)
     if done is not None:
         return done

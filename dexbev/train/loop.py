@@ -102,7 +102,7 @@ def train(
     if done is not None:
         return done
     run = setup_run(exp, cache_roots, indexes, out, rank, world)
-    start = time.perf_counter()
+    start, wall_start = time.process_time(), time.perf_counter()  # the budget is CPU time, as the baselines'
     stopped_early = run_loop(run, start, progress, wandb_run)
     if world > 1:
         mean = torch.tensor(run.losses)
@@ -111,7 +111,7 @@ def train(
         torch.distributed.barrier()
     if rank != 0:
         return {"checkpoint": str(out / "checkpoint.pt"), "losses": run.losses, "rank": rank}
-    return save_run(run, start, stopped_early)
+    return save_run(run, (start, wall_start), stopped_early)
 
 
 def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path, rank: int, world: int) -> TrainingRun:
@@ -219,7 +219,7 @@ def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
             run.ema.update_parameters(run.model)
             losses.append(loss.item())
             if len(losses) == TIMING_STEPS and math.isfinite(max_seconds) and run.resumed is None:
-                fits = int(0.97 * max_seconds / ((time.perf_counter() - start) / TIMING_STEPS))
+                fits = int(0.97 * max_seconds / ((time.process_time() - start) / TIMING_STEPS))
                 if fits < run.steps:  # shorten the schedule to the time budget
                     run.steps = max(fits, TIMING_STEPS + 1)
                     run.warmup = min(run.warmup, run.steps // 10)
@@ -237,14 +237,14 @@ def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
                 )
             if len(losses) >= run.steps:
                 break
-            if time.perf_counter() - start > max_seconds:
+            if time.process_time() - start > max_seconds:
                 bar.close()
                 return True  # the time budget is spent: keep what was learnt
     bar.close()
     return False
 
 
-def save_run(run: TrainingRun, start: float, stopped_early: bool) -> dict:
+def save_run(run: TrainingRun, start: tuple[float, float], stopped_early: bool) -> dict:
     """Write the EMA checkpoint with its lineage, the losses and their plot; returns the run's result."""
     exp, ds, init, losses = run.exp, run.ds, run.init, run.losses
     checkpoint = run.out / "checkpoint.pt"
@@ -260,7 +260,7 @@ def save_run(run: TrainingRun, start: float, stopped_early: bool) -> dict:
         weights="ema",
         grid=dict(ds.indexes[0]["grid"]),
         chunk_spacing=float(ds.indexes[0]["chunk"]["spacing_s"]),
-        objects=list(ds.indexes[0].get("objects", [])),
+        objects=list(ds.objects),
         caches=[
             {"root": str(r), "config_hash": idx["config_hash"], "aligned_hash": idx["aligned_hash"]}
             for r, idx in zip(run.cache_roots, ds.indexes)
@@ -284,7 +284,8 @@ def save_run(run: TrainingRun, start: float, stopped_early: bool) -> dict:
         "stopped_early": stopped_early,
         "resumed_from": len(run.resumed["losses"]) if run.resumed is not None else 0,
         "final_loss": float(np.mean(losses[-max(1, run.steps // 10) :])),
-        "seconds": time.perf_counter() - start,
+        "seconds": time.process_time() - start[0],  # CPU time, the budget's clock
+        "wall_seconds": time.perf_counter() - start[1],
         "samples": len(ds),
         "tasks": ds.tasks,
         "world_size": run.world,

@@ -145,3 +145,19 @@ def test_a_bev_from_the_head_camera_alone_is_built_the_same_live(sim_storage, tm
             aligned,
             tmp_path / "bad",
         )
+
+
+def test_an_evaluation_needs_no_aligned_store_where_the_roi_is_configured(sim_storage, sim_cfg, tmp_path):
+    """A committed checkpoint is evaluated on a fresh machine without its demos: with no aligned store, the BEV frame
+    comes from the config, the same record the alignment stage wrote; a suggested RoI needs the store and says so."""
+    from omegaconf import OmegaConf
+
+    from dexbev.evaluation.runner import bev_frame_for
+
+    storage, _ = sim_storage
+    written = bev_frame_for(sim_cfg, storage / "aligned" / "sim_lift_panda")
+    assert written["roi_origin"] == "configured"
+    assert bev_frame_for(sim_cfg, tmp_path / "no_store") == written
+    suggested = OmegaConf.merge(sim_cfg, {"bev": {"roi": "suggest"}})
+    with pytest.raises(FileNotFoundError, match="sim_lift_panda.*build the dataset's aligned stage"):
+        bev_frame_for(suggested, tmp_path / "no_store")

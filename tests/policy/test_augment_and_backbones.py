@@ -37,7 +37,10 @@ def _scene(n=6, R=16, cell=0.05):
             "actions": actions,
             "arm_mask": torch.tensor([[True, False]] * n),
             "T_bev_base": T_bev_base,
-            "object_state": torch.cat([proprio[:, :3], torch.zeros(n, 6)], -1),
+            # An object at the TCP (identity rotation), then an absent one: another task's slot, all zeros.
+            "object_state": torch.cat(
+                [proprio[:, :3], torch.tensor([1.0, 0, 0, 0, 1, 0]).repeat(n, 1), torch.zeros(n, 9)], -1
+            ),
             "front.rgb": torch.randint(0, 255, (n, 8, 8, 3), dtype=torch.uint8, generator=g),
             "front.vertex": vertex.half(),
             "front.K": torch.tensor([[10.0, 0, 3.5], [0, 10.0, 3.5], [0, 0, 1]]).repeat(n, 1, 1),
@@ -67,6 +70,7 @@ def test_a_bev_shift_moves_the_image_and_every_metric_quantity_by_the_same_cells
         torch.testing.assert_close(out["actions"][i, :, :3], batch["actions"][i, :, :3] + d)
         torch.testing.assert_close(out["T_bev_base"][i, :3, 3], batch["T_bev_base"][i, :3, 3] + d)
         torch.testing.assert_close(out["object_state"][i, :3], batch["object_state"][i, :3] + d)
+        assert not out["object_state"][i, 9:].any()  # an absent object does not move into the scene
         torch.testing.assert_close(out["front.T_bev_cam"][i, :3, 3], d)
         torch.testing.assert_close(
             out["front.vertex"][i, 1, 1].float(), batch["front.vertex"][i, 1, 1].float() + d, atol=2e-3, rtol=0

@@ -12,7 +12,9 @@ from dexbev.config import load_experiment_config
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.stages import aligned_hash, dataset_version, raw_hash
 from dexbev.policy.checkpoint import load_policy
+from dexbev.policy.lerobot_baselines import load_baseline
 from dexbev.train import resume_key
+from dexbev.train.lerobot_loop import baseline_key
 
 CHECKPOINTS = Path(__file__).resolve().parents[2] / "checkpoints"
 
@@ -49,6 +51,13 @@ def test_a_current_checkpoint_has_the_key_of_its_experiment_today(path):
     experiment = _experiment(path)
     exp = load_experiment_config(experiment)
     saved = torch.load(path, map_location="cpu", weights_only=True)
+    if "lerobot" in saved:  # LeRobot's ACT or Diffusion Policy: keyed on its aligned stores
+        hashes = [_cache_index(d)["aligned_hash"] for d in exp.datasets]
+        assert saved["key"] == baseline_key(exp, hashes), (
+            f"{path} was trained with another model, training or data config than conf/experiment/{experiment}.yaml"
+        )
+        assert [d["config_hash"] for d in saved["datasets"]] == hashes
+        return
     assert saved["key"] == resume_key(exp, [_cache_index(d) for d in exp.datasets]), (
         f"{path} was trained with another model, training or data config than conf/experiment/{experiment}.yaml "
         "gives today: retrain it (checkpoints/README.md) or restore the config"
@@ -62,4 +71,9 @@ RECORDS = [p for folder in sorted(CHECKPOINTS.glob("run*")) for p in _checkpoint
 
 @pytest.mark.parametrize("path", _checkpoint_files(CHECKPOINTS) + RECORDS)
 def test_every_committed_checkpoint_loads_into_the_architecture_of_its_own_config(path):
+    saved = torch.load(path, map_location="cpu", weights_only=True)
+    if "lerobot" in saved:  # a strict load of its float16 weights into LeRobot's float32 policy
+        policy, _, _ = load_baseline(saved["lerobot"])
+        assert all(p.dtype == torch.float32 for p in policy.parameters())
+        return
     load_policy(path)  # a strict state-dict load into the architecture the checkpoint's own config builds

@@ -352,3 +352,36 @@ def test_model_cameras_picks_the_views_that_become_tokens(sim_storage, tmp_path)
     bad = load_experiment_config("probe_ablation_no_wrist", ["train.steps=2", "model.cameras=[frontview]"])
     with pytest.raises(ValueError, match=r"probe_ablation_no_wrist.*\['frontview'\].*sim_lift_panda"):
         train(bad, [cache], tmp_path / "bad", progress=False)
+
+
+def test_a_state_policy_on_two_tasks_reads_each_object_in_its_own_slot(sim_storage, tmp_path):
+    """The privileged-state reference on the suite: Lift has a cube, Stack cubeA and cubeB. The object state has one
+    slot per name (zeros where a task has none) in training and in the live observation alike."""
+    from dexbev.config import load_experiment_config
+    from dexbev.data.loader import BevCacheDataset
+    from dexbev.evaluation.adapter import PolicyChunks, bev_frame
+    from dexbev.pipeline import run
+    from dexbev.policy.checkpoint import load_policy
+    from dexbev.sim.benchmark import BenchmarkEnv
+    from dexbev.train import train
+
+    storage, _ = sim_storage
+    stack = run("sim_stack_panda_100", tmp_path / "store", ["source.n_episodes=1"], progress=False)
+    caches = [storage / "cache" / "sim_lift_panda", tmp_path / "store" / "cache" / "sim_stack_panda_100"]
+    ds = BevCacheDataset(caches, fields=["object_state", "task_id"])
+    assert ds.objects == ["cube", "cubeA", "cubeB"]
+    lift, last = ds[0]["object_state"], ds[len(ds) - 1]["object_state"]
+    assert lift.shape == last.shape == (27,) and lift[:9].any() and not lift[9:].any()
+    assert not last[:9].any() and last[9:18].any() and last[18:].any()
+    exp = load_experiment_config("ladder_state", ["train.steps=4", "train.batch_size=8", "train.warmup_steps=1"])
+    model, state = load_policy(train(exp, caches, tmp_path / "train", progress=False)["checkpoint"])
+    assert state["objects"] == ["cube", "cubeA", "cubeB"] and model.cfg.object_dim == 27
+    with BenchmarkEnv("stack", "panda") as env:
+        obs = env.reset(1000, "official", render=False)
+        chunks = PolicyChunks(model, state["tasks"], state["grid"], env.robot, state["objects"])
+        T_world_bev = bev_frame(dict(stack["aligned"].info.bev))(obs)
+        x = chunks.observation(obs, T_world_bev)["object_state"][0]
+        cube_b = np.linalg.inv(T_world_bev) @ obs["object_poses"]["cubeB"]
+        assert not x[:9].any()
+        np.testing.assert_allclose(x[18:21].numpy(), cube_b[:3, 3], atol=1e-6)
+        assert chunks(obs, T_world_bev).shape[1] == 20

@@ -3,6 +3,7 @@ resume state with the same losses, and fine-tuning from a checkpoint that the ne
 
 import hashlib
 import math
+import time
 
 import pytest
 import torch
@@ -85,3 +86,28 @@ def test_fine_tuning_starts_from_a_checkpoint_and_names_it(sim_storage, tmp_path
     )
     with pytest.raises(ValueError, match="model.encoder"):
         train(wrong, cache, tmp_path / "wrong", progress=False)
+
+
+def test_the_time_budget_counts_cpu_time_not_the_wall_clock(sim_storage, tmp_path, monkeypatch):
+    """A machine shared with other work slows a run's wall clock, not its CPU time: 40 one-threaded steps (about
+    40 ms of CPU each here) with 0.15 s asleep in each (wall time, no CPU) finish under a 3 s budget, which the wall
+    clock would have spent by step 15."""
+    storage, _ = sim_storage
+    exp = load_experiment_config(
+        "ladder_state", ["train.steps=40", "train.batch_size=8", "train.warmup_steps=2", "+train.max_minutes=0.05"]
+    )
+    real_clip = torch.nn.utils.clip_grad_norm_
+
+    def clip_then_sleep(*args, **kwargs):
+        time.sleep(0.15)
+        return real_clip(*args, **kwargs)
+
+    monkeypatch.setattr(torch.nn.utils, "clip_grad_norm_", clip_then_sleep)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as the campaign trains (OMP_NUM_THREADS=1): idle OpenMP threads spin on CPU time
+    try:
+        run = train(exp, [storage / "cache" / "sim_lift_panda"], tmp_path / "budget", progress=False)
+    finally:
+        torch.set_num_threads(threads)
+    assert run["steps"] == 40 and not run["stopped_early"]
+    assert run["wall_seconds"] >= 6.0 > 3.0 > run["seconds"] - 1.0  # 1 s for the save after the loop

@@ -28,9 +28,18 @@ RESULT_EXPERIMENTS = (
     "probe_dexbev_no_wrist_drawn",
     "result_lerobot_act",
     "result_lerobot_diffusion",
+    "probe_lerobot_act_lr",
     *(
         f"suite_{m}"
-        for m in ("dexbev", "ablation_2d", "lerobot_act", "lerobot_diffusion", "dexbev_head", "ablation_2d_head")
+        for m in (
+            "dexbev",
+            "ablation_2d",
+            "lerobot_act",
+            "lerobot_diffusion",
+            "dexbev_head",
+            "ablation_2d_head",
+            "state",
+        )
     ),
 )
 EXPECTED_DEPS = {
