@@ -14,12 +14,13 @@ def aligned_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: S
     """Spatially and temporally aligned episodes in the BEV frame, with the Rerun inspector recording."""
     from dexbev.align.inspector import write_inspection
     from dexbev.align.stage import align
+    from dexbev.data.stages import stores_config
     from dexbev.data.store import EpisodeStore
 
     name = context.partition_key
     cfg = hydra.dataset(name)
-    paths = storage.dataset(name)
-    store = align(cfg, EpisodeStore(paths.raw), paths.aligned)
+    paths = storage.dataset(cfg)
+    store = align(stores_config(cfg), EpisodeStore(paths.raw), paths.aligned)  # source.demos_of: that dataset's
     inspection = write_inspection(cfg, store, paths.inspect)
     rows = [alignment_row(name, e) for e in store.info.episodes]
     write_rows(storage.results, "alignment", name, rows)
@@ -74,12 +75,12 @@ def alignment_row(dataset: str, entry: dict) -> dict:
 @dg.asset_check(
     asset=aligned_episodes, partitions_def=dataset_partitions, description="strictly increasing timestamps and tau"
 )
-def timelines_monotonic(context: dg.AssetCheckExecutionContext, storage: Storage) -> dg.AssetCheckResult:
+def timelines_monotonic(context: dg.AssetCheckExecutionContext, hydra: Hydra, storage: Storage) -> dg.AssetCheckResult:
     import duckdb
 
     from dexbev.data.store import EpisodeStore
 
-    store = EpisodeStore(storage.dataset(context.partition_key).aligned)
+    store = EpisodeStore(storage.dataset(hydra.dataset(context.partition_key)).aligned)
     bad = duckdb.sql(
         "SELECT episode_index, frame_index FROM (SELECT episode_index, frame_index, "
         "timestamp - lag(timestamp) OVER w AS dt, tau - lag(tau) OVER w AS dtau "
@@ -102,7 +103,7 @@ def bev_view_invariance(context: dg.AssetCheckExecutionContext, hydra: Hydra, st
 
     cfg = hydra.dataset(context.partition_key)
     grid = BevGrid.from_config(cfg.bev)
-    store = EpisodeStore(storage.dataset(context.partition_key).aligned)
+    store = EpisodeStore(storage.dataset(cfg).aligned)
     pairs = []
     for i in range(len(store)):
         ep = store.read(i)

@@ -20,8 +20,8 @@ def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage)
     from dexbev.geometry.viz import save_png
 
     name = context.partition_key
-    paths = storage.dataset(name)
     cfg = hydra.dataset(name)
+    paths = storage.dataset(cfg)
     index = build_cache(cfg, EpisodeStore(paths.aligned), paths.cache)
     shard = paths.cache / index["shards"][0]["dir"]
     preview = save_png(paths.inspect / "bev_sample.png", np.concatenate(_preview(shard, cfg), axis=1))
@@ -75,19 +75,20 @@ def cache_rows_match_aligned_frames(
     from dexbev.data.cache import load_cache_index
     from dexbev.data.store import EpisodeStore
 
-    paths = storage.dataset(context.partition_key)
+    cfg = hydra.dataset(context.partition_key)
+    paths = storage.dataset(cfg)
     index = load_cache_index(paths.cache)
     frames = EpisodeStore(paths.aligned).info.n_frames
-    spacing = hydra.dataset(context.partition_key).cache.sample_spacing_s
+    spacing = cfg.cache.sample_spacing_s
     passed = index["samples"] == frames if spacing is None else 0 < index["samples"] <= frames
     return dg.AssetCheckResult(passed=passed, metadata={"samples": index["samples"], "aligned_frames": frames})
 
 
 @dg.asset_check(asset=bev_cache, partitions_def=dataset_partitions, description="no NaN or inf in proprio and actions")
-def actions_finite(context: dg.AssetCheckExecutionContext, storage: Storage) -> dg.AssetCheckResult:
+def actions_finite(context: dg.AssetCheckExecutionContext, hydra: Hydra, storage: Storage) -> dg.AssetCheckResult:
     from dexbev.data.cache import load_cache_index
 
-    root = storage.dataset(context.partition_key).cache
+    root = storage.dataset(hydra.dataset(context.partition_key)).cache
     bad = []
     for shard in load_cache_index(root)["shards"]:
         for field in ("actions", "proprio"):
@@ -102,11 +103,11 @@ def actions_finite(context: dg.AssetCheckExecutionContext, storage: Storage) -> 
     partitions_def=dataset_partitions,
     description="every sample saw part of the BEV (observed coverage)",
 )
-def bev_observed(context: dg.AssetCheckExecutionContext, storage: Storage) -> dg.AssetCheckResult:
+def bev_observed(context: dg.AssetCheckExecutionContext, hydra: Hydra, storage: Storage) -> dg.AssetCheckResult:
     """A sample no camera saw anything of is a broken calibration or depth; the coverage is reported either way."""
     from dexbev.data.cache import load_cache_index
 
-    index = load_cache_index(storage.dataset(context.partition_key).cache)
+    index = load_cache_index(storage.dataset(hydra.dataset(context.partition_key)).cache)
     blind = [s["episode_index"] for s in index["shards"] if s["samples"] and s["observed_min"] <= 0.0]
     return dg.AssetCheckResult(
         passed=not blind,

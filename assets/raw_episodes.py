@@ -12,10 +12,11 @@ from assets.resources import Hydra, Storage
 def raw_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
     """The source (LeRobot, MCAP or generated sim demos) as a canonical episode store."""
     from dexbev.data.ingest import ingest
+    from dexbev.data.stages import stores_config
 
-    name = context.partition_key
-    paths = storage.dataset(name)
-    store = ingest(hydra.dataset(name), paths.raw, paths.work)
+    cfg = hydra.dataset(context.partition_key)
+    paths = storage.dataset(cfg)
+    store = ingest(stores_config(cfg), paths.raw, paths.work)  # source.demos_of: that dataset's store
     return dg.MaterializeResult(
         data_version=dg.DataVersion(store.info.config_hash),
         metadata={
@@ -30,11 +31,11 @@ def raw_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: Stora
 
 
 @dg.asset_check(asset=raw_episodes, partitions_def=dataset_partitions, description="rigid extrinsics, plausible K")
-def calibration_sanity(context: dg.AssetCheckExecutionContext, storage: Storage) -> dg.AssetCheckResult:
+def calibration_sanity(context: dg.AssetCheckExecutionContext, hydra: Hydra, storage: Storage) -> dg.AssetCheckResult:
     from dexbev.data.store import EpisodeStore
     from dexbev.geometry import check_intrinsics, check_transform
 
-    store = EpisodeStore(storage.dataset(context.partition_key).raw)
+    store = EpisodeStore(storage.dataset(hydra.dataset(context.partition_key)).raw)
     problems, checked = [], 0
     for i in range(len(store)):
         ep = store.read(i)

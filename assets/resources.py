@@ -25,8 +25,12 @@ class Storage(dg.ConfigurableResource):
     def path(self) -> Path:
         return check_storage_root(self.root)
 
-    def dataset(self, name: str) -> DatasetPaths:
-        return DatasetPaths(self.path, name)
+    def dataset(self, cfg: DictConfig) -> DatasetPaths:
+        """A dataset's paths from its config (``Hydra.dataset``): one that reads another's stores
+        (``source.demos_of``) has their raw and aligned paths."""
+        from dexbev.data.stages import dataset_paths
+
+        return dataset_paths(self.path, cfg)
 
     def training(self, experiment: str) -> Path:
         return self.path / "training" / check_name(experiment, "experiment")

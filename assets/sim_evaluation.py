@@ -39,7 +39,7 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
             str(storage.training(name) / "checkpoint.pt"),
             condition,
             dataset_config=hydra.dataset,
-            bev_for=lambda d: bev_frame_for(hydra.dataset(d), storage.dataset(d).aligned),
+            bev_for=lambda d: bev_frame_for(hydra.dataset(d), storage.dataset(hydra.dataset(d)).aligned),
         )
         write_rows(storage.results, "sim_evaluation", f"{name}__{condition.replace('+', '_')}", rows)
         table = success_table(rows)

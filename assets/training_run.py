@@ -46,7 +46,7 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
         from dexbev.train import train_distributed, train_experiment
 
         cfg = hydra.experiment(name)
-        caches = [storage.dataset(d).cache for d in cfg.datasets]
+        caches = [storage.dataset(hydra.dataset(d)).cache for d in cfg.datasets]
         wandb_dir = None
         if int(cfg.train.get("nproc_per_node", 1)) > 1:  # data-parallel: torchrun, rank 0 writes the outputs
             result = train_distributed(
@@ -61,7 +61,7 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
             run = wandb.init(name, OmegaConf.to_container(cfg, resolve=True))
             wandb_dir = str(Path(run.dir).parent)
             try:
-                datasets = [storage.dataset(d) for d in cfg.datasets]
+                datasets = [storage.dataset(hydra.dataset(d)) for d in cfg.datasets]
                 result = train_experiment(cfg, datasets, storage.training(name), wandb_run=run)
             finally:
                 run.finish()

@@ -26,20 +26,26 @@ def default_storage() -> Path:
 
 @dataclass(frozen=True)
 class DatasetPaths:
+    """Where one dataset's stages live under a storage root. ``stores`` names the dataset whose raw and aligned
+    stores it reads (``source.demos_of``; ``dexbev.data.stages.dataset_paths`` fills it from the config); its BEV
+    cache is always its own."""
+
     storage: Path
     name: str
+    stores: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "storage", check_storage_root(self.storage))  # a str is accepted, kept as a Path
         check_name(self.name, "dataset")
+        object.__setattr__(self, "stores", check_name(self.stores or self.name, "dataset"))
 
     @property
     def raw(self) -> Path:
-        return self.storage / "raw" / self.name
+        return self.storage / "raw" / self.stores
 
     @property
     def aligned(self) -> Path:
-        return self.storage / "aligned" / self.name
+        return self.storage / "aligned" / self.stores
 
     @property
     def cache(self) -> Path:

@@ -19,6 +19,7 @@ from dexbev.align.stage import align
 from dexbev.data.cache import build_cache
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.ingest import ingest
+from dexbev.data.stages import dataset_paths, stores_config
 from dexbev.data.store import EpisodeStore
 from dexbev.paths import DatasetPaths, default_storage
 
@@ -29,12 +30,13 @@ def run(name: str, storage: Path | None = None, overrides=(), stages=STAGES, pro
     """Run the requested stages for one dataset; returns what each produced."""
 
     cfg = load_dataset_config(name, overrides)
-    paths = DatasetPaths(Path(storage or default_storage()), name)
+    paths = dataset_paths(Path(storage or default_storage()), cfg)
+    stores = stores_config(cfg)  # a dataset with source.demos_of builds (or reuses) that dataset's stores
     out: dict = {}
     if "raw" in stages:
-        out["raw"] = ingest(cfg, paths.raw, paths.work, progress)
+        out["raw"] = ingest(stores, paths.raw, paths.work, progress)
     if "aligned" in stages:
-        out["aligned"] = align(cfg, out.get("raw") or EpisodeStore(paths.raw), paths.aligned, progress)
+        out["aligned"] = align(stores, out.get("raw") or EpisodeStore(paths.raw), paths.aligned, progress)
     if "cache" in stages:
         out["cache"] = build_cache(
             cfg, out.get("aligned") or EpisodeStore(paths.aligned), paths.cache, progress=progress
@@ -57,7 +59,7 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"unknown stages {sorted(unknown)}; choose from {STAGES}")
     out = run(args.dataset, args.storage, args.overrides, stages)
-    paths = DatasetPaths(Path(args.storage or default_storage()), args.dataset)
+    paths = DatasetPaths(Path(args.storage or default_storage()), args.dataset)  # its own cache
     for stage in ("raw", "aligned"):
         if stage in out:
             print(f"{stage}: {out[stage].root} ({len(out[stage])} episodes, {out[stage].info.n_frames} frames)")

@@ -3,7 +3,9 @@
 #   scripts/result_runs.sh [storage] [experiment ...]      (default outputs/result and every experiment below)
 #   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, evaluate and build; do nothing)
 #
-#  1. the datasets each experiment trains on (dexbev.pipeline: every stage is reused by its config hash);
+#  1. the datasets each experiment trains on, two at a time (dexbev.pipeline: every stage is reused by its config hash;
+#     a *_head dataset builds only its cache, on its demos' stores), then the generated demos are deleted (the raw
+#     stores hold them);
 #  2. the trainings, one thread each, two at a time (dexbev.train: a finished run is reused by its resume key, an
 #     interrupted one resumes from its last resume state);
 #  3. the evaluations through the graph, one `sim_evaluation/<experiment>` partition per condition, 50 episodes per
@@ -104,21 +106,63 @@ publish_training() {  # $1: a finished experiment; a checkpoint over git's 5 MB 
 
 # The data each untrained experiment needs (every stage; each is reused by its config hash). Evaluation needs none:
 # it takes the BEV frame from the dataset config where its RoI is configured, as every result dataset's is.
-declare -A STAGES
+# A dataset whose source.demos_of names another reads that one's raw and aligned stores (the *_head datasets: the
+# suite's demos, a BEV from the third-person camera alone), so it builds only its cache, after the others.
+declare -A STORES
 for e in $EXPERIMENTS; do
-  if [[ -n ${PENDING[$e]} ]] && ! trained "$e"; then for d in ${DATASETS[$e]}; do STAGES[$d]=raw,aligned,cache; done; fi
+  if [[ -n ${PENDING[$e]} ]] && ! trained "$e"; then for d in ${DATASETS[$e]}; do STORES[$d]=; done; fi
 done
+while read -r d owner; do STORES[$d]=$owner; done < <(
+  $PY - "${!STORES[@]}" <<'EOF'
+import sys
+
+from dexbev.data.checks import load_dataset_config
+from dexbev.data.stages import stores_config
+
+for name in sys.argv[1:]:
+    print(name, stores_config(load_dataset_config(name)).name)
+EOF
+)
+DATA=$(printf '%s\n' "${!STORES[@]}" | sort)
 if [[ -n ${PLAN:-} ]]; then  # PLAN=1: print what a run would do, and stop
   for e in $EXPERIMENTS; do
     echo "$e: $(trained "$e" && echo trained || echo "to train"); to evaluate: ${PENDING[$e]:-nothing}"
   done
-  for d in $(printf '%s\n' "${!STAGES[@]}" | sort); do echo "dataset $d: ${STAGES[$d]}"; done
+  for d in $DATA; do
+    if [[ ${STORES[$d]} == "$d" ]]; then echo "dataset $d: raw, aligned, cache"; else
+      echo "dataset $d: cache (on ${STORES[$d]}'s raw and aligned stores)"; fi
+  done
   exit 0
 fi
-for d in $(printf '%s\n' "${!STAGES[@]}" | sort); do
-  echo "== dataset $d (${STAGES[$d]})"
-  $PY -m dexbev.pipeline "$d" --storage "$STORAGE" --stages "${STAGES[$d]}" >"$LOGS/data_$d.log" 2>&1
-done
+# Two datasets at a time (generation runs on one core; it keeps each simulated episode, so a rerun after a
+# session's end simulates only the rest).
+running=()
+reap() {  # wait until fewer than $1 datasets are being built; a failed one stops the queue
+  while ((${#running[@]} >= $1)); do
+    local still=() p
+    for p in "${running[@]}"; do
+      if kill -0 "$p" 2>/dev/null; then still+=("$p"); else wait "$p" || {
+        echo "a dataset failed: see $LOGS/data_*.log" >&2
+        exit 1
+      }; fi
+    done
+    running=("${still[@]}")
+    if ((${#running[@]} >= $1)); then sleep 5; fi
+  done
+}
+build() {
+  reap 2
+  echo "== dataset $1"
+  $PY -m dexbev.pipeline "$1" --storage "$STORAGE" --stages raw,aligned,cache >"$LOGS/data_$1.log" 2>&1 &
+  running+=($!)
+}
+for d in $DATA; do if [[ ${STORES[$d]} == "$d" ]]; then build "$d"; fi; done
+reap 1
+# The generated demos are in the raw stores now; they go (about 2 GB a suite dataset) and come back only if a
+# raw stage has to be rebuilt.
+for d in $DATA; do if [[ ${STORES[$d]} == "$d" ]]; then rm -rf "$STORAGE/work/sources/dexbev/$d"; fi; done
+for d in $DATA; do if [[ ${STORES[$d]} != "$d" ]]; then build "$d"; fi; done
+reap 1
 
 # Two trainings at a time, one thread each (a training's budget is CPU time of one core).
 set -- $(for e in $EXPERIMENTS; do [[ -n ${PENDING[$e]} ]] && ! trained "$e" && echo "$e"; done)

@@ -13,6 +13,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import conf_dir, load_named_config
+from dexbev.data.stages import ALIGNED_KEYS, RAW_KEYS, SOURCE_EXECUTION_KEYS, aligned_bev, stores_config
 
 #: Keys of ``cameras.<name>`` in a dataset config.
 CAMERA_KEYS = {"calibration", "convention", "depth_scale", "mount", "extrinsic_override", "icp"}
@@ -131,5 +132,35 @@ def check_bev_cameras(cfg: DictConfig, cameras: dict) -> tuple[str, ...] | None:
 def load_dataset_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
     """Compose ``conf/dataset/<name>.yaml`` (with its robot, BEV, temporal, alignment and cache groups), its
     values checked (``check_dataset_config``)."""
-    cfg = load_named_config("dataset", name, overrides, conf)
-    return check_dataset_config(cfg, f"{Path(conf or conf_dir()) / 'dataset' / f'{name}.yaml'}")
+    where = f"{Path(conf or conf_dir()) / 'dataset' / f'{name}.yaml'}"
+    cfg = check_dataset_config(load_named_config("dataset", name, overrides, conf), where)
+    owner = (cfg.get("source") or {}).get("demos_of")
+    if owner:
+        check_shared_stores(cfg, load_dataset_config(str(owner), overrides, conf), where)
+    return cfg
+
+
+def check_shared_stores(cfg: DictConfig, owner: DictConfig, where: str) -> None:
+    """A dataset reading another's raw and aligned stores (``source.demos_of``) must agree with it on every
+    setting those two stages read; only its BEV cache is its own (``dexbev.data.stages.stores_config``)."""
+    if owner.source.get("demos_of"):
+        raise ConfigError(
+            f"{where}: source.demos_of names {owner.name}, which reads {owner.source.demos_of}'s stores itself; "
+            f"name {owner.source.demos_of}"
+        )
+
+    def read_by_the_stores(c: DictConfig) -> dict:
+        data = OmegaConf.to_container(c, resolve=True)
+        data["source"] = {k: v for k, v in data["source"].items() if k not in SOURCE_EXECUTION_KEYS}
+        out = {k: data.get(k) for k in (*RAW_KEYS, *ALIGNED_KEYS) if k != "name"}
+        out["bev (frame and RoI)"] = aligned_bev(c)
+        out["cache (chunk settings)"] = [data["cache"]["chunk_steps"], data["cache"]["chunk_spacing_s"]]
+        return out
+
+    mine, theirs = read_by_the_stores(stores_config(cfg)), read_by_the_stores(owner)
+    differ = [k for k in mine if mine[k] != theirs[k]]
+    if differ:
+        raise ConfigError(
+            f"{where}: source.demos_of reads {owner.name}'s raw and aligned stores, so its {', '.join(differ)} "
+            f"must be {owner.name}'s; only what the BEV cache reads (cache, bev) may differ"
+        )

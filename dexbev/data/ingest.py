@@ -50,6 +50,12 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
     """Read the dataset's source into a raw store at ``out_root``; returns the committed store."""
     check_name(cfg.name, "dataset")
     check_dataset_config(cfg)
+    owner = cfg.source.get("demos_of")
+    if owner:
+        raise ValueError(
+            f"dataset '{cfg.name}' reads {owner}'s raw and aligned stores (source.demos_of): ingest "
+            f"dexbev.data.stages.stores_config(cfg), which writes {owner}'s"
+        )
     key = raw_hash(cfg)
     done = committed_store(out_root, key)
     if done is not None:

@@ -13,6 +13,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import config_hash
 from dexbev.data.fingerprint import fingerprint_digest
+from dexbev.paths import DatasetPaths
 
 #: The parts of a dataset config the raw stage depends on.
 RAW_KEYS = ("name", "source", "robot", "cameras")
@@ -27,6 +28,25 @@ CACHE_FORMAT = "dexbev-bev-cache/4"
 CACHE_KEYS = ("cache", "bev")
 #: Cache settings that change how a cache is built, not what it holds.
 CACHE_EXECUTION_KEYS = ("workers",)
+
+
+def stores_config(cfg: DictConfig) -> DictConfig:
+    """The config a dataset's raw and aligned stores are built from: its own, or, where ``source.demos_of`` names
+    another dataset, that dataset's (its name, no ``demos_of``). Such a dataset shares those stores and builds only
+    its own BEV cache: the same demos with a BEV from fewer cameras, say. ``load_dataset_config`` checks that the
+    two configs agree on everything the shared stages read."""
+    owner = (cfg.get("source") or {}).get("demos_of")
+    if not owner:
+        return cfg
+    data = OmegaConf.to_container(cfg, resolve=True)
+    data["name"] = str(owner)
+    del data["source"]["demos_of"]
+    return OmegaConf.create(data)
+
+
+def dataset_paths(storage, cfg: DictConfig) -> DatasetPaths:
+    """Where a dataset's stages live: its raw and aligned stores are its ``stores_config``'s."""
+    return DatasetPaths(storage, str(cfg.name), str(stores_config(cfg).name))
 
 
 def stage_hash(cfg: DictConfig, keys, *upstream: str) -> str:
@@ -75,7 +95,8 @@ def dataset_version(cfg: DictConfig, fingerprint: dict | None = None) -> str:
     """The identity of a dataset as the graph sees it: the hash of its last stage (the BEV cache), which
     chains the aligned and raw stages' hashes and the source's fingerprint. A config edit that changes no
     stage's hash (a comment, the number of workers) leaves it, and so the graph, alone."""
-    return cache_hash(cfg, aligned_hash(cfg, raw_hash(cfg, fingerprint)))
+    stores = stores_config(cfg)
+    return cache_hash(cfg, aligned_hash(stores, raw_hash(stores, fingerprint)))
 
 
 def camera_settings(cfg: DictConfig, camera: str) -> DictConfig:

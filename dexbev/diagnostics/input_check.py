@@ -22,10 +22,12 @@ import numpy as np
 import torch
 
 from dexbev.data.cache import load_cache_index
+from dexbev.data.checks import load_dataset_config
 from dexbev.data.loader import BevCacheDataset
+from dexbev.data.stages import dataset_paths
 from dexbev.data.store import EpisodeStore
 from dexbev.evaluation.adapter import PolicyChunks
-from dexbev.paths import DatasetPaths, default_storage
+from dexbev.paths import default_storage
 from dexbev.policy import FlowPolicy
 from dexbev.policy.cache_inputs import policy_config, training_fields
 from dexbev.policy.checkpoint import load_policy
@@ -133,7 +135,7 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--checkpoint", type=Path, default=None)
     args = parser.parse_args(argv)
-    paths = DatasetPaths(args.storage or default_storage(), args.dataset)
+    paths = dataset_paths(args.storage or default_storage(), load_dataset_config(args.dataset))
     rows = check_inputs(paths.aligned, paths.cache, args.episodes, args.checkpoint)
     for row in rows:
         print(json.dumps(row))

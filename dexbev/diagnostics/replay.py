@@ -19,9 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from dexbev.data.cache import load_cache_index
+from dexbev.data.checks import load_dataset_config
+from dexbev.data.stages import dataset_paths
 from dexbev.data.store import EpisodeStore
 from dexbev.evaluation.control import ChunkController, ChunkTracker
-from dexbev.paths import DatasetPaths, default_storage
+from dexbev.paths import default_storage
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
 
 
@@ -112,7 +114,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rate", type=float, default=0.1, help="normalised seconds of chunk per control step")
     parser.add_argument("--replan", type=int, default=8, help="control steps between chunks")
     args = parser.parse_args(argv)
-    paths = DatasetPaths(args.storage or default_storage(), args.dataset)
+    paths = dataset_paths(args.storage or default_storage(), load_dataset_config(args.dataset))
     rows = replay_demos(paths.aligned, paths.cache, args.episodes, args.rate, args.replan)
     for row in rows:
         print(json.dumps(row))

@@ -11,7 +11,9 @@ operator speed factor and the outcome, and ``meta/dexbev_generate.json`` the gen
 so the dataset alone carries everything later stages need (a replay rebuilds each scene).
 
 The dataset is written under a temporary folder and renamed into place when finalised, so an
-interrupted run never leaves a half-written dataset under the final name; rerunning starts over.
+interrupted run never leaves a half-written dataset under the final name. Each simulated episode is also kept
+beside it (``.<name>.episodes/``, until the dataset is in place), so rerunning after a crash simulates only the
+seeds not yet done and writes the dataset again from the kept ones; a changed generator config starts over.
 
 ``workers`` > 1 runs episodes in that many processes (rendering dominates the cost): seeds go out in
 rounds of ``workers``, and episodes are written in seed order, so the dataset is the one a single
@@ -23,9 +25,11 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import pickle
 import shutil
 import sys
 import warnings
+import zlib
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
@@ -184,20 +188,76 @@ def generate(cfg: DictConfig) -> Path:
             robot_type=robot,
             use_videos=False,
         )
-        episodes = _record(cfg, env, dataset, repo_id, image_size)
+        finished = FinishedEpisodes(root.with_name(f".{root.name}.episodes"), cfg)
+        episodes = _record(cfg, env, dataset, repo_id, image_size, finished)
         with _datasets_bars_off():
             dataset.finalize()
-    return _commit(cfg, repo_id, tmp, root, episodes)
+    root = _commit(cfg, repo_id, tmp, root, episodes)
+    finished.remove()
+    return root
 
 
-def _record(cfg: DictConfig, env: BenchmarkEnv, dataset, repo_id: str, image_size) -> list[dict]:
-    """Run expert episodes (``workers`` at a time) until ``n_episodes`` are kept; each kept one is saved to
-    ``dataset``. Returns one record per attempt."""
+class FinishedEpisodes:
+    """The simulated episodes of one generator config, one file per seed, kept until the dataset is in place:
+    a rerun after a crash reads them instead of simulating again. A folder left by another config is cleared."""
+
+    def __init__(self, folder: Path, cfg: DictConfig):
+        self.folder = Path(folder)
+        self.keep_failed = bool(cfg.keep_failed)
+        identity = OmegaConf.to_container(cfg, resolve=True)
+        for how in ("overwrite", "workers"):  # how it is written, not what it holds
+            identity.pop(how, None)
+        stamp = self.folder / "generator.json"
+        if self.folder.exists() and (not stamp.exists() or json.loads(stamp.read_text()) != identity):
+            shutil.rmtree(self.folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        if not stamp.exists():
+            _write_atomic(stamp, (json.dumps(identity, indent=2) + "\n").encode())
+
+    def _path(self, seed: int) -> Path:
+        return self.folder / f"seed-{seed:07d}.pkl.z"
+
+    def get(self, seed: int) -> dict | None:
+        path = self._path(seed)
+        if not path.exists():
+            return None
+        try:
+            return pickle.loads(zlib.decompress(path.read_bytes()))
+        except (zlib.error, pickle.UnpicklingError, EOFError) as err:
+            raise RuntimeError(
+                f"{path}: unreadable kept episode ({err}); delete it to simulate seed {seed} again"
+            ) from err
+
+    def put(self, seed: int, result: dict) -> None:
+        if not (result["success"] or self.keep_failed):
+            result = {**result, "frames": []}  # a dropped attempt needs only its outcome
+        _write_atomic(self._path(seed), zlib.compress(pickle.dumps(result, protocol=5), 1))
+
+    def __len__(self) -> int:
+        return len(list(self.folder.glob("seed-*.pkl.z")))
+
+    def remove(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def _record(
+    cfg: DictConfig, env: BenchmarkEnv, dataset, repo_id: str, image_size, finished: FinishedEpisodes
+) -> list[dict]:
+    """Run expert episodes (``workers`` at a time) until ``n_episodes`` are kept, reading those ``finished``
+    holds; each kept one is saved to ``dataset``. Returns one record per attempt."""
     episodes = []
     workers = max(1, int(cfg.get("workers", 1) or 1))
     expert = ScriptedExpert(cfg.task, env.arm_order)
     seeds = list(range(cfg.seed, cfg.seed + cfg.n_episodes * cfg.max_attempts_per_episode))
     bar = tqdm(total=cfg.n_episodes, desc=f"{repo_id}", unit="episode")
+    if len(finished):
+        bar.write(f"{repo_id}: reading {len(finished)} episodes an interrupted run simulated ({finished.folder})")
     pool = None
     if workers > 1:
         pool = ProcessPoolExecutor(
@@ -209,10 +269,16 @@ def _record(cfg: DictConfig, env: BenchmarkEnv, dataset, repo_id: str, image_siz
     try:
         while seeds and len([e for e in episodes if e["kept"]]) < cfg.n_episodes:
             round_seeds, seeds = seeds[:workers], seeds[workers:]
+            results = [finished.get(s) for s in round_seeds]
+            missing = [s for s, r in zip(round_seeds, results) if r is None]
             if pool is None:
-                results = [run_episode(env, expert, s, cfg.condition) for s in round_seeds]
+                simulated = [run_episode(env, expert, s, cfg.condition) for s in missing]
             else:
-                results = list(pool.map(_worker_episode, round_seeds, [cfg.condition] * len(round_seeds)))
+                simulated = list(pool.map(_worker_episode, missing, [cfg.condition] * len(missing)))
+            for seed, result in zip(missing, simulated):
+                finished.put(seed, result)
+            simulated = iter(simulated)
+            results = [r if r is not None else next(simulated) for r in results]
             for seed, result in zip(round_seeds, results):
                 if len([e for e in episodes if e["kept"]]) >= cfg.n_episodes:
                     break

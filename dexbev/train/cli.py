@@ -12,7 +12,9 @@ from pathlib import Path
 import torch
 
 from dexbev.config import load_experiment_config
-from dexbev.paths import DatasetPaths, default_storage
+from dexbev.data.checks import load_dataset_config
+from dexbev.data.stages import dataset_paths
+from dexbev.paths import default_storage
 from dexbev.train.experiment import train_experiment
 from dexbev.train.loop import train
 
@@ -68,7 +70,7 @@ def main(argv=None) -> int:
     if args.caches:
         result = train(exp, args.caches.split(","), out)
     else:
-        result = train_experiment(exp, [DatasetPaths(storage, d) for d in exp.datasets], out)
+        result = train_experiment(exp, [dataset_paths(storage, load_dataset_config(d)) for d in exp.datasets], out)
     if int(os.environ.get("RANK", 0)) == 0:
         print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=2))
     if torch.distributed.is_initialized():

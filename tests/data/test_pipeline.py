@@ -19,6 +19,7 @@ from dexbev.geometry.reference import render_bev_reference
 from dexbev.layout import pack_state
 from dexbev.paths import DatasetPaths
 from dexbev.robots import load_robot
+from tests.conftest import SIM_OVERRIDES
 
 
 def test_raw_store_matches_lerobots_own_parquet(sim_storage):
@@ -235,3 +236,54 @@ def test_lerobot_arrow_copies_go_to_a_scratch_cache_that_is_deleted(tmp_path):
         ds = datasets.load_dataset("parquet", data_files=str(tmp_path / "part.parquet"), split="train")
         assert len(ds) == 100 and any(p.suffix == ".arrow" for p in scratch.rglob("*"))
     assert not scratch.exists() and datasets.config.HF_DATASETS_CACHE == before
+
+
+def test_a_dataset_with_demos_of_reads_that_datasets_stores_and_builds_only_its_cache(sim_storage):
+    from dexbev.data.checks import load_dataset_config
+    from dexbev.data.stages import dataset_paths, dataset_version
+    from dexbev.pipeline import run
+
+    storage, out = sim_storage
+    owner = DatasetPaths(storage, "sim_lift_panda")
+    before = {p: p.stat().st_mtime_ns for stage in (owner.raw, owner.aligned) for p in stage.rglob("*")}
+    head = run("sim_lift_panda_head", storage, SIM_OVERRIDES, stages=("raw", "aligned", "cache"), progress=False)
+    assert {p: p.stat().st_mtime_ns for stage in (owner.raw, owner.aligned) for p in stage.rglob("*")} == before
+    assert not (storage / "raw" / "sim_lift_panda_head").exists()
+    assert not (storage / "aligned" / "sim_lift_panda_head").exists()
+    assert not (storage / "work" / "sources" / "dexbev" / "sim_lift_panda_head").exists()
+    cfg = load_dataset_config("sim_lift_panda_head", SIM_OVERRIDES)
+    paths = dataset_paths(storage, cfg)
+    assert (paths.raw, paths.aligned) == (owner.raw, owner.aligned) and paths.cache != owner.cache
+    assert head["aligned"].info.config_hash == out["aligned"].info.config_hash
+    assert head["cache"]["config_hash"] == dataset_version(cfg) != out["cache"]["config_hash"]
+    assert head["cache"]["samples"] == out["cache"]["samples"]
+    # The BEV is agentview's alone: the cells only the wrist camera saw are gone, the rest are the same data.
+    both = np.load(owner.cache / out["cache"]["shards"][0]["dir"] / "bev_height.npy")
+    alone = np.load(paths.cache / head["cache"]["shards"][0]["dir"] / "bev_height.npy")
+    assert np.isfinite(alone).sum() < np.isfinite(both).sum()
+    assert not any(paths.cache.rglob("agentview.rgb.npy"))  # cache.views: false
+
+
+def test_demos_of_refuses_settings_the_shared_stores_do_not_have(tmp_path):
+    import shutil
+
+    import pytest
+
+    from dexbev.config import conf_dir
+    from dexbev.data.checks import ConfigError, load_dataset_config
+
+    conf = tmp_path / "conf"
+    shutil.copytree(conf_dir(), conf)
+    head = conf / "dataset" / "sim_lift_panda_head.yaml"
+    head.write_text(head.read_text() + "temporal:\n  v_std: 0.5\n")
+    with pytest.raises(
+        ConfigError, match=r"sim_lift_panda_head\.yaml: source\.demos_of reads sim_lift_panda's .*temporal"
+    ):
+        load_dataset_config("sim_lift_panda_head", conf=conf)
+    (conf / "dataset" / "chained.yaml").write_text(
+        "# @package _global_\ndefaults:\n  - /dataset/sim_lift_panda_head\n  - _self_\nname: chained\n"
+        "source:\n  demos_of: sim_lift_panda_head\n"
+    )
+    head.write_text(head.read_text().replace("temporal:\n  v_std: 0.5\n", ""))
+    with pytest.raises(ConfigError, match="names sim_lift_panda_head, which reads sim_lift_panda's stores itself"):
+        load_dataset_config("chained", conf=conf)

@@ -78,13 +78,72 @@ def test_generating_in_worker_processes_writes_the_same_dataset(dataset, tmp_pat
     parallel = generate(cfg)
     for name in ("dexbev_episodes.jsonl",):
         assert (parallel / "meta" / name).read_text() == (dataset / "meta" / name).read_text()
-    one = pq.read_table(next((dataset / "data").rglob("*.parquet"))).drop(
-        ["observation.images.agentview", "observation.images.robot0_eye_in_hand"]
-    )
-    two = pq.read_table(next((parallel / "data").rglob("*.parquet"))).drop(
-        ["observation.images.agentview", "observation.images.robot0_eye_in_hand"]
-    )
+    one, two = _without_images(dataset), _without_images(parallel)
     assert one.num_rows == two.num_rows > 0
     for column in one.column_names:
         a, b = one[column].to_pylist(), two[column].to_pylist()
         assert a == b, column
+
+
+def _without_images(root):
+    return pq.read_table(next((root / "data").rglob("*.parquet"))).drop(
+        ["observation.images.agentview", "observation.images.robot0_eye_in_hand"]
+    )
+
+
+def test_a_rerun_after_a_crash_simulates_only_the_episodes_not_yet_done(dataset, tmp_path, monkeypatch):
+    import dexbev.sim.generate as gen
+
+    overrides = ["task=lift", "robot=panda", "condition=camera", "n_episodes=2", "image_size=[48,48]"]
+    cfg = load_config("generate", [*overrides, f"out_dir={tmp_path}"])
+    real, simulated = gen.run_episode, []
+
+    def crashing(env, expert, seed, condition):
+        if simulated:
+            raise KeyboardInterrupt  # the session ends during the second episode
+        simulated.append(seed)
+        return real(env, expert, seed, condition)
+
+    monkeypatch.setattr(gen, "run_episode", crashing)
+    with pytest.raises(KeyboardInterrupt):
+        generate(cfg)
+    root = tmp_path / "dexbev" / "lift_panda_camera"
+    kept = tmp_path / "dexbev" / ".lift_panda_camera.episodes"
+    assert not root.exists() and len(gen.FinishedEpisodes(kept, cfg)) == 1
+
+    def counting(env, expert, seed, condition):
+        simulated.append(seed)
+        return real(env, expert, seed, condition)
+
+    monkeypatch.setattr(gen, "run_episode", counting)
+    assert generate(cfg) == root
+    assert len(simulated) == 2 and simulated[0] != simulated[1]  # the rerun simulated the second seed only
+    assert not kept.exists()
+    name = "dexbev_episodes.jsonl"
+    assert (root / "meta" / name).read_text() == (dataset / "meta" / name).read_text()
+    one, two = _without_images(dataset), _without_images(root)
+    assert one.num_rows == two.num_rows > 0
+    for column in one.column_names:
+        assert one[column].to_pylist() == two[column].to_pylist(), column
+
+
+def test_kept_episodes_of_another_config_are_cleared_and_a_damaged_one_is_named(tmp_path):
+    from dexbev.sim.generate import FinishedEpisodes
+
+    def cfg(seed):
+        return load_config("generate", ["task=lift", f"seed={seed}", f"out_dir={tmp_path}"])
+
+    folder = tmp_path / ".lift.episodes"
+    kept = FinishedEpisodes(folder, cfg(0))
+    kept.put(3, {"frames": [{"x": np.arange(3)}], "success": True, "steps": 1})
+    kept.put(4, {"frames": [{"x": np.arange(3)}], "success": False, "steps": 9})
+    two_workers = load_config("generate", ["task=lift", "seed=0", f"out_dir={tmp_path}", "workers=2"])
+    again = FinishedEpisodes(folder, two_workers)
+    assert len(again) == 2  # workers change how it is written, not what it holds
+    np.testing.assert_array_equal(again.get(3)["frames"][0]["x"], np.arange(3))
+    assert again.get(4)["frames"] == [] and again.get(4)["steps"] == 9  # a dropped attempt keeps its outcome only
+    assert again.get(5) is None
+    (folder / "seed-0000003.pkl.z").write_bytes(b"truncated")
+    with pytest.raises(RuntimeError, match=r"seed-0000003\.pkl\.z.*seed 3"):
+        again.get(3)
+    assert len(FinishedEpisodes(folder, cfg(1))) == 0  # another seed range: what was kept is not these demos

@@ -9,8 +9,8 @@
       image_size: [128, 128]
 
 The generated folder lives under the work directory and is reused while the generator config is
-unchanged (``meta/dexbev_generate.json``); any change regenerates it. ``demos_of: <dataset>`` reuses that
-dataset's generated demos (same source settings), so one set of demos can feed datasets that differ later on.
+unchanged (``meta/dexbev_generate.json``); any change regenerates it. (A dataset with ``source.demos_of`` never
+comes here: it reads that dataset's stores, ``dexbev.data.stages.stores_config``.)
 """
 
 from __future__ import annotations
@@ -54,33 +54,21 @@ def _literal(value):
 
 
 def sim_dataset(source: DictConfig, robot: str, work_dir: Path, name: str) -> Path:
-    """The generated LeRobot folder for this source config, generating it when missing or stale.
-
-    ``source.demos_of: <dataset>`` reads that dataset's generated demos instead (the same demos, other later
-    stages: a BEV from fewer cameras, say); its source settings must be that dataset's, and nothing is
-    regenerated for it."""
+    """The generated LeRobot folder for this source config, generating it when missing or stale."""
     from dexbev.sim.generate import generate  # lazy: robosuite and lerobot, only when generating
 
-    demos = str(source.get("demos_of") or name)
-    cfg = generator_config(source, robot, Path(work_dir), demos)
-    root = Path(work_dir) / "dexbev" / demos
+    cfg = generator_config(source, robot, Path(work_dir), name)
+    root = Path(work_dir) / "dexbev" / name
     stamp = root / "meta" / "dexbev_generate.json"
     wanted = OmegaConf.to_container(cfg, resolve=True)
     execution = {k: wanted[k] for k in ("overwrite", "workers")}  # how it was written, not what it holds
     if stamp.exists() and {**json.loads(stamp.read_text()), **execution} == wanted:
         return root
-    if demos != name:
-        raise ValueError(
-            f"{name}: source.demos_of {demos!r} needs that dataset's generated demos at {root} with the same source "
-            f"settings ({ {k: wanted[k] for k in ('task', 'condition', 'n_episodes', 'seed', 'image_size')} }); "
-            "build that dataset first, or copy its source settings"
-        )
     return generate(OmegaConf.merge(cfg, {"overwrite": True}))
 
 
 def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotSource:
     root = sim_dataset(source, robot.name, work_dir, name)
-    name = str(source.get("demos_of") or name)  # the generated folder's own name
     info = json.loads((root / "meta" / "info.json").read_text())
     cameras = {}
     for key in info["features"]:
