@@ -112,25 +112,32 @@ declare -A STORES
 for e in $EXPERIMENTS; do
   if [[ -n ${PENDING[$e]} ]] && ! trained "$e"; then for d in ${DATASETS[$e]}; do STORES[$d]=; done; fi
 done
-while read -r d owner; do STORES[$d]=$owner; done < <(
+declare -A BUILT  # 1 where the dataset's cache is current (its hash is the config's): nothing to build
+while read -r d owner built; do STORES[$d]=$owner BUILT[$d]=$built; done < <(
   $PY - "${!STORES[@]}" <<'EOF'
+import json
+import os
 import sys
 
 from dexbev.data.checks import load_dataset_config
-from dexbev.data.stages import stores_config
+from dexbev.data.stages import dataset_paths, dataset_version, stores_config
 
 for name in sys.argv[1:]:
-    print(name, stores_config(load_dataset_config(name)).name)
+    cfg = load_dataset_config(name)
+    index = dataset_paths(os.environ["DEXBEV_STORAGE"], cfg).cache / "cache.json"
+    built = index.exists() and json.loads(index.read_text()).get("config_hash") == dataset_version(cfg)
+    print(name, stores_config(cfg).name, int(built))
 EOF
 )
-DATA=$(printf '%s\n' "${!STORES[@]}" | sort)
+DATA=$(for d in "${!STORES[@]}"; do [[ ${BUILT[$d]} == 1 ]] || echo "$d"; done | sort)
 if [[ -n ${PLAN:-} ]]; then  # PLAN=1: print what a run would do, and stop
   for e in $EXPERIMENTS; do
     echo "$e: $(trained "$e" && echo trained || echo "to train"); to evaluate: ${PENDING[$e]:-nothing}"
   done
-  for d in $DATA; do
-    if [[ ${STORES[$d]} == "$d" ]]; then echo "dataset $d: raw, aligned, cache"; else
-      echo "dataset $d: cache (on ${STORES[$d]}'s raw and aligned stores)"; fi
+  for d in $(printf '%s\n' "${!STORES[@]}" | sort); do
+    if [[ ${BUILT[$d]} == 1 ]]; then echo "dataset $d: built"
+    elif [[ ${STORES[$d]} == "$d" ]]; then echo "dataset $d: to build (raw, aligned, cache)"
+    else echo "dataset $d: to build (its cache, on ${STORES[$d]}'s raw and aligned stores)"; fi
   done
   exit 0
 fi
@@ -160,7 +167,7 @@ for d in $DATA; do if [[ ${STORES[$d]} == "$d" ]]; then build "$d"; fi; done
 reap 1
 # The generated demos are in the raw stores now; they go (about 2 GB a suite dataset) and come back only if a
 # raw stage has to be rebuilt.
-for d in $DATA; do if [[ ${STORES[$d]} == "$d" ]]; then rm -rf "$STORAGE/work/sources/dexbev/$d"; fi; done
+for d in "${!STORES[@]}"; do if [[ ${STORES[$d]} == "$d" ]]; then rm -rf "$STORAGE/work/sources/dexbev/$d"; fi; done
 for d in $DATA; do if [[ ${STORES[$d]} != "$d" ]]; then build "$d"; fi; done
 reap 1
 

@@ -10,9 +10,9 @@ defaults:
 
 name: suite_ablation_2d_head
 datasets: [sim_lift_panda_100, sim_lift_ur5e_100, sim_stack_panda_100, sim_stack_ur5e_100, sim_pick_place_panda_100, sim_pick_place_ur5e_100]
-automation: on_demand                        # an hour of CPU: trained when asked
+automation: on_demand                        # two hours of CPU: trained when asked
 model:
   cameras: [agentview]
 train:
-  steps: 12000
-  max_minutes: 60                            # the suite's equal budget: one hour of one core (docs/results.md)
+  steps: 24000
+  max_minutes: 120                           # the suite's equal budget: two hours of one core (docs/results.md)

@@ -13,4 +13,4 @@ name: suite_state
 datasets: [sim_lift_panda_100, sim_lift_ur5e_100, sim_stack_panda_100, sim_stack_ur5e_100, sim_pick_place_panda_100, sim_pick_place_ur5e_100]
 automation: on_demand
 train:
-  max_minutes: 60                            # the suite's budget; its MLP finishes its steps long before
+  max_minutes: 120                           # the suite's budget; its MLP finishes its steps long before
