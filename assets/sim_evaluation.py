@@ -34,12 +34,13 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
 
         cfg = hydra.experiment(name)
         condition = context.partition_key
+
+        def bev_for(dataset: str) -> dict:
+            dataset_cfg = hydra.dataset(dataset)
+            return bev_frame_for(dataset_cfg, storage.dataset(dataset_cfg).aligned)
+
         rows = evaluate(
-            cfg,
-            str(storage.training(name) / "checkpoint.pt"),
-            condition,
-            dataset_config=hydra.dataset,
-            bev_for=lambda d: bev_frame_for(hydra.dataset(d), storage.dataset(hydra.dataset(d)).aligned),
+            cfg, str(storage.training(name) / "checkpoint.pt"), condition, dataset_config=hydra.dataset, bev_for=bev_for
         )
         write_rows(storage.results, "sim_evaluation", f"{name}__{condition.replace('+', '_')}", rows)
         table = success_table(rows)
