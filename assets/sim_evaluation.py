@@ -1,5 +1,7 @@
 """`sim_evaluation/<experiment>`: closed-loop success of the experiment's latest checkpoint, per benchmark condition."""
 
+import shutil
+
 import dagster as dg
 from omegaconf import DictConfig
 
@@ -39,10 +41,13 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
             dataset_cfg = hydra.dataset(dataset)
             return bev_frame_for(dataset_cfg, storage.dataset(dataset_cfg).aligned)
 
-        rows = evaluate(
-            cfg, str(storage.training(name) / "checkpoint.pt"), condition, dataset_config=hydra.dataset, bev_for=bev_for
-        )
-        write_rows(storage.results, "sim_evaluation", f"{name}__{condition.replace('+', '_')}", rows)
+        partition = f"{name}__{condition.replace('+', '_')}"
+        # Each finished episode is kept here until the rows are written: a rerun after a crash runs only the rest.
+        kept = storage.results / "sim_evaluation" / f".{partition}.episodes"
+        checkpoint = str(storage.training(name) / "checkpoint.pt")
+        rows = evaluate(cfg, checkpoint, condition, dataset_config=hydra.dataset, bev_for=bev_for, keep=kept)
+        write_rows(storage.results, "sim_evaluation", partition, rows)
+        shutil.rmtree(kept, ignore_errors=True)
         table = success_table(rows)
         return dg.MaterializeResult(
             metadata={

@@ -9,8 +9,10 @@ import errno
 import hashlib
 import json
 import os
+import pickle
 import shutil
 import tempfile
+import zlib
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -131,3 +133,49 @@ class PartialDir:
         os.replace(self.path, self.final)
         shutil.rmtree(old, ignore_errors=True)
         return self.final
+
+
+class KeptResults:
+    """The results of a long job, one file per item (an episode, a seed), kept until the job's output is in place:
+    a rerun after a crash or a session's end reads them and computes only the rest.
+
+    The folder is stamped with the job's ``identity`` (a JSON-able dict: what the results depend on, not how they
+    are computed); a folder left by another identity is cleared. Each item is zlib-compressed pickle, written to a
+    temporary name and renamed. The object pickles as its folder, so worker processes can ``put`` into it.
+    """
+
+    STAMP = "identity.json"
+
+    def __init__(self, folder: str | os.PathLike, identity: dict, what: str = "result"):
+        self.folder, self.what = Path(folder), what
+        identity = json.loads(json.dumps(identity, default=str))  # tuples and paths as JSON reads them back
+        stamp = self.folder / self.STAMP
+        if self.folder.exists() and (not stamp.exists() or json.loads(stamp.read_text()) != identity):
+            shutil.rmtree(self.folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        if not stamp.exists():
+            write_json(stamp, identity)
+
+    def path(self, key: str) -> Path:
+        return self.folder / f"{key}.pkl.z"
+
+    def get(self, key: str):
+        """The kept result of ``key``, or None; a damaged file is named, with its key."""
+        path = self.path(key)
+        if not path.exists():
+            return None
+        try:
+            return pickle.loads(zlib.decompress(path.read_bytes()))
+        except (zlib.error, pickle.UnpicklingError, EOFError) as err:
+            text = f"{path}: unreadable kept {self.what} ({err}); delete it to compute {key} again"
+            raise RuntimeError(text) from err
+
+    def put(self, key: str, result) -> None:
+        with atomic_path(self.path(key)) as tmp:
+            tmp.write_bytes(zlib.compress(pickle.dumps(result, protocol=5), 1))
+
+    def __len__(self) -> int:
+        return len(list(self.folder.glob("*.pkl.z")))
+
+    def remove(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)

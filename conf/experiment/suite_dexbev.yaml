@@ -3,7 +3,7 @@
 # and the UR5e together (100 camera+layout+mount demos per task and robot), the instruction picking the task.
 # The model is result_dexbev's, with the robot drawn under the scene (issue 19's lever, run 9: 100% / 89% of official
 # kept under camera+layout+mount). Two hours of one core, the most the issue allows (docs/results.md, session 3: one
-# hour fits about 5100 steps here, half a pass over the suite's 77 k frames).
+# hour fits about 5100 steps of batch 32 here, two passes over the suite's 77 k frames).
 #   scripts/result_runs.sh outputs/result suite_dexbev
 defaults:
   - /model@model: dexbev

@@ -4,14 +4,18 @@
     ds = BevCacheDataset(["outputs/store/cache/sim_lift_panda"], views=False)
     loader = make_dataloader(ds, batch_size=64, shuffle=True, num_workers=2)
 
-Each shard's ``.npy`` files are opened once with ``mmap_mode="r"``; ``__getitem__`` copies exactly
-one sample's bytes out of the page cache into fresh arrays (torch cannot share read-only
-memory maps). Task ids are re-indexed over the union of the caches' task lists (``tasks``).
+Each shard's ``.npy`` files are read a row at a time (``NpyRows``): ``__getitem__`` reads exactly one sample's
+bytes, one ``pread`` per field, into fresh arrays. Task ids are re-indexed over the union of the caches' task lists
+(``tasks``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+import queue
+import threading
+import weakref
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +26,47 @@ from dexbev.geometry.bev import BevGrid
 
 #: The fields of a BEV-only sample.
 BEV_FIELDS = ("bev_rgb", "bev_height", "proprio", "arm_mask", "actions", "task_id")
+
+
+class NpyRows:
+    """The rows of a C-order ``.npy`` file, each read with one ``pread`` of exactly its bytes into a fresh array.
+
+    Why not a memory map: each page fault on a map reads the device's read-ahead window around it (8 MB on this
+    project's CI disk), so random rows over caches larger than RAM read ~20x the bytes they use and evict the page
+    cache as they go. The file is opened on the first read in each process (loader workers open their own).
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = str(path)
+        with open(self.path, "rb") as f:
+            version = np.lib.format.read_magic(f)
+            read_header = (
+                np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            )
+            self.shape, fortran, self.dtype = read_header(f)
+            self.offset = f.tell()
+        if fortran and len(self.shape) > 1:
+            raise ValueError(f"{self.path}: a Fortran-order array; the cache writes C order")
+        self.row_bytes = int(np.prod(self.shape[1:], dtype=np.int64)) * self.dtype.itemsize
+        self._fd, self._pid, self._closer = None, None, None
+
+    def __len__(self) -> int:
+        return int(self.shape[0])
+
+    def __getitem__(self, row: int) -> np.ndarray:
+        if not 0 <= row < self.shape[0]:
+            raise IndexError(f"{self.path}: row {row} out of range (0..{self.shape[0] - 1})")
+        if self._pid != os.getpid():
+            self._fd, self._pid = os.open(self.path, os.O_RDONLY), os.getpid()
+            self._closer = weakref.finalize(self, os.close, self._fd)  # closed with the object, or at exit
+        buf = bytearray(self.row_bytes)
+        read = os.preadv(self._fd, [buf], self.offset + row * self.row_bytes)
+        if read != self.row_bytes:
+            raise OSError(f"{self.path}: row {row} is cut short ({read} of {self.row_bytes} bytes): a truncated file")
+        return np.frombuffer(buf, self.dtype).reshape(self.shape[1:])
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_fd": None, "_pid": None, "_closer": None}
 
 
 class BevCacheDataset(torch.utils.data.Dataset):
@@ -45,7 +90,7 @@ class BevCacheDataset(torch.utils.data.Dataset):
         self.robots = sorted({idx["robot"] for idx in self.indexes})
         self._embodiment = bool(embodiment)
         self._robot_id: list[int] = []
-        self._shards: list[dict[str, np.ndarray]] = []
+        self._shards: list[dict[str, NpyRows]] = []
         self._task_map: list[np.ndarray] = []
         counts = []
         for root, idx in zip(roots, self.indexes):
@@ -58,8 +103,7 @@ class BevCacheDataset(torch.utils.data.Dataset):
             remap = np.array([self.tasks.index(t) for t in idx["tasks"]], np.int32)
             for shard in idx["shards"]:
                 folder = Path(root) / shard["dir"]
-                # Plain ndarray views of the maps: indexing a np.memmap subclass costs more than the copy.
-                self._shards.append({k: np.load(folder / f"{k}.npy", mmap_mode="r").view(np.ndarray) for k in wanted})
+                self._shards.append({k: NpyRows(folder / f"{k}.npy") for k in wanted})
                 self._task_map.append(remap)
                 self._robot_id.append(self.robots.index(idx["robot"]))
                 counts.append(shard["samples"])
@@ -90,7 +134,7 @@ class BevCacheDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         s, row = self.locate(int(i))
         shard = self._shards[s]
-        out = {k: torch.from_numpy(np.array(v[row])) for k, v in shard.items()}
+        out = {k: torch.from_numpy(v[row]) for k, v in shard.items()}
         slots = self._object_slots[s]
         if "object_state" in out and slots is not None:
             padded = torch.zeros(len(self.objects), 9)
@@ -137,3 +181,41 @@ def make_dataloader(
         prefetch_factor=4 if num_workers > 0 else None,
         generator=generator,
     )
+
+
+def prefetched(batches: Iterable, depth: int = 2) -> Iterator:
+    """``batches`` in order, read up to ``depth`` ahead by a thread of this process. With no loader workers, the
+    next batch's reads (page faults on the caches' memory maps, which hold no GIL) then overlap this step's
+    compute; where the caches exceed the page cache, that is the wait of every step. The thread's CPU time is the
+    process's, so a CPU-time budget still counts it. An error in the reader is raised here."""
+    ready: queue.Queue = queue.Queue(maxsize=depth)
+    stop, done = threading.Event(), object()
+
+    def offer(item) -> bool:
+        while not stop.is_set():  # the consumer may stop early: never block on a full queue
+            try:
+                ready.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def read() -> None:
+        try:
+            for batch in batches:
+                if not offer(batch):
+                    return
+            offer(done)
+        except BaseException as err:  # noqa: BLE001 -- handed to the consumer, which raises it
+            offer(err)
+
+    reader = threading.Thread(target=read, name="batch-prefetch", daemon=True)
+    reader.start()
+    try:
+        while (item := ready.get()) is not done:
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+    finally:
+        stop.set()
+        reader.join()

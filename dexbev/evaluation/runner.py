@@ -12,10 +12,12 @@ at success (robosuite's check, held for ``success_hold_steps``) or at the horizo
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -27,6 +29,7 @@ from dexbev.data.checks import load_dataset_config
 from dexbev.data.store import EpisodeStore, StoreError
 from dexbev.evaluation.adapter import policy_controller
 from dexbev.evaluation.lerobot_adapter import LeRobotController
+from dexbev.io import KeptResults, file_sha256
 from dexbev.policy.checkpoint import flow_policy, read_checkpoint
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
 
@@ -48,12 +51,22 @@ class EvalJob:
     dataset: str = ""  # the dataset whose frame and cameras the job uses, recorded in each row
 
 
-def run_episodes(job: EvalJob, on_episode=None) -> list[dict]:
+def run_episodes(job: EvalJob, on_episode=None, kept: KeptResults | None = None) -> list[dict]:
     """Run ``job``'s episodes; one result row each. ``on_episode()``, in-process only, is called after each
-    episode, for a progress bar."""
+    episode, for a progress bar. With ``kept``, each finished episode's row is kept there, and the episodes it
+    already holds are read, not run again."""
+    rows = {}
+    for seed in job.seeds:
+        row = kept.get(episode_key(job, seed)) if kept is not None else None
+        if row is not None:
+            rows[int(seed)] = row
+            if on_episode is not None:
+                on_episode()
+    todo = [int(s) for s in job.seeds if int(s) not in rows]
+    if not todo:
+        return [rows[int(s)] for s in job.seeds]
     torch.set_num_threads(1)
     state = read_checkpoint(job.checkpoint)
-    rows = []
     with BenchmarkEnv(job.task, job.robot, image_size=job.image_size) as env:
         if "lerobot" in state:  # LeRobot's ACT or Diffusion Policy: its own actions, stepped as they are
             controller = LeRobotController.from_checkpoint(state, env.robot, job.bev)
@@ -70,28 +83,32 @@ def run_episodes(job: EvalJob, on_episode=None) -> list[dict]:
                 state.get("grid"),
                 job.noise_scale,
             )
-        for seed in job.seeds:
+        for seed in todo:
             start = time.perf_counter()
-            result = rollout(controller, job.task, job.robot, job.condition, int(seed), env=env)
-            rows.append(
-                {
-                    "robot": job.robot,
-                    "task": job.task,
-                    "condition": job.condition,
-                    "seed": int(seed),
-                    "success": bool(result.success),
-                    "steps": int(result.steps),
-                    "seconds": time.perf_counter() - start,
-                    "checkpoint": str(job.checkpoint),
-                    "checkpoint_steps": int(state["steps"]),
-                    "min_tcp_object_m": result.min_tcp_object_m,
-                    "max_object_lift_m": result.max_object_lift_m,
-                    "final_target_m": result.final_target_m,
-                }
-            )
+            result = rollout(controller, job.task, job.robot, job.condition, seed, env=env)
+            rows[seed] = {
+                "robot": job.robot,
+                "task": job.task,
+                "condition": job.condition,
+                "seed": int(seed),
+                "success": bool(result.success),
+                "steps": int(result.steps),
+                "seconds": time.perf_counter() - start,
+                "checkpoint": str(job.checkpoint),
+                "checkpoint_steps": int(state["steps"]),
+                "min_tcp_object_m": result.min_tcp_object_m,
+                "max_object_lift_m": result.max_object_lift_m,
+                "final_target_m": result.final_target_m,
+            }
+            if kept is not None:
+                kept.put(episode_key(job, seed), rows[seed])
             if on_episode is not None:
                 on_episode()
-    return rows
+    return [rows[int(s)] for s in job.seeds]
+
+
+def episode_key(job: EvalJob, seed: int) -> str:
+    return f"{job.task}-{job.robot}-{int(seed):07d}"
 
 
 def eval_cells(ev: DictConfig) -> list[tuple[str, str, str]]:
@@ -150,30 +167,54 @@ def eval_jobs(exp: DictConfig, checkpoint: str, condition: str, dataset_config=N
 
 
 def evaluate(
-    exp: DictConfig, checkpoint: str, condition: str, progress: bool = True, dataset_config=None, bev_for=None
+    exp: DictConfig,
+    checkpoint: str,
+    condition: str,
+    progress: bool = True,
+    dataset_config=None,
+    bev_for=None,
+    keep: str | Path | None = None,
 ) -> list[dict]:
     """Run ``exp.eval.episodes`` seeded episodes per task and robot under ``condition``; one result row each.
 
     ``dataset_config(name)`` composes a dataset's config (default: ``load_dataset_config`` on ``conf/``);
     ``bev_for(name)`` gives its BEV settings (default: the config's ``bev``; the asset passes the aligned
-    store's record, which holds a suggested RoI).
+    store's record, which holds a suggested RoI). ``keep``: a folder that keeps each finished episode's row
+    (``kept_episodes``), so a rerun after a crash runs only the episodes not yet done; the caller removes it once
+    the rows are written.
     """
     jobs = eval_jobs(exp, checkpoint, condition, dataset_config, bev_for)
+    kept = kept_episodes(keep, jobs) if keep is not None else None
     workers = max(1, int(exp.eval.get("workers", 1)))
     rows = []
     bar = tqdm(
         total=sum(len(j.seeds) for j in jobs), desc=f"eval {exp.name} {condition}", unit="episode", disable=not progress
     )
+    if kept is not None and len(kept):
+        bar.write(f"eval {exp.name} {condition}: reading {len(kept)} episodes an interrupted run finished ({keep})")
     if workers == 1:
         for job in jobs:
-            for row in run_episodes(job, on_episode=lambda: bar.update(1)):
+            for row in run_episodes(job, on_episode=lambda: bar.update(1), kept=kept):
                 rows.append({"experiment": str(exp.name), "dataset": job.dataset, **row})
     else:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(run_episodes, job): job for job in jobs}
+            futures = {pool.submit(run_episodes, job, kept=kept): job for job in jobs}
             for fut in as_completed(futures):
                 for row in fut.result():
                     rows.append({"experiment": str(exp.name), "dataset": futures[fut].dataset, **row})
                 bar.update(len(fut.result()))
     bar.close()
     return sorted(rows, key=lambda r: (r["task"], r["robot"], r["seed"]))
+
+
+def kept_episodes(folder: str | Path, jobs: list[EvalJob]) -> KeptResults:
+    """The folder keeping an evaluation's finished episodes, stamped with what its rows depend on: the
+    checkpoint's bytes and each job's settings (its cell, frame, control and noise), not how the seeds are split
+    over workers. Another checkpoint, condition or setting clears it."""
+    cells = {json.dumps({**asdict(j), "seeds": None, "checkpoint": None}, sort_keys=True, default=str) for j in jobs}
+    identity = {
+        "checkpoint_sha256": file_sha256(jobs[0].checkpoint) if jobs else None,
+        "cells": sorted(cells),
+        "seeds": sorted({int(s) for j in jobs for s in j.seeds}),
+    }
+    return KeptResults(folder, identity, what="evaluation episode")

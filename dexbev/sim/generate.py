@@ -25,11 +25,9 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
-import pickle
 import shutil
 import sys
 import warnings
-import zlib
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
@@ -42,6 +40,7 @@ from tqdm import tqdm  # noqa: E402
 
 from dexbev.config import load_config  # noqa: E402
 from dexbev.geometry.se3 import transform_to_pose  # noqa: E402
+from dexbev.io import KeptResults  # noqa: E402
 from dexbev.names import check_name  # noqa: E402
 from dexbev.sim.benchmark import BenchmarkEnv  # noqa: E402
 from dexbev.sim.experts import ScriptedExpert  # noqa: E402
@@ -197,53 +196,24 @@ def generate(cfg: DictConfig) -> Path:
     return root
 
 
-class FinishedEpisodes:
+class FinishedEpisodes(KeptResults):
     """The simulated episodes of one generator config, one file per seed, kept until the dataset is in place:
     a rerun after a crash reads them instead of simulating again. A folder left by another config is cleared."""
 
     def __init__(self, folder: Path, cfg: DictConfig):
-        self.folder = Path(folder)
         self.keep_failed = bool(cfg.keep_failed)
         identity = OmegaConf.to_container(cfg, resolve=True)
         for how in ("overwrite", "workers"):  # how it is written, not what it holds
             identity.pop(how, None)
-        stamp = self.folder / "generator.json"
-        if self.folder.exists() and (not stamp.exists() or json.loads(stamp.read_text()) != identity):
-            shutil.rmtree(self.folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
-        if not stamp.exists():
-            _write_atomic(stamp, (json.dumps(identity, indent=2) + "\n").encode())
-
-    def _path(self, seed: int) -> Path:
-        return self.folder / f"seed-{seed:07d}.pkl.z"
+        super().__init__(folder, identity, what="episode")
 
     def get(self, seed: int) -> dict | None:
-        path = self._path(seed)
-        if not path.exists():
-            return None
-        try:
-            return pickle.loads(zlib.decompress(path.read_bytes()))
-        except (zlib.error, pickle.UnpicklingError, EOFError) as err:
-            raise RuntimeError(
-                f"{path}: unreadable kept episode ({err}); delete it to simulate seed {seed} again"
-            ) from err
+        return super().get(f"seed-{seed:07d}")
 
     def put(self, seed: int, result: dict) -> None:
         if not (result["success"] or self.keep_failed):
             result = {**result, "frames": []}  # a dropped attempt needs only its outcome
-        _write_atomic(self._path(seed), zlib.compress(pickle.dumps(result, protocol=5), 1))
-
-    def __len__(self) -> int:
-        return len(list(self.folder.glob("seed-*.pkl.z")))
-
-    def remove(self) -> None:
-        shutil.rmtree(self.folder, ignore_errors=True)
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+        super().put(f"seed-{seed:07d}", result)
 
 
 def _record(

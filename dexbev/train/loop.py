@@ -15,7 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from dexbev.data.cache import load_cache_index
-from dexbev.data.loader import BevCacheDataset, make_dataloader
+from dexbev.data.loader import BevCacheDataset, make_dataloader, prefetched
 from dexbev.io import write_json
 from dexbev.policy import FlowPolicy, PolicyConfig
 from dexbev.policy.augment import augment_batch, augment_fields
@@ -204,7 +204,8 @@ def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
         if run.sampler is not None:
             run.sampler.set_epoch(epoch)
         epoch += 1
-        for batch in run.loader:
+        # Without loader workers a thread reads ahead, so a step does not wait on the disk.
+        for batch in run.loader if run.loader.num_workers else prefetched(run.loader):
             step = len(losses)
             lr = learning_rate(step, run.steps, peak, run.warmup)
             for group in run.optimiser.param_groups:

@@ -7,11 +7,13 @@ import mujoco
 import numpy as np
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
+import pytest
+import torch
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from dexbev.data.cache import build_cache, build_shard, load_cache_index
-from dexbev.data.loader import BevCacheDataset, make_dataloader
+from dexbev.data.loader import BevCacheDataset, make_dataloader, prefetched
 from dexbev.data.robot_layer import robot_mask
 from dexbev.geometry import BevGrid, aligned_vertex_map, invert_transform
 from dexbev.geometry.mesh import mesh_bev, mesh_depth
@@ -173,6 +175,32 @@ def test_loader_recipe_batches(sim_storage):
     batch = next(iter(make_dataloader(ds, batch_size=8, num_workers=0)))
     assert batch["bev_rgb"].shape == (8, 224, 224, 3)
     assert batch["actions"].shape == (8, 16, 20)
+
+
+def test_prefetched_batches_are_the_loaders_in_order_and_a_reader_error_is_raised(sim_storage):
+    import threading
+
+    storage, _ = sim_storage
+    ds = BevCacheDataset(DatasetPaths(storage, "sim_lift_panda").cache, fields=["actions", "bev_height"])
+    plain = list(make_dataloader(ds, batch_size=8, num_workers=0, seed=3))
+    ahead = list(prefetched(make_dataloader(ds, batch_size=8, num_workers=0, seed=3)))
+    assert len(ahead) == len(plain) > 2
+    for a, b in zip(ahead, plain):
+        assert a.keys() == b.keys()
+        for k in a:  # bit for bit, NaN (cells no camera saw) included
+            torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, equal_nan=True)
+    for _ in prefetched(make_dataloader(ds, batch_size=8, num_workers=0), depth=1):
+        break  # a consumer that stops early stops the reader, too
+    assert not [t for t in threading.enumerate() if t.name == "batch-prefetch"]
+
+    def failing():
+        yield plain[0]
+        raise OSError("frame 7 of episode 3: short read")
+
+    got = prefetched(failing())
+    assert torch.equal(next(got)["actions"], plain[0]["actions"])
+    with pytest.raises(OSError, match="short read"):
+        next(got)
 
 
 def test_rerun_of_a_committed_stage_does_nothing(sim_storage, sim_cfg):

@@ -144,6 +144,6 @@ def test_kept_episodes_of_another_config_are_cleared_and_a_damaged_one_is_named(
     assert again.get(4)["frames"] == [] and again.get(4)["steps"] == 9  # a dropped attempt keeps its outcome only
     assert again.get(5) is None
     (folder / "seed-0000003.pkl.z").write_bytes(b"truncated")
-    with pytest.raises(RuntimeError, match=r"seed-0000003\.pkl\.z.*seed 3"):
+    with pytest.raises(RuntimeError, match=r"seed-0000003\.pkl\.z: unreadable kept episode"):
         again.get(3)
     assert len(FinishedEpisodes(folder, cfg(1))) == 0  # another seed range: what was kept is not these demos

@@ -47,6 +47,8 @@ def test_a_baseline_trains_saves_loads_and_evaluates_through_the_graph(sim_stora
     )
     assert evaluated.success
     assert evaluated.asset_materializations_for_node(f"sim_evaluation__{name}")[0].metadata["episodes"].value == 1
+    kept = list((storage / "results" / "sim_evaluation").glob(".*.episodes"))
+    assert not kept, kept  # each episode was kept until the rows were written, then the folder went
     (storage / "trials").mkdir(exist_ok=True)
     assert job.execute_in_process(instance=instance, asset_selection=[dg.AssetKey("results_db")]).success
     with duckdb.connect(defs.resources["results"].path, read_only=True) as con:

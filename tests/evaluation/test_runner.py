@@ -1,0 +1,66 @@
+"""An evaluation interrupted by a crash or a session's end resumes: each finished episode is kept until the rows are
+written, and a rerun runs only the episodes not yet done (the committed result_ablation_2d checkpoint, Lift, Panda)."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+import dexbev.evaluation.runner as runner
+from dexbev.config import load_experiment_config
+
+CHECKPOINT = Path(__file__).parents[2] / "checkpoints" / "result_ablation_2d" / "checkpoint.pt"
+TWO_EPISODES = ["eval.episodes=2", "eval.workers=1", "~eval.robots", "+eval.robots={panda: sim_lift_panda_100}"]
+
+
+def test_a_rerun_after_a_crash_runs_only_the_episodes_not_yet_done(tmp_path, monkeypatch):
+    exp = load_experiment_config("result_ablation_2d", TWO_EPISODES)
+    checkpoint = tmp_path / "checkpoint.pt"
+    shutil.copy(CHECKPOINT, checkpoint)
+    keep = tmp_path / ".result_ablation_2d__official.episodes"
+    real, ran = runner.rollout, []
+
+    def crashing(controller, task, robot, condition, seed, env):
+        if ran:
+            raise KeyboardInterrupt  # the session ends during the second episode
+        ran.append(seed)
+        return real(controller, task, robot, condition, seed, env=env)
+
+    monkeypatch.setattr(runner, "rollout", crashing)
+    with pytest.raises(KeyboardInterrupt):
+        runner.evaluate(exp, str(checkpoint), "official", progress=False, keep=keep)
+    jobs = runner.eval_jobs(exp, str(checkpoint), "official")
+    kept = runner.kept_episodes(keep, jobs)
+    assert len(kept) == 1 and ran == [1000]
+    first = kept.get("lift-panda-0001000")
+    assert first["seed"] == 1000 and first["condition"] == "official"
+
+    def counting(controller, task, robot, condition, seed, env):
+        ran.append(seed)
+        return real(controller, task, robot, condition, seed, env=env)
+
+    monkeypatch.setattr(runner, "rollout", counting)
+    rows = runner.evaluate(exp, str(checkpoint), "official", progress=False, keep=keep)
+    assert ran == [1000, 1001]  # the rerun ran the second seed only
+    assert [r["seed"] for r in rows] == [1000, 1001]
+    assert {k: rows[0][k] for k in first} == first  # the kept row, as the interrupted run wrote it
+    assert all(r["experiment"] == "result_ablation_2d" and r["dataset"] == "sim_lift_panda_100" for r in rows)
+
+    # Another condition, or the checkpoint trained on, is not these episodes: what was kept is cleared.
+    assert len(runner.kept_episodes(keep, runner.eval_jobs(exp, str(checkpoint), "camera+layout"))) == 0
+    kept = runner.kept_episodes(keep, jobs)
+    kept.put("lift-panda-0001000", first)
+    two_workers = load_experiment_config("result_ablation_2d", [*TWO_EPISODES[:1], "eval.workers=2", *TWO_EPISODES[2:]])
+    assert len(runner.kept_episodes(keep, runner.eval_jobs(two_workers, str(checkpoint), "official"))) == 1
+    with checkpoint.open("ab") as f:
+        f.write(b"\0")  # retrained: other bytes
+    assert len(runner.kept_episodes(keep, jobs)) == 0
+
+
+def test_a_damaged_kept_episode_is_named_with_its_file(tmp_path):
+    exp = load_experiment_config("result_ablation_2d", TWO_EPISODES)
+    jobs = runner.eval_jobs(exp, str(CHECKPOINT), "official")
+    kept = runner.kept_episodes(tmp_path / "kept", jobs)
+    kept.path("lift-panda-0001000").write_bytes(b"truncated")
+    with pytest.raises(RuntimeError, match=r"lift-panda-0001000\.pkl\.z: unreadable kept evaluation episode"):
+        runner.run_episodes(jobs[0], kept=kept)
