@@ -7,12 +7,14 @@ It builds (once, then reuses) a sim dataset through the real stages at 224x224 c
 
 * BEV-only samples (BEV RGB + height, proprio, arm mask, action chunk, task id);
 * full samples (plus every camera's RGB, float16 vertex map, K and T_bev_cam);
+* each read by ``NpyRows`` (the loader: maps without read-around, each row's pages asked for before the copy) and by
+  the reference, rows of a plain ``np.load(mmap_mode="r")`` map (the loader before session 4 of issue 20);
 * the memory-copy bound of each: bytes per sample / ``np.copyto`` bandwidth (256 MiB buffers);
 * lerobot's ``LeRobotDataset.__getitem__`` on the same frames of the source dataset;
 * from a cold page cache (the cache's files evicted with ``posix_fadvise(DONTNEED)`` before each pass), full
-  samples read by ``NpyRows`` (one ``pread`` of a row's bytes) against plain ``np.load(mmap_mode="r")`` rows, with
-  the bytes the disk read per sample (``/proc/self/io``): a memory map's page fault reads the device's read-ahead
-  window around each row (``/sys/block/*/queue/read_ahead_kb``), the cost of caches larger than RAM.
+  samples read by both, with the bytes the disk read per sample (``/proc/self/io``): a plain map's page fault reads
+  the device's read-ahead window around each row (``/sys/block/*/queue/read_ahead_kb``), the cost of caches larger
+  than RAM.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from functools import partial
 from pathlib import Path
 
 import _common  # first: it sets the thread counts before numpy and torch load
@@ -85,16 +88,26 @@ def disk_bytes_read() -> int:
         return next(int(line.split()[1]) for line in f if line.startswith("read_bytes"))
 
 
-def cold_rate(ds, order: np.ndarray, repeats: int) -> tuple[float, float]:
-    """Samples per second and disk bytes read per sample, each pass from a cold page cache (medians)."""
+def with_reader(ds, reader: str):
+    """``ds`` reading its rows with ``NpyRows`` (the loader) or ``MemmapRows`` (the reference)."""
+    if reader == "mmap":
+        ds._shards = [{k: MemmapRows(v) for k, v in shard.items()} for shard in ds._shards]
+    return ds
+
+
+def cold_rate(make, order: np.ndarray, repeats: int) -> tuple[float, float]:
+    """Samples per second and disk bytes read per sample, each pass on a dataset ``make()`` opens afresh over files
+    evicted from the page cache (medians). A live map pins its pages, so each pass opens its own."""
     rates, reads = [], []
     for _ in range(repeats):
+        ds = make()
         evict(ds)
         before, t = disk_bytes_read(), time.perf_counter()
         for i in order:
             ds[int(i)]
         rates.append(len(order) / (time.perf_counter() - t))
         reads.append((disk_bytes_read() - before) / len(order))
+        del ds
     return float(np.median(rates)), float(np.median(reads))
 
 
@@ -110,10 +123,9 @@ def main(argv=None) -> int:
     storage = Path(args.storage)
     run("sim_lift_panda", storage, OVERRIDES, stages=("raw", "aligned", "cache"), progress=True)
     paths = DatasetPaths(storage, "sim_lift_panda")
-    bev = BevCacheDataset(paths.cache)
     full = BevCacheDataset(paths.cache, views=True)
     rng = np.random.default_rng(0)
-    order = rng.permutation(len(bev))
+    order = rng.permutation(len(full))
     bandwidth = copy_bandwidth(args.repeats * 4)
 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -123,36 +135,57 @@ def main(argv=None) -> int:
     lerobot_order = order[: min(len(order), 200)]
 
     rows = []
-    for name, ds in (("BEV-only sample", bev), ("full sample (BEV + 2 views + vertex maps)", full)):
-        rate = samples_per_second(ds, order, args.repeats)
-        nbytes = sample_bytes(ds)
-        bound = bandwidth / nbytes
-        rows.append((name, rate, nbytes, bound))
+    for name, views in (("BEV-only sample", False), ("full sample (BEV + 2 views + vertex maps)", True)):
+        for reader in ("NpyRows", "mmap"):
+            ds = with_reader(BevCacheDataset(paths.cache, views=views), reader)
+            rows.append((name, reader, samples_per_second(ds, order, args.repeats), sample_bytes(ds)))
     lerobot_rate = samples_per_second(lerobot, lerobot_order, max(1, args.repeats // 2))
 
-    print(f"\nLoader throughput, one core, {len(bev)} samples, median of {args.repeats} shuffled passes")
+    print(f"\nLoader throughput, one core, {len(order)} samples, median of {args.repeats} shuffled passes (warm)")
     print(f"np.copyto bandwidth: {bandwidth / 1e9:.2f} GB/s\n")
-    table = [(n, f"{r:,.0f}", f"{b:,}", f"{c:,.0f}", f"{c / r:.2f}", f"{r / lerobot_rate:.0f}x") for n, r, b, c in rows]
+    mmap_rate = {name: r for name, reader, r, _ in rows if reader == "mmap"}
+    table = [
+        (
+            n,
+            reader,
+            f"{r:,.0f}",
+            f"{b:,}",
+            f"{bandwidth / b / r:.2f}",
+            f"{r / mmap_rate[n]:.2f}x",
+            f"{r / lerobot_rate:.0f}x",
+        )
+        for n, reader, r, b in rows
+    ]
     table.append(
-        ("lerobot LeRobotDataset.__getitem__, same frames (decoded images)", f"{lerobot_rate:,.0f}", "", "", "", "1x")
+        (
+            "lerobot LeRobotDataset.__getitem__, same frames (decoded images)",
+            "",
+            f"{lerobot_rate:,.0f}",
+            "",
+            "",
+            "",
+            "1x",
+        )
     )
     _common.print_table(
-        ["samples", "per s", "bytes/sample", "copy bound per s", "time / copy bound", "vs lerobot __getitem__"], table
+        ["samples", "reader", "per s", "bytes/sample", "time / copy bound", "vs mmap", "vs lerobot __getitem__"], table
     )
 
     cold = order[: min(len(order), 64)]
-    pread = cold_rate(full, cold, args.repeats)
-    mapped = BevCacheDataset(paths.cache, views=True)
-    mapped._shards = [{k: MemmapRows(v) for k, v in shard.items()} for shard in mapped._shards]
-    memmap = cold_rate(mapped, cold, args.repeats)
     nbytes = sample_bytes(full)
+    del ds, full  # a live map pins its pages in the page cache
+    found = {}
+    for reader in ("NpyRows", "mmap"):
+        found[reader] = cold_rate(
+            partial(lambda r: with_reader(BevCacheDataset(paths.cache, views=True), r), reader), cold, args.repeats
+        )
     print(f"\nFull samples from a cold page cache, {len(cold)} shuffled, median of {args.repeats} passes")
     print(f"read-ahead: {read_ahead_kb()}\n")
     _common.print_table(
-        ["reader", "per s", "disk bytes read / sample", "/ sample's own bytes", "speed vs mmap"],
+        ["reader", "per s", "disk bytes read / sample", "/ sample's own bytes", "vs mmap"],
         [
-            (name, f"{r:,.0f}", f"{b:,.0f}", f"{b / nbytes:.1f}", f"{r / memmap[0]:.2f}x")
-            for name, (r, b) in (("NpyRows (pread)", pread), ("np.load(mmap_mode='r') rows", memmap))
+            (reader, f"{r:,.0f}", f"{b:,.0f}", f"{b / nbytes:.1f}", f"{r / found['mmap'][0]:.2f}x")
+            for reader, (r, b) in found.items()
         ],
     )
     return 0

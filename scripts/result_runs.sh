@@ -6,10 +6,11 @@
 #  1. the datasets each experiment trains on, two at a time (dexbev.pipeline: every stage is reused by its config hash;
 #     a *_head dataset builds only its cache, on its demos' stores), then the generated demos are deleted (the raw
 #     stores hold them);
-#  2. the trainings, one thread each, two at a time (dexbev.train: a finished run is reused by its resume key, an
-#     interrupted one resumes from its last resume state);
-#  3. the evaluations through the graph, one `sim_evaluation/<experiment>` partition per condition, 50 episodes per
-#     robot (conf/eval/result.yaml); a cell whose episodes are already in the results database is skipped;
+#  2. two experiments at a time, each trained (one thread; dexbev.train: a finished run is reused by its resume key, an
+#     interrupted one resumes from its last resume state) and then evaluated through the graph, one
+#     `sim_evaluation/<experiment>` partition per condition, 50 episodes per robot (conf/eval/result.yaml), beside its
+#     partner's training; a cell whose episodes are already in the results database is skipped, and an interrupted
+#     one runs only the episodes it had not finished;
 #  4. the tables, from DuckDB.
 #
 # Across machines (a session's machine may not survive): a finished training is published to checkpoints/<exp>/ (its
@@ -171,28 +172,39 @@ for d in "${!STORES[@]}"; do if [[ ${STORES[$d]} == "$d" ]]; then rm -rf "$STORA
 for d in $DATA; do if [[ ${STORES[$d]} != "$d" ]]; then build "$d"; fi; done
 reap 1
 
-# Two trainings at a time, one thread each (a training's budget is CPU time of one core).
-set -- $(for e in $EXPERIMENTS; do [[ -n ${PENDING[$e]} ]] && ! trained "$e" && echo "$e"; done)
+# Two experiments at a time: each trains (one thread: its budget is CPU time of one core), is published, and then
+# evaluates its cells through the graph, while its partner may still be training (the partner's steps are fixed, so
+# sharing the cores lengthens its wall clock, not its schedule). An evaluation keeps each finished episode, so a
+# rerun after a session's end runs only the rest. A second queue training the same experiment waits for the first
+# (dexbev.train's lock) and then reuses its run.
+evaluate() {  # $1: an experiment; its pending cells, one `sim_evaluation` partition each
+  local c part
+  for c in ${PENDING[$1]}; do
+    echo "== evaluate $1 $c"
+    .venv/bin/dagster asset materialize -m workflows.definitions --select "sim_evaluation/$1" --partition "$c" \
+      >"$LOGS/eval_${1}_$c.log" 2>&1 || { echo "evaluation $1 $c failed: see $LOGS/eval_${1}_$c.log" >&2; return 1; }
+    # One writer of the results database at a time (two experiments evaluate side by side).
+    flock "$STORAGE/results/.results_db.lock" .venv/bin/dagster asset materialize -m workflows.definitions \
+      --select results_db >>"$LOGS/results_db.log" 2>&1
+    part=$STORAGE/results/sim_evaluation/${1}__${c//+/_}.parquet
+    mkdir -p "$RECORD/$1/sim_evaluation" && cp "$part" "$RECORD/$1/sim_evaluation/"
+  done
+}
+campaign() {  # $1: an experiment: train it unless trained, publish it unless published, evaluate what is pending
+  if ! trained "$1"; then
+    echo "== train $1"
+    OMP_NUM_THREADS=1 $PY -m dexbev.train "$1" >"$LOGS/train_$1.log" 2>&1 ||
+      { echo "training $1 failed: see $LOGS/train_$1.log" >&2; return 1; }
+  fi
+  cmp -s "$STORAGE/training/$1/result.json" "$RECORD/$1/result.json" || publish_training "$1"
+  evaluate "$1"
+}
+set -- $(for e in $EXPERIMENTS; do [[ -n ${PENDING[$e]} ]] && echo "$e"; done)
 while (($#)); do
-  for e in "$1" "${2:-}"; do
-    [[ -n $e ]] || continue
-    echo "== train $e"
-    OMP_NUM_THREADS=1 $PY -m dexbev.train "$e" >"$LOGS/train_$e.log" 2>&1 &
-  done
+  campaign "$1" &
+  if (($# > 1)); then campaign "$2" & fi
   wait
-  for e in "$1" "${2:-}"; do [[ -n $e ]] && publish_training "$e"; done
   shift $(($# > 1 ? 2 : 1))
-done
-
-for e in $EXPERIMENTS; do
-  for c in ${PENDING[$e]}; do
-    echo "== evaluate $e $c"
-    .venv/bin/dagster asset materialize -m workflows.definitions --select "sim_evaluation/$e" --partition "$c" \
-      >"$LOGS/eval_${e}_$c.log" 2>&1
-    .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
-    part=$STORAGE/results/sim_evaluation/${e}__${c//+/_}.parquet
-    mkdir -p "$RECORD/$e/sim_evaluation" && cp "$part" "$RECORD/$e/sim_evaluation/"
-  done
 done
 # The expert's row, once per storage: the suite's cells and seeds, as the policies are evaluated.
 if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT/sim_evaluation" 2>/dev/null | wc -l) < 3)); then

@@ -4,17 +4,17 @@
     ds = BevCacheDataset(["outputs/store/cache/sim_lift_panda"], views=False)
     loader = make_dataloader(ds, batch_size=64, shuffle=True, num_workers=2)
 
-Each shard's ``.npy`` files are read a row at a time (``NpyRows``): ``__getitem__`` reads exactly one sample's
-bytes, one ``pread`` per field, into fresh arrays. Task ids are re-indexed over the union of the caches' task lists
-(``tasks``).
+Each shard's ``.npy`` files are read a row at a time (``NpyRows``, memory maps without the kernel's read-around):
+``__getitem__`` copies exactly one sample's bytes into fresh arrays. Task ids are re-indexed over the union of the
+caches' task lists (``tasks``).
 """
 
 from __future__ import annotations
 
+import mmap
 import os
 import queue
 import threading
-import weakref
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
@@ -29,11 +29,14 @@ BEV_FIELDS = ("bev_rgb", "bev_height", "proprio", "arm_mask", "actions", "task_i
 
 
 class NpyRows:
-    """The rows of a C-order ``.npy`` file, each read with one ``pread`` of exactly its bytes into a fresh array.
+    """The rows of a C-order ``.npy`` file, memory-mapped with the kernel's read-around off (``MADV_RANDOM``), each
+    row's pages asked for just before the row is copied out (``MADV_WILLNEED``): from a cold page cache a row costs
+    one read of its own bytes, from a warm one a copy.
 
-    Why not a memory map: each page fault on a map reads the device's read-ahead window around it (8 MB on this
-    project's CI disk), so random rows over caches larger than RAM read ~20x the bytes they use and evict the page
-    cache as they go. The file is opened on the first read in each process (loader workers open their own).
+    Why not a plain map: each page fault on it reads the device's read-ahead window around the page (8 MB on this
+    project's CI disk), so random rows over caches larger than RAM read ~15x the bytes they use and evict the page
+    cache as they go (``benchmarks/loader.py``). The map is opened on the first read in each process (loader workers
+    open their own).
     """
 
     def __init__(self, path: str | Path):
@@ -48,7 +51,21 @@ class NpyRows:
         if fortran and len(self.shape) > 1:
             raise ValueError(f"{self.path}: a Fortran-order array; the cache writes C order")
         self.row_bytes = int(np.prod(self.shape[1:], dtype=np.int64)) * self.dtype.itemsize
-        self._fd, self._pid, self._closer = None, None, None
+        expected, size = self.offset + self.row_bytes * int(self.shape[0]), os.path.getsize(self.path)
+        if size < expected:
+            raise OSError(
+                f"{self.path}: cut short ({size} of {expected} bytes for {self.shape} {self.dtype}): a truncated file"
+            )
+        self._map = self._rows = self._pid = None
+
+    def _open(self) -> None:
+        with open(self.path, "rb") as f:
+            self._map = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+        if hasattr(mmap, "MADV_RANDOM"):
+            self._map.madvise(mmap.MADV_RANDOM)
+        count = int(np.prod(self.shape, dtype=np.int64))
+        self._rows = np.frombuffer(self._map, self.dtype, count=count, offset=self.offset).reshape(self.shape)
+        self._pid = os.getpid()
 
     def __len__(self) -> int:
         return int(self.shape[0])
@@ -57,16 +74,15 @@ class NpyRows:
         if not 0 <= row < self.shape[0]:
             raise IndexError(f"{self.path}: row {row} out of range (0..{self.shape[0] - 1})")
         if self._pid != os.getpid():
-            self._fd, self._pid = os.open(self.path, os.O_RDONLY), os.getpid()
-            self._closer = weakref.finalize(self, os.close, self._fd)  # closed with the object, or at exit
-        buf = bytearray(self.row_bytes)
-        read = os.preadv(self._fd, [buf], self.offset + row * self.row_bytes)
-        if read != self.row_bytes:
-            raise OSError(f"{self.path}: row {row} is cut short ({read} of {self.row_bytes} bytes): a truncated file")
-        return np.frombuffer(buf, self.dtype).reshape(self.shape[1:])
+            self._open()
+        if self.row_bytes and hasattr(mmap, "MADV_WILLNEED"):
+            start = self.offset + row * self.row_bytes
+            page = start - start % mmap.PAGESIZE
+            self._map.madvise(mmap.MADV_WILLNEED, page, start + self.row_bytes - page)
+        return np.array(self._rows[row])
 
     def __getstate__(self) -> dict:
-        return {**self.__dict__, "_fd": None, "_pid": None, "_closer": None}
+        return {**self.__dict__, "_map": None, "_rows": None, "_pid": None}
 
 
 class BevCacheDataset(torch.utils.data.Dataset):

@@ -17,6 +17,7 @@ from dexbev.data.stages import dataset_paths
 from dexbev.paths import default_storage
 from dexbev.train.experiment import train_experiment
 from dexbev.train.loop import train
+from dexbev.train.resume import one_training_at_a_time
 
 
 def train_distributed(
@@ -68,7 +69,8 @@ def main(argv=None) -> int:
     storage = default_storage()
     out = args.out or storage / "training" / exp.name
     if args.caches:
-        result = train(exp, args.caches.split(","), out)
+        with one_training_at_a_time(out, int(os.environ.get("RANK", 0))):
+            result = train(exp, args.caches.split(","), out)
     else:
         result = train_experiment(exp, [dataset_paths(storage, load_dataset_config(d)) for d in exp.datasets], out)
     if int(os.environ.get("RANK", 0)) == 0:

@@ -3,7 +3,11 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
+import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -101,3 +105,28 @@ def load_resume(path: Path, key: str) -> dict | None:
         return None
     state["losses"] = state["losses"].tolist()
     return state
+
+
+@contextmanager
+def one_training_at_a_time(out: str | Path, rank: int = 0):
+    """Hold ``out``'s training lock (``.train.lock``, one per rank) while a run trains there: two processes writing
+    one resume state would corrupt each other's run. A second training of the same folder says who holds it and
+    waits; it then finds the run finished (reused) or resumes from where the first stopped."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / f".train.lock.{rank}", "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.seek(0)
+            holder = lock.read().strip() or "another process"
+            print(f"{out}: {holder} is training here; waiting for it to finish", file=sys.stderr, flush=True)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        lock.seek(0)
+        lock.truncate()
+        lock.write(f"pid {os.getpid()}\n")
+        lock.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)

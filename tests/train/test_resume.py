@@ -111,3 +111,28 @@ def test_the_time_budget_counts_cpu_time_not_the_wall_clock(sim_storage, tmp_pat
         torch.set_num_threads(threads)
     assert run["steps"] == 40 and not run["stopped_early"]
     assert run["wall_seconds"] >= 6.0 > 3.0 > run["seconds"] - 1.0  # 1 s for the save after the loop
+
+
+def test_a_second_training_of_one_folder_says_who_trains_there_and_waits(tmp_path, capsys):
+    import subprocess
+    import sys
+    import time
+
+    from dexbev.train.resume import one_training_at_a_time
+
+    code = (
+        "import sys, time\n"
+        "from dexbev.train.resume import one_training_at_a_time\n"
+        "with one_training_at_a_time(sys.argv[1]):\n"
+        "    print('holding', flush=True)\n"
+        "    time.sleep(2)\n"
+    )
+    first = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    assert first.stdout.readline().strip() == "holding"
+    start = time.monotonic()
+    with one_training_at_a_time(tmp_path):
+        waited = time.monotonic() - start  # the first holds it for 2 s after saying so
+    assert first.wait() == 0 and waited > 1.0
+    assert f"pid {first.pid} is training here; waiting" in capsys.readouterr().err
+    with one_training_at_a_time(tmp_path, rank=1), one_training_at_a_time(tmp_path, rank=0):
+        pass  # torchrun's ranks train one folder together: one lock each
