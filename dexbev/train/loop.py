@@ -75,6 +75,11 @@ class TrainingRun:
     losses: list[float] = field(default_factory=list)
     steps: int = 0
     warmup: int = 0
+    seconds_before: float = 0.0  # CPU seconds the run used before this process resumed it
+
+    def cpu_seconds(self, start: float) -> float:
+        """CPU time the run has used in all: before its resume, and in this process since ``start``."""
+        return self.seconds_before + time.process_time() - start
 
     @property
     def resume_path(self) -> Path:
@@ -177,6 +182,7 @@ def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path
         run.aug_generator.set_state(run.resumed["aug_rng"])
         loader.generator.manual_seed(seed + len(run.losses))
         run.steps = int(run.resumed.get("total_steps", steps))
+        run.seconds_before = float(run.resumed.get("seconds", 0.0))  # 0 for a state written before it was kept
     return run
 
 
@@ -234,11 +240,19 @@ def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
             bar.set_postfix(loss=f"{losses[-1]:.3f}")
             if run.rank == 0 and every and len(losses) % every == 0 and len(losses) < run.steps:
                 save_resume(
-                    run.resume_path, run.key, run.model, run.ema, run.optimiser, losses, run.aug_generator, run.steps
+                    run.resume_path,
+                    run.key,
+                    run.model,
+                    run.ema,
+                    run.optimiser,
+                    losses,
+                    run.aug_generator,
+                    run.steps,
+                    run.cpu_seconds(start),
                 )
             if len(losses) >= run.steps:
                 break
-            if time.process_time() - start > max_seconds:
+            if run.cpu_seconds(start) > max_seconds:
                 bar.close()
                 return True  # the time budget is spent: keep what was learnt
     bar.close()
@@ -285,7 +299,7 @@ def save_run(run: TrainingRun, start: tuple[float, float], stopped_early: bool) 
         "stopped_early": stopped_early,
         "resumed_from": len(run.resumed["losses"]) if run.resumed is not None else 0,
         "final_loss": float(np.mean(losses[-max(1, run.steps // 10) :])),
-        "seconds": time.process_time() - start[0],  # CPU time, the budget's clock
+        "seconds": run.cpu_seconds(start[0]),  # CPU time, the budget's clock, across resumes
         "wall_seconds": time.perf_counter() - start[1],
         "samples": len(ds),
         "tasks": ds.tasks,

@@ -77,13 +77,24 @@ def resume_key(exp: DictConfig, indexes: list[dict]) -> str:
 
 
 def save_resume(
-    path: Path, key: str, model, ema, optimiser, losses: list[float], aug_generator: torch.Generator, total_steps: int
+    path: Path,
+    key: str,
+    model,
+    ema,
+    optimiser,
+    losses: list[float],
+    aug_generator: torch.Generator,
+    total_steps: int,
+    seconds: float,
 ) -> None:
+    """The run's state after ``len(losses)`` steps, with the CPU ``seconds`` it has used in all (the budget's clock
+    counts across resumes)."""
     with atomic_path(path) as tmp:
         torch.save(
             {
                 "key": key,
                 "total_steps": int(total_steps),
+                "seconds": float(seconds),
                 "model": model.state_dict(),
                 "ema": ema.state_dict(),
                 "optimiser": optimiser.state_dict(),

@@ -41,8 +41,10 @@ def test_a_crashed_training_run_resumes_from_its_resume_state(sim_storage, tmp_p
         train(exp, cache, tmp_path / "crashed", progress=False)
     assert (tmp_path / "crashed" / "resume.pt").exists() and not (tmp_path / "crashed" / "checkpoint.pt").exists()
     monkeypatch.setattr(train_loop, "save_resume", real_save)
+    saved = torch.load(tmp_path / "crashed" / "resume.pt", weights_only=True)["seconds"]
     resumed = train(exp, cache, tmp_path / "crashed", progress=False)
     assert resumed["resumed_from"] == 10 and resumed["steps"] == 12 and len(resumed["losses"]) == 12
+    assert saved > 0 and resumed["seconds"] > saved  # the CPU budget's clock counts the steps before the crash
     assert resumed["losses"][:10] == pytest.approx(whole["losses"][:10], rel=1e-6)  # the same first 10 steps
     assert not (tmp_path / "crashed" / "resume.pt").exists()  # finished runs leave no resume state
     again = train(exp, cache, tmp_path / "crashed", progress=False)  # finished: not trained again
