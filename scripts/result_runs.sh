@@ -66,13 +66,15 @@ for e in $EXPERIMENTS $EXPERT; do  # restore what earlier machines committed
   fi
 done
 mkdir -p "$STORAGE/results"
-$PY -c "from dexbev.results import refresh_views as r; r('$STORAGE/results')" >/dev/null
+# The results database has one writer at a time and no reader beside it: another queue may be evaluating.
+db() { flock "$STORAGE/results/.results_db.lock" "$@"; }
+db $PY -c "from dexbev.results import refresh_views as r; r('$STORAGE/results')" >/dev/null
 
 # Per experiment: its datasets, and the conditions whose episodes are not all in the results database yet.
 CONDITIONS=$(for e in $EXPERIMENTS; do echo "$e:$(conditions "$e")"; done)
 declare -A DATASETS PENDING
 while read -r e ds pending; do DATASETS[$e]=${ds//,/ }; PENDING[$e]=${pending//,/ }; done < <(
-  CONDITIONS=$CONDITIONS $PY - $EXPERIMENTS <<'EOF'
+  CONDITIONS=$CONDITIONS db $PY - $EXPERIMENTS <<'EOF'
 import os, sys
 from pathlib import Path
 
@@ -183,9 +185,7 @@ evaluate() {  # $1: an experiment; its pending cells, one `sim_evaluation` parti
     echo "== evaluate $1 $c"
     .venv/bin/dagster asset materialize -m workflows.definitions --select "sim_evaluation/$1" --partition "$c" \
       >"$LOGS/eval_${1}_$c.log" 2>&1 || { echo "evaluation $1 $c failed: see $LOGS/eval_${1}_$c.log" >&2; return 1; }
-    # One writer of the results database at a time (two experiments evaluate side by side).
-    flock "$STORAGE/results/.results_db.lock" .venv/bin/dagster asset materialize -m workflows.definitions \
-      --select results_db >>"$LOGS/results_db.log" 2>&1
+    db .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
     part=$STORAGE/results/sim_evaluation/${1}__${c//+/_}.parquet
     mkdir -p "$RECORD/$1/sim_evaluation" && cp "$part" "$RECORD/$1/sim_evaluation/"
   done
@@ -213,10 +213,10 @@ if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT/sim_evaluati
     conditions=[official,camera+layout,camera+layout+mount] out="$STORAGE/results/$EXPERT.jsonl" \
     results="$STORAGE/results" experiment=$EXPERT >"$LOGS/eval_$EXPERT.log" 2>&1
   mkdir -p "$RECORD/$EXPERT/sim_evaluation" && cp "$STORAGE/results/sim_evaluation/${EXPERT}__"*.parquet "$RECORD/$EXPERT/sim_evaluation/"
-  .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
+  db .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
 fi
-$PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'suite_%' --summary --failures \
+db $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'suite_%' --summary --failures \
   --conditions official,camera+layout,camera+layout+mount
-$PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'result_%' --failures
-$PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'probe_%' --failures
-$PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'official_%' --failures
+db $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'result_%' --failures
+db $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'probe_%' --failures
+db $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'official_%' --failures
