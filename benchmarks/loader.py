@@ -1,6 +1,6 @@
 """BEV-cache loader throughput on one core, printed as a table (median of repeats; ratio vs references).
 
-    .venv/bin/python benchmarks/loader.py [--repeats 5] [--storage outputs/bench]
+    .venv/bin/python benchmarks/loader.py [--repeats 5] [--storage outputs/bench_loader]
 
 It builds (once, then reuses) a sim dataset through the real stages at 224x224 camera images and
 ``cache.view_size=[224, 224]``, then times ``BevCacheDataset.__getitem__`` in a shuffled order:
@@ -118,7 +118,7 @@ def sample_bytes(ds) -> int:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--storage", default="outputs/bench")
+    parser.add_argument("--storage", default="outputs/bench_loader")  # its own: 224² views
     args = parser.parse_args(argv)
     storage = Path(args.storage)
     run("sim_lift_panda", storage, OVERRIDES, stages=("raw", "aligned", "cache"), progress=True)
