@@ -11,7 +11,7 @@
 #     `sim_evaluation/<experiment>` partition per condition, 50 episodes per robot (conf/eval/result.yaml), beside its
 #     partner's training; a cell whose episodes are already in the results database is skipped, and an interrupted
 #     one runs only the episodes it had not finished;
-#  4. the tables, from DuckDB.
+#  3. the tables, from DuckDB.
 #
 # Across machines (a session's machine may not survive): a finished training is published to checkpoints/<exp>/ (its
 # record; the checkpoint itself where it is under 5 MB, so not the LeRobot baselines', which retrain on a fresh
