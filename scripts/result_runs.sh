@@ -6,7 +6,8 @@
 #  1. the datasets each experiment trains on, two at a time (dexbev.pipeline: every stage is reused by its config hash;
 #     a *_head dataset builds only its cache, on its demos' stores), then the generated demos are deleted (the raw
 #     stores hold them);
-#  2. two experiments at a time, each trained (one thread; dexbev.train: a finished run is reused by its resume key, an
+#  2. two experiments at a time (the next in line starts as soon as either finishes), each trained (one thread;
+#     dexbev.train: a finished run is reused by its resume key, an
 #     interrupted one resumes from its last resume state) and then evaluated through the graph, one
 #     `sim_evaluation/<experiment>` partition per condition, 50 episodes per robot (conf/eval/result.yaml), beside its
 #     partner's training; a cell whose episodes are already in the results database is skipped, and an interrupted
@@ -174,7 +175,8 @@ for d in "${!STORES[@]}"; do if [[ ${STORES[$d]} == "$d" ]]; then rm -rf "$STORA
 for d in $DATA; do if [[ ${STORES[$d]} != "$d" ]]; then build "$d"; fi; done
 reap 1
 
-# Two experiments at a time: each trains (one thread: its budget is CPU time of one core), is published, and then
+# Two experiments at a time, the next in line starting as soon as either finishes: each trains (one thread: its
+# budget is CPU time of one core), is published, and then
 # evaluates its cells through the graph, while its partner may still be training (the partner's steps are fixed, so
 # sharing the cores lengthens its wall clock, not its schedule). An evaluation keeps each finished episode, so a
 # rerun after a session's end runs only the rest. A second queue training the same experiment waits for the first
@@ -199,13 +201,12 @@ campaign() {  # $1: an experiment: train it unless trained, publish it unless pu
   cmp -s "$STORAGE/training/$1/result.json" "$RECORD/$1/result.json" || publish_training "$1"
   evaluate "$1"
 }
-set -- $(for e in $EXPERIMENTS; do [[ -n ${PENDING[$e]} ]] && echo "$e"; done)
-while (($#)); do
-  campaign "$1" &
-  if (($# > 1)); then campaign "$2" & fi
-  wait
-  shift $(($# > 1 ? 2 : 1))
+for e in $EXPERIMENTS; do  # the next one starts as soon as either core is free
+  [[ -n ${PENDING[$e]} ]] || continue
+  while (($(jobs -pr | wc -l) >= 2)); do wait -n || true; done  # a failed one has said why; the others go on
+  campaign "$e" &
 done
+wait
 # The expert's row, once per storage: the suite's cells and seeds, as the policies are evaluated.
 if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT/sim_evaluation" 2>/dev/null | wc -l) < 3)); then
   echo "== evaluate $EXPERT"
