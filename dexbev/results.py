@@ -15,6 +15,7 @@ single writer; only ``refresh_views`` opens the database for writing. Query it f
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import pyarrow as pa
@@ -219,6 +220,64 @@ def failure_modes(
         return [d[0] for d in rel.description], rel.fetchall()
 
 
+def check_targets(db_file: str | Path, spec: dict) -> list[dict]:
+    """Each target of ``spec`` (``conf/targets/*.yaml``) checked against ``sim_success``: one dict per target with
+    ``status`` (met / missed / pending), the cells that met it, and the worst cell's values.
+
+    ``spec``: ``episodes`` (a complete cell's count), ``cells`` (task -> robots) and ``targets``, each with a
+    ``name``, a ``model`` experiment and a ``condition``, and either ``rivals`` with ``lead_points`` (in every cell,
+    the model's success minus the best rival's is at least that) or ``mean_pct`` (the model's success averaged over
+    the cells is at least that). A cell whose episodes are not all in is pending: a lead target is missed as soon as
+    one complete cell misses it, a mean target is checked once every cell is in.
+    """
+    import duckdb
+
+    with duckdb.connect(str(db_file), read_only=True) as con:
+        got = {
+            (e, t, r, c): (n, pct)
+            for e, t, r, c, n, pct in con.execute(
+                "SELECT experiment, task, robot, condition, episodes, success_pct FROM sim_success"
+            ).fetchall()
+        }
+    episodes = int(spec["episodes"])
+    cells = [(str(t), str(r)) for t, robots in spec["cells"].items() for r in robots]
+
+    def complete(exp, task, robot, condition):  # success % of a complete cell, else None
+        n, pct = got.get((exp, task, robot, condition), (0, None))
+        return pct if n >= episodes else None
+
+    out = []
+    for target in spec["targets"]:
+        model, condition = str(target["model"]), str(target["condition"])
+        cell = functools.partial(complete, condition=condition)
+        row = {"target": str(target["name"]), "model": model, "condition": condition}
+        if "mean_pct" in target:
+            values = [cell(model, t, r) for t, r in cells]
+            done = [v for v in values if v is not None]
+            mean = sum(done) / len(done) if done else None
+            row.update(required=f"mean >= {target['mean_pct']}%", cells=f"{len(done)}/{len(cells)} in")
+            row["value"] = "–" if mean is None else f"mean {mean:.1f}%" + ("" if len(done) == len(cells) else " so far")
+            row["status"] = (
+                "pending" if len(done) < len(cells) else "met" if mean >= float(target["mean_pct"]) else "missed"
+            )
+        else:
+            rivals, need = [str(x) for x in target["rivals"]], float(target["lead_points"])
+            leads = []
+            for t, r in cells:
+                mine, theirs = cell(model, t, r), [(cell(x, t, r), x) for x in rivals]
+                if mine is None or any(v is None for v, _ in theirs):
+                    continue
+                best, who = max(theirs)
+                leads.append((mine - best, f"{t}/{r}: {mine:.0f}% vs {who} {best:.0f}%"))
+            met = sum(lead >= need for lead, _ in leads)
+            worst = min(leads) if leads else None
+            row.update(required=f"lead >= {need:g} points in every cell", cells=f"{met}/{len(cells)} met")
+            row["value"] = "–" if worst is None else f"worst {worst[1]} ({worst[0]:+.0f})"
+            row["status"] = "missed" if met < len(leads) else "met" if met == len(cells) else "pending"
+        out.append(row)
+    return out
+
+
 def main(argv=None) -> int:
     import argparse
 
@@ -234,6 +293,9 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--conditions", default=None, help="comma-separated condition columns (default: all six)")
     parser.add_argument("--summary", action="store_true", help="first the mean over tasks and robots (Tab. 2's shape)")
+    parser.add_argument(
+        "--targets", type=Path, default=None, help="also check the targets of a file such as conf/targets/suite.yaml"
+    )
     args = parser.parse_args(argv)
     if not args.db_file.is_file():
         parser.error(f"{args.db_file}: no such results file (materialise results_db, or run an evaluation first)")
@@ -245,6 +307,13 @@ def main(argv=None) -> int:
     if args.failures:
         print()
         print(format_table(*failure_modes(args.db_file, args.like)))
+    if args.targets:
+        from omegaconf import OmegaConf
+
+        checked = check_targets(args.db_file, OmegaConf.to_container(OmegaConf.load(args.targets), resolve=True))
+        columns = ["target", "model", "condition", "required", "cells", "value", "status"]
+        print()
+        print(format_table(columns, [tuple(row[c] for c in columns) for row in checked]))
     return 0
 
 

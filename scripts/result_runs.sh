@@ -217,7 +217,7 @@ if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT/sim_evaluati
   db .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
 fi
 db $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'suite_%' --summary --failures \
-  --conditions official,camera+layout,camera+layout+mount
+  --conditions official,camera+layout,camera+layout+mount --targets conf/targets/suite.yaml
 db $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'result_%' --failures
 db $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'probe_%' --failures
 db $PY -m dexbev.results "$STORAGE/results/results.duckdb" --like 'official_%' --failures

@@ -152,3 +152,62 @@ def test_suite_summary_averages_the_cells_of_each_condition(tmp_path):
     table = suite_summary(tmp_path / "results.duckdb").splitlines()
     assert table[0] == "| experiment | official % (cells) | camera+layout % (cells) | camera+layout+mount % (cells) |"
     assert table[2] == "| s | 50.0 (4) | 100.0 (1) | – |"  # (80 + 60 + 40 + 20) / 4
+
+
+def test_targets_are_met_missed_or_pending_from_the_complete_cells(tmp_path):
+    from dexbev.results import check_targets
+
+    def cell(exp, task, successes, episodes=10, condition="camera+layout"):
+        return [
+            {"experiment": exp, "task": task, "robot": "panda", "condition": condition, "success": i < successes}
+            for i in range(episodes)
+        ]
+
+    rows = cell("ours", "lift", 9) + cell("ours", "stack", 8)  # 90% and 80%: mean 85
+    rows += cell("a", "lift", 9) + cell("b", "lift", 7) + cell("a", "stack", 5) + cell("b", "stack", 6)
+    rows += cell("ours", "lift", 9, condition="official") + cell("ours", "stack", 9, 9, condition="official")
+    rows += cell("head", "lift", 6) + cell("c", "lift", 8) + cell("head", "stack", 10) + cell("c", "stack", 1, 9)
+    write_rows(tmp_path, "sim_evaluation", "all", rows)
+    refresh_views(tmp_path)
+    spec = {
+        "episodes": 10,
+        "cells": {"lift": ["panda"], "stack": ["panda"]},
+        "targets": [
+            {"name": "at or above", "model": "ours", "rivals": ["a", "b"], "condition": "camera+layout",
+             "lead_points": 0},
+            {"name": "20 ahead", "model": "ours", "rivals": ["a", "b"], "condition": "camera+layout",
+             "lead_points": 20},
+            {"name": "mean", "model": "ours", "condition": "camera+layout", "mean_pct": 85},
+            {"name": "mean, one cell short", "model": "ours", "condition": "official", "mean_pct": 50},
+            {"name": "one cell in and missed", "model": "head", "rivals": ["c"], "condition": "camera+layout",
+             "lead_points": 0},
+            {"name": "nothing in", "model": "none", "rivals": ["a"], "condition": "camera+layout", "lead_points": 0},
+        ],
+    }  # fmt: skip
+    got = {row["target"]: row for row in check_targets(tmp_path / "results.duckdb", spec)}
+    # lift: 90 vs best 90 (lead 0); stack: 80 vs best 60 (lead 20)
+    assert got["at or above"]["status"] == "met" and got["at or above"]["cells"] == "2/2 met"
+    assert got["20 ahead"]["status"] == "missed" and got["20 ahead"]["cells"] == "1/2 met"
+    assert got["20 ahead"]["value"] == "worst lift/panda: 90% vs a 90% (+0)"
+    assert got["mean"]["status"] == "met" and got["mean"]["value"] == "mean 85.0%"
+    assert got["mean, one cell short"]["status"] == "pending" and got["mean, one cell short"]["cells"] == "1/2 in"
+    # lift: 60 vs 80 is complete and behind, so missed although stack's rival cell (9 episodes) is not in
+    assert got["one cell in and missed"]["status"] == "missed"
+    assert got["nothing in"]["status"] == "pending" and got["nothing in"]["value"] == "–"
+
+
+def test_the_suite_targets_file_names_the_suite_experiments():
+    from omegaconf import OmegaConf
+
+    from dexbev.config import conf_dir, experiment_names, load_experiment_config
+    from dexbev.evaluation.runner import eval_cells
+
+    spec = OmegaConf.load(conf_dir() / "targets" / "suite.yaml")
+    ev = load_experiment_config("suite_dexbev").eval
+    assert int(spec.episodes) == int(ev.episodes)
+    assert sorted((t, r) for t, robots in spec.cells.items() for r in robots) == sorted(
+        (t, r) for t, r, _ in eval_cells(ev)
+    )
+    names = set(experiment_names())
+    for target in spec.targets:
+        assert {target.model, *target.get("rivals", [])} <= names
