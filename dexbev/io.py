@@ -179,3 +179,52 @@ class KeptResults:
 
     def remove(self) -> None:
         shutil.rmtree(self.folder, ignore_errors=True)
+
+    @classmethod
+    def existing(cls, folder: str | os.PathLike, what: str = "result") -> KeptResults:
+        """A kept folder as it is, with the identity it is stamped with."""
+        stamp = Path(folder) / cls.STAMP
+        if not stamp.exists():
+            raise FileNotFoundError(f"{folder}: not a folder of kept results (no {cls.STAMP})")
+        return cls(folder, json.loads(stamp.read_text()), what)
+
+    def pack(self, path: str | os.PathLike) -> Path:
+        """Write the identity and every kept result to one gzipped JSON file (results must be JSON-able: numbers,
+        strings, lists, dicts; numpy scalars become numbers), so a job cut off on one machine can go on on another
+        (``unpack``)."""
+        import gzip
+
+        items = {p.name[: -len(".pkl.z")]: self.get(p.name[: -len(".pkl.z")]) for p in self.folder.glob("*.pkl.z")}
+        stamp = json.loads((self.folder / self.STAMP).read_text())
+        body = json.dumps({"identity": stamp, "results": dict(sorted(items.items()))}, default=_json_scalar)
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(gzip.compress(body.encode(), mtime=0))
+        return Path(path)
+
+    @staticmethod
+    def unpack(path: str | os.PathLike, folder: str | os.PathLike) -> int:
+        """Put the results of a ``pack`` file into ``folder`` where it holds none of that identity yet, or lacks
+        some; returns how many it added. A folder stamped with another identity is left alone: the job that
+        opens it decides which is current."""
+        import gzip
+
+        try:
+            packed = json.loads(gzip.decompress(Path(path).read_bytes()))
+            identity, results = packed["identity"], packed["results"]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise RuntimeError(f"{path}: not a packed folder of kept results ({err})") from err
+        stamp = Path(folder) / KeptResults.STAMP
+        if stamp.exists() and json.loads(stamp.read_text()) != identity:
+            return 0
+        kept = KeptResults(folder, identity)
+        added = [key for key in results if not kept.path(key).exists()]
+        for key in added:
+            kept.put(key, results[key])
+        return len(added)
+
+
+def _json_scalar(value):
+    """numpy scalars as JSON numbers (``pack``); anything else is an error naming its type."""
+    if hasattr(value, "item") and getattr(value, "shape", None) == ():
+        return value.item()
+    raise TypeError(f"a kept result holds a {type(value).__name__}, which JSON cannot hold")

@@ -2,6 +2,7 @@
 # The result campaign (docs/results.md) as a resumable queue on one 2-core machine: rerunning skips what is done.
 #   scripts/result_runs.sh [storage] [experiment ...]      (default outputs/result and every experiment below)
 #   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, evaluate and build; do nothing)
+#   PACK=1 scripts/result_runs.sh ...                       (pack the episodes of unfinished cells for a commit; stop)
 #
 #  1. the datasets each experiment trains on, two at a time (dexbev.pipeline: every stage is reused by its config hash;
 #     a *_head dataset builds only its cache, on its demos' stores), then the generated demos are deleted (the raw
@@ -20,7 +21,9 @@
 # each evaluated cell's episodes to checkpoints/<exp>/sim_evaluation/, both committed; on a fresh machine they are
 # restored into the storage first, so a rerun trains and evaluates only what no commit holds. A restored training
 # needs no data: evaluation runs from the checkpoint and the configs. A training cut off by a session's end goes on
-# from its resume state where one is committed as checkpoints/<exp>/resume.pt (after its caches are rebuilt).
+# from its resume state where one is committed as checkpoints/<exp>/resume.pt (after its caches are rebuilt), and
+# an evaluation from the episodes it had finished where PACK=1 packed them into
+# checkpoints/<exp>/sim_evaluation/partial/<partition>.json.gz.
 #
 # The experiments: the Lift grid (issue 19 §3: trained on camera+layout+mount demos, evaluated under the paper's four
 # conditions and the wrist mount's two), the fixed-camera test (§2: trained on official demos, evaluated under
@@ -63,9 +66,30 @@ for e in $EXPERIMENTS $EXPERT; do  # restore what earlier machines committed
   fi
   if [[ -d $RECORD/$e/sim_evaluation ]]; then
     mkdir -p "$STORAGE/results/sim_evaluation"
-    cp -n "$RECORD/$e"/sim_evaluation/*.parquet "$STORAGE/results/sim_evaluation/"
+    cp -n "$RECORD/$e"/sim_evaluation/*.parquet "$STORAGE/results/sim_evaluation/" 2>/dev/null || true
   fi
+  for pack in "$RECORD/$e"/sim_evaluation/partial/*.json.gz; do  # an unfinished cell's episodes, from another machine
+    [[ -f $pack ]] || continue
+    part=$(basename "$pack" .json.gz)
+    [[ -f $STORAGE/results/sim_evaluation/$part.parquet ]] && continue
+    added=$($PY -c "import sys; from dexbev.io import KeptResults as K; print(K.unpack(*sys.argv[1:]))" \
+      "$pack" "$STORAGE/results/sim_evaluation/.$part.episodes")
+    ((added == 0)) || echo "== restore $added finished episodes of $part from $pack"
+  done
 done
+if [[ -n ${PACK:-} ]]; then  # PACK=1: the unfinished cells' episodes, packed for a commit; nothing else
+  for e in $EXPERIMENTS; do
+    for kept in "$STORAGE/results/sim_evaluation/.${e}__"*.episodes; do
+      [[ -d $kept ]] || continue
+      part=$(basename "$kept" .episodes) && part=${part#.}
+      mkdir -p "$RECORD/$e/sim_evaluation/partial"
+      $PY -c "import sys; from dexbev.io import KeptResults as K; K.existing(sys.argv[1]).pack(sys.argv[2])" \
+        "$kept" "$RECORD/$e/sim_evaluation/partial/$part.json.gz"
+      echo "== packed $(ls "$kept" | grep -c '\.pkl\.z$') episodes of $part into $RECORD/$e/sim_evaluation/partial/"
+    done
+  done
+  exit 0
+fi
 mkdir -p "$STORAGE/results"
 # The results database has one writer at a time and no reader beside it: another queue may be evaluating.
 db() { flock "$STORAGE/results/.results_db.lock" "$@"; }
@@ -136,7 +160,13 @@ EOF
 DATA=$(for d in "${!STORES[@]}"; do [[ ${BUILT[$d]} == 1 ]] || echo "$d"; done | sort)
 if [[ -n ${PLAN:-} ]]; then  # PLAN=1: print what a run would do, and stop
   for e in $EXPERIMENTS; do
-    echo "$e: $(trained "$e" && echo trained || echo "to train"); to evaluate: ${PENDING[$e]:-nothing}"
+    cells=""
+    for c in ${PENDING[$e]}; do  # with the episodes an interrupted run has kept
+      kept=$STORAGE/results/sim_evaluation/.${e}__${c//+/_}.episodes
+      n=$( (ls "$kept" 2>/dev/null || true) | grep -c '\.pkl\.z$' || true)
+      cells+=" $c$( ((n == 0)) || echo " ($n episodes kept)")"
+    done
+    echo "$e: $(trained "$e" && echo trained || echo "to train"); to evaluate:${cells:- nothing}"
   done
   for d in $(printf '%s\n' "${!STORES[@]}" | sort); do
     if [[ ${BUILT[$d]} == 1 ]]; then echo "dataset $d: built"
@@ -190,6 +220,7 @@ evaluate() {  # $1: an experiment; its pending cells, one `sim_evaluation` parti
     db .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
     part=$STORAGE/results/sim_evaluation/${1}__${c//+/_}.parquet
     mkdir -p "$RECORD/$1/sim_evaluation" && cp "$part" "$RECORD/$1/sim_evaluation/"
+    rm -f "$RECORD/$1/sim_evaluation/partial/$(basename "$part" .parquet).json.gz"
   done
 }
 campaign() {  # $1: an experiment: train it unless trained, publish it unless published, evaluate what is pending

@@ -11,6 +11,20 @@ from dexbev.config import load_experiment_config
 
 CHECKPOINT = Path(__file__).parents[2] / "checkpoints" / "result_ablation_2d" / "checkpoint.pt"
 TWO_EPISODES = ["eval.episodes=2", "eval.workers=1", "~eval.robots", "+eval.robots={panda: sim_lift_panda_100}"]
+REAL_ROLLOUT = runner.rollout
+
+
+def recorded_rollout(ran: list, stop_after: int | None = None):
+    """``runner.rollout`` that records each seed it runs in ``ran``; with ``stop_after``, the session ends (a
+    KeyboardInterrupt) at the start of the episode after that many have run."""
+
+    def rollout(controller, task, robot, condition, seed, env):
+        if stop_after is not None and len(ran) >= stop_after:
+            raise KeyboardInterrupt
+        ran.append(seed)
+        return REAL_ROLLOUT(controller, task, robot, condition, seed, env=env)
+
+    return rollout
 
 
 def test_a_rerun_after_a_crash_runs_only_the_episodes_not_yet_done(tmp_path, monkeypatch):
@@ -18,15 +32,8 @@ def test_a_rerun_after_a_crash_runs_only_the_episodes_not_yet_done(tmp_path, mon
     checkpoint = tmp_path / "checkpoint.pt"
     shutil.copy(CHECKPOINT, checkpoint)
     keep = tmp_path / ".result_ablation_2d__official.episodes"
-    real, ran = runner.rollout, []
-
-    def crashing(controller, task, robot, condition, seed, env):
-        if ran:
-            raise KeyboardInterrupt  # the session ends during the second episode
-        ran.append(seed)
-        return real(controller, task, robot, condition, seed, env=env)
-
-    monkeypatch.setattr(runner, "rollout", crashing)
+    ran = []
+    monkeypatch.setattr(runner, "rollout", recorded_rollout(ran, stop_after=1))  # the session ends in the second
     with pytest.raises(KeyboardInterrupt):
         runner.evaluate(exp, str(checkpoint), "official", progress=False, keep=keep)
     jobs = runner.eval_jobs(exp, str(checkpoint), "official")
@@ -34,12 +41,7 @@ def test_a_rerun_after_a_crash_runs_only_the_episodes_not_yet_done(tmp_path, mon
     assert len(kept) == 1 and ran == [1000]
     first = kept.get("lift-panda-0001000")
     assert first["seed"] == 1000 and first["condition"] == "official"
-
-    def counting(controller, task, robot, condition, seed, env):
-        ran.append(seed)
-        return real(controller, task, robot, condition, seed, env=env)
-
-    monkeypatch.setattr(runner, "rollout", counting)
+    monkeypatch.setattr(runner, "rollout", recorded_rollout(ran))
     rows = runner.evaluate(exp, str(checkpoint), "official", progress=False, keep=keep)
     assert ran == [1000, 1001]  # the rerun ran the second seed only
     assert [r["seed"] for r in rows] == [1000, 1001]
@@ -64,3 +66,31 @@ def test_a_damaged_kept_episode_is_named_with_its_file(tmp_path):
     kept.path("lift-panda-0001000").write_bytes(b"truncated")
     with pytest.raises(RuntimeError, match=r"lift-panda-0001000\.pkl\.z: unreadable kept evaluation episode"):
         runner.run_episodes(jobs[0], kept=kept)
+
+
+def test_kept_episodes_packed_on_one_machine_resume_on_another(tmp_path, monkeypatch):
+    from dexbev.io import KeptResults
+
+    exp = load_experiment_config("result_ablation_2d", TWO_EPISODES)
+    jobs = runner.eval_jobs(exp, str(CHECKPOINT), "official")
+    here = tmp_path / "here" / ".result_ablation_2d__official.episodes"
+    ran = []
+    monkeypatch.setattr(runner, "rollout", recorded_rollout(ran, stop_after=1))  # the session ends in the second
+    with pytest.raises(KeyboardInterrupt):
+        runner.evaluate(exp, str(CHECKPOINT), "official", progress=False, keep=here)
+    first = runner.kept_episodes(here, jobs).get("lift-panda-0001000")
+    pack = KeptResults.existing(here).pack(tmp_path / "commit" / "result_ablation_2d__official.json.gz")
+
+    there = tmp_path / "there" / ".result_ablation_2d__official.episodes"  # a fresh machine: nothing kept
+    assert KeptResults.unpack(pack, there) == 1 and KeptResults.unpack(pack, there) == 0
+    monkeypatch.setattr(runner, "rollout", recorded_rollout(ran))
+    rows = runner.evaluate(exp, str(CHECKPOINT), "official", progress=False, keep=there)
+    assert ran == [1000, 1001]  # only the second seed ran there
+    assert {k: rows[0][k] for k in first} == first  # the first episode's row, as the first machine wrote it
+
+    # A folder kept for another identity (another checkpoint or condition) is left to the job that opens it.
+    other = runner.kept_episodes(tmp_path / "other", runner.eval_jobs(exp, str(CHECKPOINT), "camera+layout"))
+    assert KeptResults.unpack(pack, other.folder) == 0 and len(other) == 0
+    (tmp_path / "bad.json.gz").write_bytes(b"not gzip")
+    with pytest.raises(RuntimeError, match=r"bad\.json\.gz: not a packed folder of kept results"):
+        KeptResults.unpack(tmp_path / "bad.json.gz", tmp_path / "x")
