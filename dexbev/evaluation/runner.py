@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -199,10 +199,16 @@ def evaluate(
     else:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
             futures = {pool.submit(run_episodes, job, kept=kept): job for job in jobs}
-            for fut in as_completed(futures):
-                for row in fut.result():
-                    rows.append({"experiment": str(exp.name), "dataset": futures[fut].dataset, **row})
-                bar.update(len(fut.result()))
+            pending = set(futures)
+            while pending:
+                # The workers' episodes reach the bar through the kept folder as each one finishes; without one,
+                # a job's episodes when the job does.
+                finished, pending = wait(pending, timeout=5.0, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    for row in fut.result():
+                        rows.append({"experiment": str(exp.name), "dataset": futures[fut].dataset, **row})
+                done = len(kept) if kept is not None else len(rows)
+                bar.update(max(done, len(rows)) - bar.n)
     bar.close()
     return sorted(rows, key=lambda r: (r["task"], r["robot"], r["seed"]))
 

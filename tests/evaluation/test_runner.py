@@ -94,3 +94,19 @@ def test_kept_episodes_packed_on_one_machine_resume_on_another(tmp_path, monkeyp
     (tmp_path / "bad.json.gz").write_bytes(b"not gzip")
     with pytest.raises(RuntimeError, match=r"bad\.json\.gz: not a packed folder of kept results"):
         KeptResults.unpack(tmp_path / "bad.json.gz", tmp_path / "x")
+
+
+def test_workers_read_the_kept_episodes_and_keep_their_own(tmp_path, capsys):
+    exp = load_experiment_config("result_ablation_2d", [*TWO_EPISODES[:1], "eval.workers=2", *TWO_EPISODES[2:]])
+    keep = tmp_path / ".result_ablation_2d__official.episodes"
+    jobs = runner.eval_jobs(exp, str(CHECKPOINT), "official")
+    assert [j.seeds for j in jobs] == [(1000,), (1001,)]
+    kept_row = {"robot": "panda", "task": "lift", "condition": "official", "seed": 1000, "success": True, "steps": 7}
+    runner.kept_episodes(keep, jobs).put("lift-panda-0001000", kept_row)  # a worker of an earlier run finished it
+    rows = runner.evaluate(exp, str(CHECKPOINT), "official", progress=True, keep=keep)
+    assert [r["seed"] for r in rows] == [1000, 1001]
+    assert {k: rows[0][k] for k in kept_row} == kept_row  # read, not run again
+    assert rows[1]["steps"] > 0 and rows[1]["checkpoint"] == str(CHECKPOINT)  # run by the second worker
+    printed = capsys.readouterr()
+    assert "reading 1 episodes an interrupted run finished" in printed.out and "2/2" in printed.err
+    assert len(runner.kept_episodes(keep, jobs)) == 2  # the worker kept its episode too
