@@ -48,6 +48,9 @@ def write_rows(results: str | Path, table: str, partition: str, rows: list[dict]
     """Replace ``<results>/<table>/<partition>.parquet`` with ``rows`` (a list of dicts or a table)."""
     check_name(table, "results table")
     check_name(partition, "results partition")
+    if not isinstance(rows, pa.Table) and table not in SCHEMAS:  # every row's keys: from_pylist reads the first's
+        keys = list(dict.fromkeys(k for row in rows for k in row))
+        rows = [{k: row.get(k) for k in keys} for row in rows]
     data = rows if isinstance(rows, pa.Table) else pa.Table.from_pylist(rows, schema=SCHEMAS.get(table))
     path = Path(results) / table / f"{partition}.parquet"
     with atomic_path(path) as tmp:
@@ -180,14 +183,16 @@ def suite_summary(
 
 
 #: Columns of ``failure_modes``: where a failed episode failed, from its outcome columns (``OutcomeTracker``).
-FAILURE_MODES = ("missed_reach", "missed_grasp", "lifted_not_held", "placed_off_target", "no_outcome")
+FAILURE_MODES = ("missed_reach", "wrong_object", "missed_grasp", "lifted_not_held", "placed_off_target", "no_outcome")
 
 
 def failure_modes(
     db_file: str | Path, like: str = "%", reach_m: float = 0.03, lift_m: float = 0.01, target_m: float = 0.05
 ) -> tuple[list[str], list[tuple]]:
     """Per experiment x task x robot x condition: episodes, successes, and the failures split by where they
-    failed: the TCP never came within ``reach_m`` of the object (``missed_reach``); it did, but the object never
+    failed: the TCP never came within ``reach_m`` of the object (``missed_reach``), but of the task's target
+    (``wrong_object``: recorded since ``min_tcp_target_m``; earlier episodes count as missed reaches); it did, but
+    the object never
     rose ``lift_m`` (``missed_grasp``); it rose and ended more than ``target_m`` from the task's target object
     (``placed_off_target``: dropped on the way or set down at the wrong place; tasks with a target only); it rose
     but the episode did not succeed otherwise (``lifted_not_held``: dropped, not high enough, or at the target but
@@ -203,11 +208,13 @@ def failure_modes(
             )
         task = "coalesce(task, '')" if "task" in columns else "''"
         target = "final_target_m" if "final_target_m" in columns else "NULL::DOUBLE"
+        to_target = "coalesce(min_tcp_target_m <= $reach, false)" if "min_tcp_target_m" in columns else "false"
         lifted = "NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m >= $lift"
         rel = con.execute(
             f"SELECT experiment, {task} AS task, robot, condition, count(*) AS episodes, "
             "sum(success::INT) AS successes, "
-            "count(*) FILTER (WHERE NOT success AND min_tcp_object_m > $reach) AS missed_reach, "
+            f"count(*) FILTER (WHERE NOT success AND min_tcp_object_m > $reach AND NOT {to_target}) AS missed_reach, "
+            f"count(*) FILTER (WHERE NOT success AND min_tcp_object_m > $reach AND {to_target}) AS wrong_object, "
             "count(*) FILTER (WHERE NOT success AND min_tcp_object_m <= $reach AND max_object_lift_m < $lift) "
             "AS missed_grasp, "
             f"count(*) FILTER (WHERE {lifted} AND coalesce({target} <= $target, true)) AS lifted_not_held, "
@@ -289,7 +296,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--failures",
         action="store_true",
-        help="also print where the failed episodes failed (missed reach / missed grasp / lifted, not held)",
+        help="also print where the failed episodes failed (missed reach, wrong object, missed grasp, not held, ...)",
     )
     parser.add_argument("--conditions", default=None, help="comma-separated condition columns (default: all six)")
     parser.add_argument("--summary", action="store_true", help="first the mean over tasks and robots (Tab. 2's shape)")

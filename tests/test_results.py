@@ -114,6 +114,20 @@ def test_failure_modes_split_the_failures_by_their_outcome(tmp_path):
             for s, d, z, f in placed
         ],
     )
+    # Since min_tcp_target_m: a missed reach that came to the target went for the wrong object. Rows from before
+    # (no such key) are written beside them, and count as missed reaches.
+    stacked = [(0.2, 0.01), (0.2, 0.2), (0.01, 0.3), (0.2, None)]
+    write_rows(
+        tmp_path,
+        "sim_evaluation",
+        "e__stack",
+        [{**row, "task": "stack", "success": False, "max_object_lift_m": 0.0, "min_tcp_object_m": 0.2}]
+        + [
+            {**row, "task": "stack", "success": False, "min_tcp_object_m": d, "max_object_lift_m": 0.0,
+             "final_target_m": 0.1, "min_tcp_target_m": t}
+            for d, t in stacked
+        ],
+    )  # fmt: skip
     refresh_views(tmp_path)
     columns, rows = failure_modes(db)
     assert columns == [
@@ -124,17 +138,26 @@ def test_failure_modes_split_the_failures_by_their_outcome(tmp_path):
         "episodes",
         "successes",
         "missed_reach",
+        "wrong_object",
         "missed_grasp",
         "lifted_not_held",
         "placed_off_target",
         "no_outcome",
     ]
     assert rows == [
-        ("e", "", "panda", "camera", 1, 0, 0, 0, 0, 0, 1),
-        ("e", "", "panda", "official", 6, 1, 2, 1, 2, 0, 0),
-        ("e", "pick_place", "panda", "official", 4, 1, 1, 0, 1, 1, 0),
+        ("e", "", "panda", "camera", 1, 0, 0, 0, 0, 0, 0, 1),
+        ("e", "", "panda", "official", 6, 1, 2, 0, 1, 2, 0, 0),
+        ("e", "pick_place", "panda", "official", 4, 1, 1, 0, 0, 1, 1, 0),
+        ("e", "stack", "panda", "official", 5, 0, 3, 1, 1, 0, 0, 0),
     ]
-    assert failure_modes(db, reach_m=0.05)[1][1][6:9] == (1, 2, 2)
+    assert failure_modes(db, reach_m=0.05)[1][1][6:10] == (1, 0, 2, 2)
+
+
+def test_rows_with_more_keys_than_the_first_keep_their_columns(tmp_path):
+    write_rows(tmp_path, "t", "p", [{"a": 1}, {"a": 2, "b": 0.5}, {"c": "x"}])
+    refresh_views(tmp_path)
+    _, got = query(tmp_path / "results.duckdb", "SELECT a, b, c FROM t ORDER BY a NULLS LAST")
+    assert got == [(1, None, None), (2, 0.5, None), (None, None, "x")]
 
 
 def test_suite_summary_averages_the_cells_of_each_condition(tmp_path):

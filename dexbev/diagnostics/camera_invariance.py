@@ -42,7 +42,6 @@ from dexbev.evaluation.adapter import PolicyChunks, bev_frame, observation_bev
 from dexbev.geometry import BevGrid, bev_consistency
 from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
-from dexbev.policy.bev_input import as_read
 from dexbev.policy.checkpoint import load_policy
 from dexbev.sim.benchmark import BenchmarkEnv
 from dexbev.sim.experts import ScriptedExpert
@@ -61,9 +60,7 @@ def _changed(rgb_a: np.ndarray, rgb_b: np.ndarray) -> float:
 
 def _as_read(chunker, obs: dict, T_world_bev) -> np.ndarray:
     """(R, R, 3) uint8: the BEV colour as ``chunker``'s policy reads it (``bev_input.as_read``)."""
-    model = chunker.model
-    read, _ = as_read(chunker.observation(obs, T_world_bev), model.cfg, model.encoder.bounds)
-    return read["bev_rgb"][0].numpy()
+    return chunker.bev_as_read(chunker.observation(obs, T_world_bev))
 
 
 def _tcp_distance(a: np.ndarray, b: np.ndarray, steps: int) -> float:

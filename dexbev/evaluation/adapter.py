@@ -19,6 +19,7 @@ from dexbev.data.robot_layer import DEFAULT_MASKING, RobotMasking, SceneBev, sce
 from dexbev.evaluation.control import ChunkController, ChunkTracker
 from dexbev.geometry import BevGrid, CameraView, invert_transform, matrix_to_quat, transforms_to_poses
 from dexbev.layout import pack_state
+from dexbev.policy.bev_input import as_read
 
 
 def bev_frame(bev: dict):
@@ -89,6 +90,7 @@ class PolicyChunks:
         self.masking = RobotMasking(margin_px=int((grid or {}).get("robot_mask_margin_px", 1)))
         self.bev_cameras = (grid or {}).get("cameras")  # the cameras the training cache built its BEV from
         self.generator = torch.Generator().manual_seed(int(seed))
+        self.last_input: dict | None = None
 
     @property
     def needs_images(self) -> bool:
@@ -138,10 +140,15 @@ class PolicyChunks:
             out["object_state"] = torch.from_numpy(state.reshape(1, -1))
         return out
 
+    def bev_as_read(self, inputs: dict) -> np.ndarray:
+        """(R, R, 3) uint8: the BEV colour of ``observation``'s ``inputs`` as the policy reads it (filled and the
+        robot drawn as its config says: ``bev_input.as_read``)."""
+        read, _ = as_read(inputs, self.model.cfg, self.model.encoder.bounds)
+        return read["bev_rgb"][0].numpy()
+
     def __call__(self, obs: dict, T_world_bev: np.ndarray) -> np.ndarray:
-        chunk = self.model.sample(
-            self.observation(obs, T_world_bev), generator=self.generator, noise_scale=self.noise_scale
-        )
+        self.last_input = self.observation(obs, T_world_bev)  # what the policy read last (a filmstrip shows it)
+        chunk = self.model.sample(self.last_input, generator=self.generator, noise_scale=self.noise_scale)
         return chunk[0].numpy().astype(np.float64)
 
 

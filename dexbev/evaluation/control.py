@@ -128,6 +128,11 @@ class ChunkController:
         self._since_replan = None
 
     @property
+    def chunk_source(self):
+        """What ``plan`` asks for chunks (``PolicyChunks`` for DexBEV's policies), or None where a subclass plans."""
+        return self._plan
+
+    @property
     def replans_next(self) -> bool:
         return self._since_replan is None or self._since_replan >= self.replan_steps or self.tracker.exhausted
 

@@ -68,21 +68,7 @@ def run_episodes(job: EvalJob, on_episode=None, kept: KeptResults | None = None)
     torch.set_num_threads(1)
     state = read_checkpoint(job.checkpoint)
     with BenchmarkEnv(job.task, job.robot, image_size=job.image_size) as env:
-        if "lerobot" in state:  # LeRobot's ACT or Diffusion Policy: its own actions, stepped as they are
-            controller = LeRobotController.from_checkpoint(state, env.robot, job.bev)
-        else:
-            controller = policy_controller(
-                flow_policy(state),
-                state["tasks"],
-                job.bev,
-                env,
-                float(state["chunk_spacing"]),
-                job.replan_steps,
-                job.control,
-                state.get("objects", []),
-                state.get("grid"),
-                job.noise_scale,
-            )
+        controller = job_controller(job, state, env)
         for seed in todo:
             start = time.perf_counter()
             result = rollout(controller, job.task, job.robot, job.condition, seed, env=env)
@@ -99,12 +85,31 @@ def run_episodes(job: EvalJob, on_episode=None, kept: KeptResults | None = None)
                 "min_tcp_object_m": result.min_tcp_object_m,
                 "max_object_lift_m": result.max_object_lift_m,
                 "final_target_m": result.final_target_m,
+                "min_tcp_target_m": result.min_tcp_target_m,
             }
             if kept is not None:
                 kept.put(episode_key(job, seed), rows[seed])
             if on_episode is not None:
                 on_episode()
     return [rows[int(s)] for s in job.seeds]
+
+
+def job_controller(job: EvalJob, state: dict, env: BenchmarkEnv):
+    """The controller that evaluates checkpoint ``state`` (``read_checkpoint``) in ``env`` with ``job``'s settings."""
+    if "lerobot" in state:  # LeRobot's ACT or Diffusion Policy: its own actions, stepped as they are
+        return LeRobotController.from_checkpoint(state, env.robot, job.bev)
+    return policy_controller(
+        flow_policy(state),
+        state["tasks"],
+        job.bev,
+        env,
+        float(state["chunk_spacing"]),
+        job.replan_steps,
+        job.control,
+        state.get("objects", []),
+        state.get("grid"),
+        job.noise_scale,
+    )
 
 
 def episode_key(job: EvalJob, seed: int) -> str:

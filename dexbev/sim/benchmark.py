@@ -177,8 +177,10 @@ class EpisodeResult:
     min_tcp_object_m: float | None = None
     max_object_lift_m: float | None = None
     #: For a task with a target (its second object: Stack's green cube, pick_place's plate), the horizontal
-    #: distance from the first object to it at the end (m).
+    #: distance from the first object to it at the end (m), and the closest any TCP came to the target (m): a
+    #: failure that reached the target but never the object went for the wrong one.
     final_target_m: float | None = None
+    min_tcp_target_m: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -195,26 +197,27 @@ class OutcomeTracker:
         self.name = names[0] if names else None
         self.target = names[1] if len(names) > 1 else None
         self.z0 = float(poses[self.name][2, 3]) if self.name else None
-        self.min_distance, self.max_lift, self.final_target = np.inf, -np.inf, None
+        self.min_distance, self.max_lift, self.final_target, self.min_target = np.inf, -np.inf, None, np.inf
 
     def update(self, obs: dict):
         if self.name is None:
             return
         T_world_obj = obs["object_poses"][self.name]
-        tcps = [obs["T_world_base"] @ T for T in obs["T_base_tcp"].values()]
-        self.min_distance = min(
-            self.min_distance, min(float(np.linalg.norm(T[:3, 3] - T_world_obj[:3, 3])) for T in tcps)
-        )
+        tcps = [(obs["T_world_base"] @ T)[:3, 3] for T in obs["T_base_tcp"].values()]
+        self.min_distance = min(self.min_distance, min(float(np.linalg.norm(p - T_world_obj[:3, 3])) for p in tcps))
         self.max_lift = max(self.max_lift, float(T_world_obj[2, 3]) - self.z0)
         if self.target is not None:
-            target = obs["object_poses"][self.target][:2, 3]
-            self.final_target = float(np.linalg.norm(T_world_obj[:2, 3] - target))
+            T_world_target = obs["object_poses"][self.target]
+            self.final_target = float(np.linalg.norm(T_world_obj[:2, 3] - T_world_target[:2, 3]))
+            self.min_target = min(self.min_target, min(float(np.linalg.norm(p - T_world_target[:3, 3])) for p in tcps))
 
     def fields(self) -> dict:
         if self.name is None:
             return {}
         out = {"min_tcp_object_m": self.min_distance, "max_object_lift_m": self.max_lift}
-        return {**out, "final_target_m": self.final_target} if self.target is not None else out
+        if self.target is None:
+            return out
+        return {**out, "final_target_m": self.final_target, "min_tcp_target_m": self.min_target}
 
 
 def rollout(policy, task: str, robot: str, condition: str, seed: int, env: BenchmarkEnv | None = None) -> EpisodeResult:

@@ -196,3 +196,29 @@ def test_robosuite_notices_stay_out_of_the_output_but_its_warnings_do_not():
     assert "a real problem" in out
     for notice in ("No private macro file", "robosuite_models", "mink-based", "Loading controller configuration"):
         assert notice not in out, out
+
+
+def test_the_outcome_tracker_measures_the_reach_to_the_object_and_to_its_target():
+    from dexbev.sim.benchmark import OutcomeTracker
+
+    def pose(x, y, z):
+        T = np.eye(4)
+        T[:3, 3] = (x, y, z)
+        return T
+
+    def obs(tcp, cube_a=(0.0, 0.0, 0.8)):
+        return {
+            "object_poses": {"cubeA": pose(*cube_a), "cubeB": pose(0.1, 0.0, 0.8)},
+            "T_world_base": pose(-0.5, 0.0, 0.0),
+            "T_base_tcp": {"right": pose(*tcp)},
+        }
+
+    tracker = OutcomeTracker(obs((0.3, 0.0, 1.0)))  # the TCP at (-0.2, 0, 1.0) in the world
+    for tcp in [(0.3, 0.0, 1.0), (0.6, 0.0, 0.82), (0.55, 0.0, 0.9)]:  # over the target cube, 2 cm above it
+        tracker.update(obs(tcp))
+    tracker.update(obs((0.55, 0.0, 0.9), cube_a=(0.03, 0.04, 0.85)))  # the object moved: 5 cm from the target
+    got = tracker.fields()
+    assert got["min_tcp_target_m"] == pytest.approx(0.02)
+    assert got["min_tcp_object_m"] == pytest.approx(np.linalg.norm([0.02, 0.04, 0.05]))  # after the object moved
+    assert got["max_object_lift_m"] == pytest.approx(0.05)
+    assert got["final_target_m"] == pytest.approx(np.hypot(0.07, 0.04))
