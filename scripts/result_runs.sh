@@ -27,7 +27,8 @@
 #
 # The experiments: the Lift grid (issue 19 §3: trained on camera+layout+mount demos, evaluated under the paper's four
 # conditions and the wrist mount's two), the fixed-camera test (§2: trained on official demos, evaluated under
-# official and camera), LeRobot's ACT and Diffusion Policy on Lift (issue 20 §1: the paper's four conditions), and the
+# official and camera), LeRobot's ACT and Diffusion Policy on Lift (issue 20 §1: the paper's four conditions; one CPU
+# hour each, and the longer rows of eight), and the
 # multi-task suite (issue 20 §2-3: Lift + Stack + pick-and-place, evaluated under official, camera+layout and
 # camera+layout+mount; with the privileged-state reference `suite_state` and the scripted expert's episodes in the
 # same cells, `suite_expert`). Logs in <storage>/logs.
@@ -37,7 +38,7 @@ STORAGE=${1:-outputs/result}
 shift || true
 GRID="result_dexbev result_dexbev_bev result_ablation_2d probe_dexbev_no_wrist"
 FIXED="official_dexbev_bev official_dexbev"
-BASELINES="result_lerobot_act result_lerobot_diffusion"
+BASELINES="result_lerobot_act result_lerobot_diffusion result_lerobot_act_long result_lerobot_diffusion_long"
 SUITE="suite_dexbev suite_ablation_2d suite_lerobot_act suite_lerobot_diffusion suite_dexbev_head suite_ablation_2d_head suite_state"
 EXPERT=suite_expert  # the scripted expert's row of the suite's table: episodes, no checkpoint (dexbev.sim.expert_success)
 EXPERIMENTS=${*:-$FIXED $GRID $BASELINES $SUITE}

@@ -28,6 +28,8 @@ RESULT_EXPERIMENTS = (
     "probe_dexbev_no_wrist_drawn",
     "result_lerobot_act",
     "result_lerobot_diffusion",
+    "result_lerobot_act_long",
+    "result_lerobot_diffusion_long",
     "probe_lerobot_act_lr",
     *(
         f"suite_{m}"
