@@ -157,7 +157,11 @@ def main(argv=None) -> int:
     parser.add_argument("--condition", default="official")
     parser.add_argument("--seeds", type=int, nargs="+", required=True)
     parser.add_argument("--storage", default="outputs/result", help="where the training and datasets are")
-    parser.add_argument("--checkpoint", default=None, help="default: <storage>/training/<experiment>/checkpoint.pt")
+    parser.add_argument(
+        "--checkpoint",
+        default=None,
+        help="default: <storage>/training/<experiment>/checkpoint.pt, else the committed checkpoints/<experiment>/",
+    )
     parser.add_argument("--out", default=None, help="default: <storage>/filmstrips")
     parser.add_argument("--frames", type=int, default=8, help="columns of the filmstrip")
     parser.add_argument("--gif", action="store_true", help="also every frame as a GIF")
@@ -167,11 +171,14 @@ def main(argv=None) -> int:
     from dexbev.data.checks import load_dataset_config
     from dexbev.data.stages import dataset_paths
     from dexbev.evaluation.runner import bev_frame_for, eval_jobs
+    from dexbev.paths import project_path
 
     exp = load_experiment_config(args.experiment)
-    checkpoint = Path(args.checkpoint or Path(args.storage) / "training" / args.experiment / "checkpoint.pt")
+    trained = Path(args.storage) / "training" / args.experiment / "checkpoint.pt"
+    committed = project_path(f"checkpoints/{args.experiment}/checkpoint.pt")
+    checkpoint = Path(args.checkpoint) if args.checkpoint else trained if trained.is_file() else committed
     if not checkpoint.is_file():
-        parser.error(f"{checkpoint}: no checkpoint (train {args.experiment}, or pass --checkpoint)")
+        parser.error(f"{checkpoint}: no checkpoint (neither {trained} nor {committed}; train it, or pass --checkpoint)")
 
     def bev_for(dataset: str) -> dict:
         cfg = load_dataset_config(dataset)
