@@ -192,10 +192,9 @@ def failure_modes(
     """Per experiment x task x robot x condition: episodes, successes, and the failures split by where they
     failed: the TCP never came within ``reach_m`` of the object (``missed_reach``), but of the task's target
     (``wrong_object``: recorded since ``min_tcp_target_m``; earlier episodes count as missed reaches); it did, but
-    the object never
-    rose ``lift_m`` (``missed_grasp``); it rose and ended more than ``target_m`` from the task's target object
-    (``placed_off_target``: dropped on the way or set down at the wrong place; tasks with a target only); it rose
-    but the episode did not succeed otherwise (``lifted_not_held``: dropped, not high enough, or at the target but
+    the object never rose ``lift_m`` (``missed_grasp``); it rose and ended more than ``target_m`` from the task's
+    target object (``placed_off_target``: dropped on the way or set down at the wrong place; tasks with a target
+    only); it rose but the episode did not succeed otherwise (``lifted_not_held``: dropped, not high enough, or at the target but
     not released); episodes evaluated before the outcome columns existed (``no_outcome``)."""
     import duckdb
 
@@ -258,6 +257,8 @@ def check_targets(db_file: str | Path, spec: dict) -> list[dict]:
         model, condition = str(target["model"]), str(target["condition"])
         cell = functools.partial(complete, condition=condition)
         row = {"target": str(target["name"]), "model": model, "condition": condition}
+        if ("mean_pct" in target) == ("rivals" in target and "lead_points" in target):
+            raise ValueError(f"target {target['name']!r}: give either mean_pct, or rivals and lead_points")
         if "mean_pct" in target:
             values = [cell(model, t, r) for t, r in cells]
             done = [v for v in values if v is not None]
@@ -316,6 +317,9 @@ def main(argv=None) -> int:
         print(format_table(*failure_modes(args.db_file, args.like)))
     if args.targets:
         from omegaconf import OmegaConf
+
+        if not args.targets.is_file():
+            parser.error(f"{args.targets}: no such targets file (conf/targets/ holds them)")
 
         checked = check_targets(args.db_file, OmegaConf.to_container(OmegaConf.load(args.targets), resolve=True))
         columns = ["target", "model", "condition", "required", "cells", "value", "status"]

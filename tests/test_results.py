@@ -217,6 +217,9 @@ def test_targets_are_met_missed_or_pending_from_the_complete_cells(tmp_path):
     # lift: 60 vs 80 is complete and behind, so missed although stack's rival cell (9 episodes) is not in
     assert got["one cell in and missed"]["status"] == "missed"
     assert got["nothing in"]["status"] == "pending" and got["nothing in"]["value"] == "–"
+    spec["targets"] = [{"name": "half a lead", "model": "ours", "rivals": ["a"], "condition": "official"}]
+    with pytest.raises(ValueError, match="target 'half a lead': give either mean_pct, or rivals and lead_points"):
+        check_targets(tmp_path / "results.duckdb", spec)
 
 
 def test_the_suite_targets_file_names_the_suite_experiments():
