@@ -194,8 +194,8 @@ def failure_modes(
     (``wrong_object``: recorded since ``min_tcp_target_m``; earlier episodes count as missed reaches); it did, but
     the object never rose ``lift_m`` (``missed_grasp``); it rose and ended more than ``target_m`` from the task's
     target object (``placed_off_target``: dropped on the way or set down at the wrong place; tasks with a target
-    only); it rose but the episode did not succeed otherwise (``lifted_not_held``: dropped, not high enough, or at the target but
-    not released); episodes evaluated before the outcome columns existed (``no_outcome``)."""
+    only); it rose but the episode did not succeed otherwise (``lifted_not_held``: dropped, not high enough, or at
+    the target but not released); episodes evaluated before the outcome columns existed (``no_outcome``)."""
     import duckdb
 
     with duckdb.connect(str(db_file), read_only=True) as con:
