@@ -8,8 +8,8 @@
 #     a *_head dataset builds only its cache, on its demos' stores), then the generated demos are deleted (the raw
 #     stores hold them);
 #  2. two experiments at a time (the next in line starts as soon as either finishes), each trained (one thread;
-#     dexbev.train: a finished run is reused by its resume key, an
-#     interrupted one resumes from its last resume state) and then evaluated through the graph, one
+#     dexbev.train: a finished run is reused by its resume key, an interrupted one resumes from its last resume
+#     state) and then evaluated through the graph, one
 #     `sim_evaluation/<experiment>` partition per condition, 50 episodes per robot (conf/eval/result.yaml), beside its
 #     partner's training; a cell whose episodes are already in the results database is skipped, and an interrupted
 #     one runs only the episodes it had not finished;
@@ -28,8 +28,7 @@
 # The experiments: the Lift grid (issue 19 §3: trained on camera+layout+mount demos, evaluated under the paper's four
 # conditions and the wrist mount's two), the fixed-camera test (§2: trained on official demos, evaluated under
 # official and camera), LeRobot's ACT and Diffusion Policy on Lift (issue 20 §1: the paper's four conditions; one CPU
-# hour each, and the longer rows of eight), and the
-# multi-task suite (issue 20 §2-3: Lift + Stack + pick-and-place, evaluated under official, camera+layout and
+# hour each, and the longer rows of eight), and the multi-task suite (issue 20 §2-3: Lift + Stack + pick-and-place, evaluated under official, camera+layout and
 # camera+layout+mount; with the privileged-state reference `suite_state` and the scripted expert's episodes in the
 # same cells, `suite_expert`). Logs in <storage>/logs.
 set -euo pipefail
@@ -207,8 +206,7 @@ for d in $DATA; do if [[ ${STORES[$d]} != "$d" ]]; then build "$d"; fi; done
 reap 1
 
 # Two experiments at a time, the next in line starting as soon as either finishes: each trains (one thread: its
-# budget is CPU time of one core), is published, and then
-# evaluates its cells through the graph, while its partner may still be training (the partner's steps are fixed, so
+# budget is CPU time of one core), is published, and then evaluates its cells through the graph, while its partner may still be training (the partner's steps are fixed, so
 # sharing the cores lengthens its wall clock, not its schedule). An evaluation keeps each finished episode, so a
 # rerun after a session's end runs only the rest. A second queue training the same experiment waits for the first
 # (dexbev.train's lock) and then reuses its run.
@@ -240,7 +238,7 @@ for e in $EXPERIMENTS; do  # the next one starts as soon as either core is free
 done
 wait
 # The expert's row, once per storage: the suite's cells and seeds, as the policies are evaluated.
-if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT/sim_evaluation" 2>/dev/null | wc -l) < 3)); then
+if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT"/sim_evaluation/*.parquet 2>/dev/null | wc -l) < 3)); then
   echo "== evaluate $EXPERT"
   $PY -m dexbev.sim.expert_success tasks=[lift,stack,pick_place] robots=[panda,ur5e] n_episodes=50 seed=1000 \
     conditions=[official,camera+layout,camera+layout+mount] out="$STORAGE/results/$EXPERT.jsonl" \
