@@ -28,9 +28,9 @@
 # The experiments: the Lift grid (issue 19 §3: trained on camera+layout+mount demos, evaluated under the paper's four
 # conditions and the wrist mount's two), the fixed-camera test (§2: trained on official demos, evaluated under
 # official and camera), LeRobot's ACT and Diffusion Policy on Lift (issue 20 §1: the paper's four conditions; one CPU
-# hour each, and the longer rows of eight), and the multi-task suite (issue 20 §2-3: Lift + Stack + pick-and-place, evaluated under official, camera+layout and
-# camera+layout+mount; with the privileged-state reference `suite_state` and the scripted expert's episodes in the
-# same cells, `suite_expert`). Logs in <storage>/logs.
+# hour each, and the longer rows of eight), and the multi-task suite (issue 20 §2-3: Lift + Stack + pick-and-place,
+# evaluated under official, camera+layout and camera+layout+mount; with the privileged-state reference `suite_state`
+# and the scripted expert's episodes in the same cells, `suite_expert`). Logs in <storage>/logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 STORAGE=${1:-outputs/result}
@@ -206,8 +206,9 @@ for d in $DATA; do if [[ ${STORES[$d]} != "$d" ]]; then build "$d"; fi; done
 reap 1
 
 # Two experiments at a time, the next in line starting as soon as either finishes: each trains (one thread: its
-# budget is CPU time of one core), is published, and then evaluates its cells through the graph, while its partner may still be training (the partner's steps are fixed, so
-# sharing the cores lengthens its wall clock, not its schedule). An evaluation keeps each finished episode, so a
+# budget is CPU time of one core), is published, and then evaluates its cells through the graph, while its partner
+# may still be training (the partner's steps are fixed, so sharing the cores lengthens its wall clock, not its
+# schedule). An evaluation keeps each finished episode, so a
 # rerun after a session's end runs only the rest. A second queue training the same experiment waits for the first
 # (dexbev.train's lock) and then reuses its run.
 evaluate() {  # $1: an experiment; its pending cells, one `sim_evaluation` partition each
