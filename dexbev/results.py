@@ -234,7 +234,8 @@ def check_targets(db_file: str | Path, spec: dict) -> list[dict]:
     ``name``, a ``model`` experiment and a ``condition``, and either ``rivals`` with ``lead_points`` (in every cell,
     the model's success minus the best rival's is at least that) or ``mean_pct`` (the model's success averaged over
     the cells is at least that). A cell whose episodes are not all in is pending: a lead target is missed as soon as
-    one complete cell misses it, a mean target is checked once every cell is in.
+    the model's complete cell is short of the lead over one rival whose cell is complete (the best rival can only be
+    better), and met once every rival's cell is in; a mean target is checked once every cell is in.
     """
     import duckdb
 
@@ -270,18 +271,21 @@ def check_targets(db_file: str | Path, spec: dict) -> list[dict]:
             )
         else:
             rivals, need = [str(x) for x in target["rivals"]], float(target["lead_points"])
-            leads = []
+            leads, met, missed = [], 0, 0
             for t, r in cells:
-                mine, theirs = cell(model, t, r), [(cell(x, t, r), x) for x in rivals]
-                if mine is None or any(v is None for v, _ in theirs):
+                mine = cell(model, t, r)
+                theirs = [(v, x) for v, x in ((cell(x, t, r), x) for x in rivals) if v is not None]
+                if mine is None or not theirs:
                     continue
                 best, who = max(theirs)
                 leads.append((mine - best, f"{t}/{r}: {mine:.0f}% vs {who} {best:.0f}%"))
-            met = sum(lead >= need for lead, _ in leads)
+                # Behind one rival already is behind the best; ahead of all needs all of them in.
+                missed += mine - best < need
+                met += mine - best >= need and len(theirs) == len(rivals)
             worst = min(leads) if leads else None
             row.update(required=f"lead >= {need:g} points in every cell", cells=f"{met}/{len(cells)} met")
             row["value"] = "–" if worst is None else f"worst {worst[1]} ({worst[0]:+.0f})"
-            row["status"] = "missed" if met < len(leads) else "met" if met == len(cells) else "pending"
+            row["status"] = "missed" if missed else "met" if met == len(cells) else "pending"
         out.append(row)
     return out
 

@@ -205,6 +205,10 @@ def test_targets_are_met_missed_or_pending_from_the_complete_cells(tmp_path):
             {"name": "one cell in and missed", "model": "head", "rivals": ["c"], "condition": "camera+layout",
              "lead_points": 0},
             {"name": "nothing in", "model": "none", "rivals": ["a"], "condition": "camera+layout", "lead_points": 0},
+            {"name": "behind one, the other not in", "model": "ours", "rivals": ["a", "none"],
+             "condition": "camera+layout", "lead_points": 20},
+            {"name": "ahead of the one in", "model": "ours", "rivals": ["b", "none"], "condition": "camera+layout",
+             "lead_points": 0},
         ],
     }  # fmt: skip
     got = {row["target"]: row for row in check_targets(tmp_path / "results.duckdb", spec)}
@@ -216,6 +220,9 @@ def test_targets_are_met_missed_or_pending_from_the_complete_cells(tmp_path):
     assert got["mean, one cell short"]["status"] == "pending" and got["mean, one cell short"]["cells"] == "1/2 in"
     # lift: 60 vs 80 is complete and behind, so missed although stack's rival cell (9 episodes) is not in
     assert got["one cell in and missed"]["status"] == "missed"
+    # behind one complete rival is missed whatever the others do; ahead of the ones in is not met yet
+    assert got["behind one, the other not in"]["status"] == "missed"
+    assert got["ahead of the one in"]["status"] == "pending" and got["ahead of the one in"]["cells"] == "0/2 met"
     assert got["nothing in"]["status"] == "pending" and got["nothing in"]["value"] == "–"
     spec["targets"] = [{"name": "half a lead", "model": "ours", "rivals": ["a"], "condition": "official"}]
     with pytest.raises(ValueError, match="target 'half a lead': give either mean_pct, or rivals and lead_points"):
