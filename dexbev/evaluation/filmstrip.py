@@ -128,16 +128,18 @@ def write_gif(frames: list[Frame], path: str | Path, fps: int = 5) -> Path:
     return path
 
 
-def record(job, seed: int, env: BenchmarkEnv | None = None) -> tuple[EpisodeResult, list[Frame]]:
+def record(
+    job, seed: int, env: BenchmarkEnv | None = None, state: dict | None = None
+) -> tuple[EpisodeResult, list[Frame]]:
     """Run the episode ``seed`` of ``job`` (``runner.EvalJob``) as its evaluation does; returns its result and
-    its frames."""
+    its frames. ``state``: the job's checkpoint, read once for several episodes (default: read here)."""
     import torch
 
     from dexbev.evaluation.runner import job_controller
     from dexbev.policy.checkpoint import read_checkpoint
 
     torch.set_num_threads(1)
-    state = read_checkpoint(job.checkpoint)
+    state = state if state is not None else read_checkpoint(job.checkpoint)
     own = env is None
     env = env or BenchmarkEnv(job.task, job.robot, image_size=job.image_size)
     try:
@@ -172,6 +174,7 @@ def main(argv=None) -> int:
     from dexbev.data.stages import dataset_paths
     from dexbev.evaluation.runner import bev_frame_for, eval_jobs
     from dexbev.paths import project_path
+    from dexbev.policy.checkpoint import read_checkpoint
 
     exp = load_experiment_config(args.experiment)
     trained = Path(args.storage) / "training" / args.experiment / "checkpoint.pt"
@@ -191,9 +194,10 @@ def main(argv=None) -> int:
         parser.error(f"{args.experiment} is not evaluated on {args.task} with {args.robot}; its cells: {cells}")
     out = Path(args.out or Path(args.storage) / "filmstrips")
     out.mkdir(parents=True, exist_ok=True)
+    state = read_checkpoint(job.checkpoint)
     with BenchmarkEnv(job.task, job.robot, image_size=job.image_size) as env:
         for seed in args.seeds:
-            result, frames = record(replace(job, seeds=(seed,)), seed, env)
+            result, frames = record(replace(job, seeds=(seed,)), seed, env, state)
             name = f"{args.experiment}__{job.task}-{job.robot}-{args.condition.replace('+', '_')}-{seed}"
             title = f"{args.experiment}: {job.task}, {job.robot}, {args.condition}, seed {seed}: {outcome_text(result)}"
             print(filmstrip(frames, title, out / f"{name}.png", args.frames), "-", outcome_text(result))
