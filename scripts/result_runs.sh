@@ -16,8 +16,7 @@
 #  3. the tables, from DuckDB.
 #
 # Across machines (a session's machine may not survive): a finished training is published to checkpoints/<exp>/ (its
-# record; the checkpoint itself where it is under 5 MB, so not the LeRobot baselines', which retrain on a fresh
-# machine while one of their cells is still to evaluate) and
+# record and its checkpoint, the LeRobot baselines' float16 38-59 MB included; resume states stay out) and
 # each evaluated cell's episodes to checkpoints/<exp>/sim_evaluation/, both committed; on a fresh machine they are
 # restored into the storage first, so a rerun trains and evaluates only what no commit holds. A restored training
 # needs no data: evaluation runs from the checkpoint and the configs. A training cut off by a session's end goes on
@@ -123,12 +122,16 @@ with duckdb.connect(str(db), read_only=True) as con:
 EOF
 )
 for e in $EXPERIMENTS; do [[ ${PENDING[$e]} == - ]] && PENDING[$e]=""; done
-publish_training() {  # $1: a finished experiment; a checkpoint over git's 5 MB (the baselines': 38-59 MB) stays out
+# The largest checkpoint committed: the baselines' (float16: ACT 38 MB, Diffusion Policy 59 MB) fit, so a fresh
+# machine evaluates them without their data or a retraining; a submission may carry 512 MiB.
+CHECKPOINT_LIMIT=${CHECKPOINT_LIMIT:-64000000}
+publish_training() {  # $1: a finished experiment
   local out=$STORAGE/training/$1
   trained "$1" || return 0
   mkdir -p "$RECORD/$1" && rm -f "$RECORD/$1/resume.pt"
   cp "$out/result.json" "$out/losses.json" "$out/loss_curve.png" "$RECORD/$1/"
-  if (($(stat -c %s "$out/checkpoint.pt") <= 5000000)); then cp "$out/checkpoint.pt" "$RECORD/$1/"; fi
+  if (($(stat -c %s "$out/checkpoint.pt") <= CHECKPOINT_LIMIT)); then cp "$out/checkpoint.pt" "$RECORD/$1/"
+  else echo "== $1's checkpoint is over $CHECKPOINT_LIMIT bytes: not published" >&2; fi
   echo "scripts/result_runs.sh $STORAGE $1    # commit $(git rev-parse --short HEAD), $(date -u +%F)" >"$RECORD/$1/command.txt"
 }
 

@@ -96,7 +96,7 @@ def make_baseline(config):
 
 def baseline_state(config, policy, stats: dict) -> dict:
     """The ``lerobot`` entry of a checkpoint. Its weights are float16, half the size (still 38 and 59 MB for ACT and
-    Diffusion Policy, over git's 5 MB, so they are not committed); ``load_state_dict`` casts them back into the
+    Diffusion Policy, which the result queue commits); ``load_state_dict`` casts them back into the
     float32 policy, so a checkpoint evaluated anywhere is the one evaluated where it was trained."""
     import draccus
 
