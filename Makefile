@@ -5,7 +5,7 @@ export MUJOCO_GL ?= egl
 export WANDB_MODE ?= offline
 export HF_HUB_OFFLINE ?= 1
 
-.PHONY: setup demo tabletop lint test test-slow bench data lock clean
+.PHONY: setup demo ui tabletop lint test test-slow bench data lock clean
 
 setup:
 	@scripts/bootstrap.sh
@@ -13,6 +13,10 @@ setup:
 # The main job: the whole Dagster graph for conf/experiment/demo.yaml, then the results from DuckDB.
 demo: setup
 	$(PY) -m workflows.demo $(ARGS)
+
+# The UI and the daemon (workflows/dev.py): 127.0.0.1:3000, .dagster_home/; Ctrl-C or `kill <pid>` stops both.
+ui: setup
+	$(PY) -m workflows.dev $(ARGS)
 
 # The geometry demo: one MuJoCo table-top scene, 3 cameras, one BEV image (outputs/demo/).
 tabletop: setup

@@ -2,7 +2,7 @@
 wrapper that reads its config, calls the `dexbev` library, writes through the store and returns metadata.
 
 dataset_config -> raw_episodes -> aligned_episodes -> bev_cache -> training_run -> sim_evaluation;
-real_robot_results; results_db. `partitions` and `lib` hold what they share; `tabletop_demo` is the
+real_robot_results; results_db -> reports. `partitions` and `lib` hold what they share; `tabletop_demo` is the
 table-top geometry demo.
 """
 

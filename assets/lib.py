@@ -14,10 +14,16 @@ from assets.partitions import dataset_partitions
 DATA_STAGE = (
     dg.AutomationCondition.eager() | (dg.AutomationCondition.code_version_changed() & ~dg.AutomationCondition.missing())
 ).with_label("eager | (code_version_changed & ~missing)")
-#: Results views: refresh whenever anything upstream updates, even while other partitions are missing.
+#: Results views: refresh once per settled change: on any upstream update (even while other partitions are
+#: missing), but only when no upstream stage is requested or running, so a dataset's whole chain landing
+#: (data stages, training, six evaluations) refreshes them once, after its last stage, not after each.
 REFRESH = (
-    dg.AutomationCondition.eager().without(~dg.AutomationCondition.any_deps_missing()).with_label("eager_allow_missing")
-)
+    (dg.AutomationCondition.newly_missing() | dg.AutomationCondition.any_deps_updated()).since_last_handled()
+    & ~dg.AutomationCondition.any_deps_match(
+        dg.AutomationCondition.will_be_requested() | dg.AutomationCondition.in_progress()
+    )
+    & ~dg.AutomationCondition.in_progress()
+).with_label("once_upstream_settles")
 
 
 def data_stage(upstream, kinds: set[str], code_version: str = "1"):

@@ -8,7 +8,7 @@ from omegaconf import DictConfig
 from assets.lib import markdown_table
 from assets.partitions import condition_partitions
 from assets.resources import Hydra, Storage
-from assets.training_run import automation_for, training_key
+from assets.training_run import evaluation_automation, experiment_pool, training_key
 from dexbev.results import write_rows
 
 GROUP = "experiments"
@@ -28,7 +28,8 @@ def sim_evaluation_asset(exp: DictConfig) -> dg.AssetsDefinition:
         kinds={"mujoco"},
         partitions_def=condition_partitions,
         deps=[training_key(name)],
-        automation_condition=automation_for(exp),
+        automation_condition=evaluation_automation(exp),
+        pool=experiment_pool(name),
         description=f"Closed-loop success of experiment '{name}' in the simulated benchmark, per condition.",
     )
     def sim_evaluation(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:

@@ -18,6 +18,12 @@ def training_key(experiment: str) -> dg.AssetKey:
     return dg.AssetKey(["training_run", experiment])
 
 
+def experiment_pool(experiment: str) -> str:
+    """The concurrency pool of an experiment's training and evaluation assets: one step at a time across runs
+    (deploy/dagster.yaml's `concurrency.pools.default_limit`)."""
+    return f"experiment/{experiment}"
+
+
 def automation_for(exp: DictConfig):
     """`automation: eager` (retrain when a listed cache is rebuilt) or `on_demand` (only when asked).
 
@@ -26,6 +32,12 @@ def automation_for(exp: DictConfig):
     stage's hash retrains nothing. (Dagster's own `data_version_changed` is not used: in Dagster 1.13 it
     ignores data versions, "temporarily disabled" in `CachingInstanceQueryer`.)"""
     return DATA_STAGE if exp.get("automation", "eager") == "eager" else None
+
+
+def evaluation_automation(exp: DictConfig):
+    """An eager experiment's evaluations follow `automation_for`; an on-demand one's run when a new checkpoint
+    lands (its training materialised by hand), and not on code changes: hours of CPU are never spent unasked."""
+    return automation_for(exp) or dg.AutomationCondition.eager().with_label("eager (on a new checkpoint)")
 
 
 def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
@@ -37,6 +49,7 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
         code_version="2",
         kinds={"pytorch", "wandb"},
         automation_condition=automation_for(exp),
+        pool=experiment_pool(name),
         deps=[dg.AssetDep(bev_cache, partition_mapping=dg.SpecificPartitionsPartitionMapping(list(exp.datasets)))],
         description=f"Train the policy of experiment '{name}' on the BEV caches of {list(exp.datasets)}.",
     )
@@ -44,11 +57,14 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
         context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage, wandb: Wandb
     ) -> dg.MaterializeResult:
         from dexbev.train import train_distributed, train_experiment
+        from dexbev.train.experiment import restore_run
 
         cfg = hydra.experiment(name)
         caches = [storage.dataset(hydra.dataset(d)).cache for d in cfg.datasets]
         wandb_dir = None
-        if int(cfg.train.get("nproc_per_node", 1)) > 1:  # data-parallel: torchrun, rank 0 writes the outputs
+        if cfg.get("restore_from"):  # a committed run, copied: no data, no training
+            result = restore_run(cfg, storage.training(name))
+        elif int(cfg.train.get("nproc_per_node", 1)) > 1:  # data-parallel: torchrun, rank 0 writes the outputs
             result = train_distributed(
                 name,
                 hydra.experiment_overrides,
@@ -93,6 +109,9 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
                 "loss_curve": png_markdown(storage.training(name) / "loss_curve.png", "loss curve"),
                 "reused": bool(result.get("reused", False)),
                 "stopped_early": bool(result.get("stopped_early", False)),
+                **(
+                    {"restored_from": result["restored_from"], "sha256": result["sha256"]} if "sha256" in result else {}
+                ),
                 **({"wandb": dg.MetadataValue.path(wandb_dir)} if wandb_dir else {}),
             }
         )

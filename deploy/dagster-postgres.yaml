@@ -11,15 +11,20 @@ storage:
       db_name: {env: DAGSTER_PG_DB}
       # SQLAlchemy 2.1 maps plain `postgresql://` to psycopg 3; dagster-postgres installs psycopg2.
       scheme: postgresql+psycopg2
-run_coordinator:
-  module: dagster.core.run_coordinator
-  class: QueuedRunCoordinator
-  config:
-    max_concurrent_runs: 4          # each run uses the multiprocess executor (2 steps at a time)
+concurrency:
+  runs:
+    # Size to the workers' cores: each run's multiprocess executor runs 2 steps, an evaluation 2 workers.
+    max_concurrent_runs: 4
     tag_concurrency_limits:
-      - key: dexbev/kind
-        value: training
-        limit: 1                     # one training run at a time per deployment
+      # One run per experiment at a time, for runs that carry the tag (the nightly schedule's re-evaluations).
+      - key: dexbev/experiment
+        value: {applyLimitPerUniqueValue: true}
+        limit: 1
+  pools:
+    # Automation and the UI put several experiments' assets in one run, so a run tag cannot name one experiment.
+    # Each experiment's training and evaluation assets share a pool (`experiment/<name>`, assets/training_run.py):
+    # one step of an experiment at a time across all runs (pool slots need this storage: Postgres has them).
+    default_limit: 1
 run_monitoring:                      # see deploy/dagster.yaml; set max_resume_run_attempts where the launcher can resume
   enabled: true
   start_timeout_seconds: 180

@@ -1,5 +1,6 @@
 # The project's local instance: copy to $DAGSTER_HOME/dagster.yaml (`make demo` does it for .dagster_home/).
-# SQLite storage (the default), no telemetry from an offline machine, and run monitoring on.
+# SQLite storage (the default), no telemetry from an offline machine, a run queue sized for 2 cores, and run
+# monitoring on.
 #
 # Run monitoring fails runs that never start and runs over max_runtime_seconds. A run whose worker is
 # killed outright (SIGKILL, the OOM killer) is only detected by launchers that can check a worker's
@@ -7,6 +8,21 @@
 # run failed once its processes are gone (workflows/sensors.py).
 telemetry:
   enabled: false
+concurrency:
+  runs:
+    # 2 cores: two runs at a time (each run's multiprocess executor runs 2 steps; an evaluation runs 2 workers).
+    # Automation used to start every evaluation partition at once. Runs past the limit wait in the queue.
+    max_concurrent_runs: 2
+    tag_concurrency_limits:
+      # One run per experiment at a time, for runs that carry the tag (the nightly schedule's re-evaluations).
+      - key: dexbev/experiment
+        value: {applyLimitPerUniqueValue: true}
+        limit: 1
+  pools:
+    # Automation and the UI put several experiments' assets in one run, so a run tag cannot name one experiment.
+    # Each experiment's training and evaluation assets share a pool (`experiment/<name>`, assets/training_run.py):
+    # one step of an experiment at a time across all runs.
+    default_limit: 1
 run_monitoring:
   enabled: true
   start_timeout_seconds: 180       # a run still STARTING after this is failed

@@ -16,6 +16,7 @@ from assets import (
     dataset_config,
     raw_episodes,
     real_robot_results,
+    reports,
     results_db,
     tabletop_demo,
 )
@@ -43,7 +44,7 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
     ]
     upstream += [k for exp in experiments for k in (training_key(exp.name), evaluation_key(exp.name))]
     nightly = [e.name for e in experiments if e.get("automation", "eager") != "on_demand"]  # on_demand: only when asked
-    schedules = [nightly_evaluation(nightly)] if nightly else []
+    schedules = [nightly_evaluation(nightly, resources["storage"])] if nightly else []
     # DEXBEV_SENSORS=stopped starts `dagster dev` with automation paused (turn it on in the UI).
     status = (
         dg.DefaultSensorStatus.STOPPED
@@ -53,7 +54,7 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
     return dg.Definitions(
         assets=[
             *dg.load_assets_from_modules(
-                [tabletop_demo, dataset_config, raw_episodes, aligned_episodes, bev_cache, real_robot_results]
+                [tabletop_demo, dataset_config, raw_episodes, aligned_episodes, bev_cache, real_robot_results, reports]
             ),
             *per_experiment,
             results_db.results_db_asset(upstream),

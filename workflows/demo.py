@@ -6,8 +6,10 @@ With embedded defaults (a project-local `DAGSTER_HOME` with SQLite, `results.duc
 storage root, offline wandb) it registers the datasets of `conf/experiment/demo.yaml` as
 partitions, materialises dataset_config -> raw_episodes -> aligned_episodes -> bev_cache (with
 their checks) for each, trains the demo policy, evaluates it under every benchmark condition,
-builds real_robot_results and results_db, prints the results from DuckDB and ends with the
-commands to open the UI and query the file.
+restores and evaluates the committed vision checkpoint (`demo_dexbev`: official and camera+layout), builds
+real_robot_results (with the paper's published Tab. 3 as the example trial log), results_db and reports,
+prints the results from DuckDB, every failed asset check and the report files, and ends with the commands to
+open the UI and query the file.
 """
 
 from __future__ import annotations
@@ -35,10 +37,17 @@ def _environment(storage: Path) -> None:
     os.environ["DEXBEV_STORAGE"] = str(storage)
 
 
+#: The committed vision checkpoint the demo evaluates (conf/experiment/demo_dexbev.yaml), and its conditions.
+VISION = "demo_dexbev"
+VISION_CONDITIONS = ("official", "camera+layout")
+EXAMPLE_TRIALS = ROOT / "docs" / "examples" / "trials" / "published_dexbev_paper_tab3.jsonl"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--storage", type=Path, default=ROOT / "outputs" / "store")
     parser.add_argument("--experiment", default="demo")
+    parser.add_argument("--no-vision", action="store_true", help=f"skip the committed vision policy ({VISION})")
     args = parser.parse_args(argv)
     _environment(args.storage.resolve())
 
@@ -47,21 +56,21 @@ def main(argv=None) -> int:
     from assets.partitions import condition_partitions, dataset_partitions
     from assets.sim_evaluation import evaluation_key
     from assets.training_run import training_key
-    from dexbev.results import format_table, query
     from workflows.definitions import build_definitions
 
     defs = build_definitions()
-    hydra = defs.resources["hydra"]
-    exp = hydra.experiment(args.experiment)
+    exp = defs.resources["hydra"].experiment(args.experiment)
     instance = dg.DagsterInstance.get()
     job = defs.resolve_implicit_global_asset_job_def()
     start = time.perf_counter()
+    failed_checks: list[str] = []
 
     def run(keys, partition=None):
         selection = [dg.AssetKey.from_user_string(k) if isinstance(k, str) else k for k in keys]
         result = job.execute_in_process(
             instance=instance, partition_key=partition, asset_selection=selection, raise_on_error=True, run_config=QUIET
         )
+        failed_checks.extend(_failed_checks(result, partition))
         step = f"{', '.join(k.to_user_string() for k in selection)}" + (f" [{partition}]" if partition else "")
         print(f"[{time.perf_counter() - start:6.0f} s] materialised {step}", flush=True)
         return result
@@ -74,37 +83,78 @@ def main(argv=None) -> int:
     run([training_key(exp.name)])
     for condition in condition_partitions.get_partition_keys():
         run([evaluation_key(exp.name)], condition)
-    run(["real_robot_results", "results_db"])
+    if not args.no_vision:  # the committed vision checkpoint: restored (no training), then evaluated
+        run([training_key(VISION)])
+        for condition in VISION_CONDITIONS:
+            run([evaluation_key(VISION)], condition)
+    trials = Path(defs.resources["storage"].trials)
+    trials.mkdir(parents=True, exist_ok=True)
+    if not (trials / EXAMPLE_TRIALS.name).exists():  # the paper's published Tab. 3, so Tab. 3 has rows
+        shutil.copyfile(EXAMPLE_TRIALS, trials / EXAMPLE_TRIALS.name)
+    report = run(["real_robot_results", "results_db", "reports"])
+    _print_results(defs, exp, report, failed_checks, time.perf_counter() - start, args.storage.resolve())
+    return 0
+
+
+def _failed_checks(result, partition) -> list[str]:
+    out = []
+    for event in result.all_events:
+        if event.event_type_value != "ASSET_CHECK_EVALUATION":
+            continue
+        check = event.asset_check_evaluation_data
+        if not check.passed:
+            where = check.asset_key.to_user_string() + (f"[{partition}]" if partition else "")
+            detail = {k: v.value for k, v in check.metadata.items() if isinstance(v.value, (int, float, str))}
+            out.append(f"{where} {check.check_name} ({check.severity.value}): {detail}")
+    return out
+
+
+def _print_results(defs, exp, report, failed_checks, seconds, storage) -> None:
+    from dexbev.results import format_table, query
 
     db = defs.resources["results"].path
-    print(f"\nResults ({db}), after {time.perf_counter() - start:.0f} s:\n")
+    print(f"\nResults ({db}), after {seconds:.0f} s:\n")
     cols, rows = query(db, "SELECT dataset, robot, episodes, samples FROM datasets ORDER BY dataset")
     print(format_table(cols, rows) + "\n")
     cols, rows = query(
         db,
         "SELECT experiment, steps, round(first_loss, 3) AS first_loss, round(final_loss, 3) AS final_loss, "
-        "round(seconds) AS seconds FROM training",
+        "round(seconds) AS seconds FROM training ORDER BY experiment",
     )
     print(format_table(cols, rows) + "\n")
     cols, rows = query(
         db,
-        "SELECT experiment, robot, condition, count(*) AS episodes, avg(success::INT) AS success_rate "
-        "FROM sim_evaluation GROUP BY ALL ORDER BY robot, condition",
+        "SELECT experiment, robot, condition, successes || '/' || episodes AS success, success_pct, "
+        "'[' || wilson_lo_pct || ', ' || wilson_hi_pct || ']' AS wilson_95 FROM sim_success "
+        "ORDER BY experiment, robot, condition",
     )
     print(format_table(cols, rows))
+    print(
+        f"\n`{exp.name}` is the privileged-state policy: it reads the object's pose, not a camera, so its `camera` "
+        "rows equal `official` by construction (a moved camera changes nothing it sees);\n`layout` and `mount` are "
+        f"what it is tested on. `{VISION}` is the committed vision policy (checkpoints/result_dexbev/, Dex-BEV: the "
+        "BEV of the third-person camera and the wrist camera's tokens), on 10 of\nthe 50 seeds of "
+        "docs/results.md; its camera+layout rows are the point of the method."
+    )
+    print("\nFailed checks:" if failed_checks else "\nEvery asset check passed.")
+    for line in failed_checks:
+        print(f"  - {line}")
+    files = report.asset_materializations_for_node("reports")[0].metadata["files"].value
+    print("\nReports (Tab. 1/2/3 and plots; the `reports` asset shows them in the UI):")
+    for path in files.values():
+        print(f"  {path}")
     home = os.environ["DAGSTER_HOME"]
-    env = f"DAGSTER_HOME={home} DEXBEV_STORAGE={args.storage.resolve()}"
+    env = f"DAGSTER_HOME={home} DEXBEV_STORAGE={storage}"
     dagster, python = ROOT / ".venv/bin/dagster", ROOT / ".venv/bin/python"
-    query_cmd = f"import duckdb; print(duckdb.connect('{db}', read_only=True).sql('FROM sim_evaluation'))"
+    query_cmd = f"import duckdb; print(duckdb.connect('{db}', read_only=True).sql('FROM sim_success'))"
     print(f"""
-Open the UI (the whole graph, with these materialisations):
-  {env} {dagster} dev -h 127.0.0.1 -p 3000
+Open the UI (the whole graph, with these materialisations; Ctrl-C stops the UI and its daemon):
+  {env} DEXBEV_SENSORS=stopped {dagster} dev -h 127.0.0.1 -p 3000
 Materialise one dataset's cache from the command line:
   {env} {dagster} asset materialize -m workflows.definitions --select bev_cache --partition {exp.datasets[0]}
 Query the results:
   {python} -c "{query_cmd}"
 """)
-    return 0
 
 
 if __name__ == "__main__":

@@ -15,14 +15,18 @@ from assets.real_robot_results import real_robot_results
 
 def dataset_hashes(hydra) -> dict[str, str]:
     """Version of every dataset in the config directory: the chained hash of its stages (the config sections
-    each stage reads, and its source files' fingerprint); a bad config is reported, not fatal."""
+    each stage reads, and its source files' fingerprint); a bad config is reported, not fatal. A dataset with
+    `automation: on_demand` is marked so (``on_demand:<hash>``): the sensor tracks it only once someone adds its
+    partition."""
     from dexbev.config import dataset_names
     from dexbev.data.stages import dataset_version
 
     out = {}
     for name in dataset_names(hydra.conf):
         try:
-            out[name] = dataset_version(hydra.dataset(name))
+            cfg = hydra.dataset(name)
+            on_demand = cfg.get("automation", "eager") == "on_demand"
+            out[name] = ("on_demand:" if on_demand else "") + dataset_version(cfg)
         except Exception as err:  # one broken file must not stop the others from syncing
             out[name] = f"error: {err}"
     return out
@@ -37,16 +41,19 @@ def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.Se
         description="Adds and removes `dataset` partitions as files appear in conf/dataset/, and re-materialises "
         "`dataset_config` for datasets whose stage hashes changed: the config a stage reads (robot, "
         "calibration, BEV...) or the source files (episodes appended, logs replaced, calibration "
-        "files edited). An edit that changes no stage's hash triggers nothing.",
+        "files edited). An edit that changes no stage's hash triggers nothing. Datasets marked "
+        "`automation: on_demand` (the 100-demo ones: hours of CPU) get no partition from the sensor; once you "
+        "add one (the UI's materialize dialog, or `python -m workflows.track <dataset>`), it is tracked too.",
     )
     def dataset_configs(context: dg.SensorEvaluationContext) -> dg.SensorResult:
         before = json.loads(context.cursor) if context.cursor else {}
         now = dataset_hashes(hydra)
-        valid = {n: h for n, h in now.items() if not h.startswith("error:")}
         existing = set(context.instance.get_dynamic_partitions(dataset_partitions.name))
-        added = sorted(set(valid) - existing)
+        valid = {n: h for n, h in now.items() if not h.startswith("error:")}
+        tracked = {n for n, h in valid.items() if not h.startswith("on_demand:") or n in existing}
+        added = sorted(tracked - existing)
         removed = sorted(existing - set(now))
-        changed = sorted(n for n, h in valid.items() if n in existing and n in before and before[n] != h)
+        changed = sorted(n for n in tracked & existing if n in before and _version(before[n]) != _version(valid[n]))
         requests = []
         if added:
             requests.append(dataset_partitions.build_add_request(added))
@@ -57,7 +64,9 @@ def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.Se
                 context.log.warning(f"conf/dataset/{name}.yaml: {h}")
         return dg.SensorResult(
             run_requests=[
-                dg.RunRequest(run_key=f"{n}:{valid[n]}", partition_key=n, asset_selection=[dataset_config.key])
+                dg.RunRequest(
+                    run_key=f"{n}:{_version(valid[n])}", partition_key=n, asset_selection=[dataset_config.key]
+                )
                 for n in changed
             ],
             dynamic_partitions_requests=requests,
@@ -67,17 +76,24 @@ def dataset_config_sensor(hydra, status=dg.DefaultSensorStatus.RUNNING) -> dg.Se
     return dataset_configs
 
 
+def _version(marked: str) -> str:
+    return marked.removeprefix("on_demand:")
+
+
 def trial_log_sensor(storage, status=dg.DefaultSensorStatus.RUNNING) -> dg.SensorDefinition:
     @dg.sensor(
         name="real_robot_trials",
         minimum_interval_seconds=60,
         default_status=status,
         asset_selection=[real_robot_results],
-        description="Re-reads the real-robot trial folder when a log file is added, changed or removed.",
+        description="Re-reads the real-robot trial folder (*.jsonl, *.csv) when a log is added, edited or removed; "
+        "only `real_robot_results` runs, and `results_db` refreshes after it.",
     )
     def real_robot_trials(context: dg.SensorEvaluationContext):
+        from dexbev.results.trials import log_files
+
         folder = Path(storage.trials)
-        state = {p.name: p.stat().st_mtime_ns for p in sorted(folder.glob("*.jsonl"))} if folder.exists() else {}
+        state = {p.name: [p.stat().st_mtime_ns, p.stat().st_size] for p in log_files(folder)}
         if context.cursor and json.loads(context.cursor) == state:
             return dg.SkipReason(f"no change in {folder}")
         key = json.dumps(state, sort_keys=True)

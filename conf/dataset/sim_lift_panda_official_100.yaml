@@ -8,6 +8,7 @@ defaults:
   - _self_
 
 name: sim_lift_panda_official_100
+automation: on_demand      # 100 demos, an hour or more of CPU: built when asked (a partition added in the UI or the queue)
 source:
   condition: official
 bev:

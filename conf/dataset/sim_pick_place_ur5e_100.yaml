@@ -12,6 +12,7 @@ defaults:
   - _self_
 
 name: sim_pick_place_ur5e_100
+automation: on_demand      # 100 demos, an hour or more of CPU: built when asked (a partition added in the UI or the queue)
 source:
   type: sim
   task: pick_place

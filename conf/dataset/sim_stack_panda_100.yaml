@@ -11,6 +11,7 @@ defaults:
   - _self_
 
 name: sim_stack_panda_100
+automation: on_demand      # 100 demos, an hour or more of CPU: built when asked (a partition added in the UI or the queue)
 source:
   type: sim
   task: stack

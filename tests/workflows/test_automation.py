@@ -68,9 +68,11 @@ def _report(instance, key: str | dg.AssetKey, partition=None, version: str | Non
 _report.count = 0
 
 
-def _materialise_all(instance, defs, datasets):
+def _materialise_all(instance, defs, datasets, skip=lambda key: False):
     graph = defs.get_repository_def().asset_graph
     for key in graph.get_all_asset_keys():
+        if skip(key):
+            continue
         node = graph.get(key)
         if node.partitions_def is None:
             parts = [None]
@@ -98,7 +100,7 @@ def _sync_partitions(instance, defs, cursor=None):
 def _until_quiet(defs, instance, cursor, max_ticks=8) -> tuple[dict[str, set], int]:
     """Tick the automation, "running" what each tick requests (reported materialisations), until a tick
     requests nothing; returns everything requested, and asserts no partition was requested twice
-    (except the results views, which refresh after each upstream stage lands)."""
+    (the results views too: they refresh once, after the last upstream stage lands)."""
     union: dict[str, set] = {}
     for tick in range(max_ticks):
         result = dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=cursor)
@@ -107,25 +109,30 @@ def _until_quiet(defs, instance, cursor, max_ticks=8) -> tuple[dict[str, set], i
         if not requested:
             return union, tick
         for key, parts in requested.items():
-            assert key == "results_db" or not (union.get(key, set()) & parts), f"{key} {parts} requested twice"
+            assert not (union.get(key, set()) & parts), f"{key} {parts} requested twice"
             union.setdefault(key, set()).update(parts)
             for p in parts:
                 _report(instance, key, p)
     raise AssertionError(f"automation still requesting after {max_ticks} ticks: {requested}")
 
 
-@pytest.fixture
-def settled(conf, tmp_path):
-    """Two datasets, everything materialised, and a baseline tick that requests nothing."""
-    defs = _defs(conf, tmp_path)
-    instance = dg.DagsterInstance.ephemeral()
+def _settle(defs, instance) -> tuple[str, str]:
+    """The two demo datasets registered, everything materialised, and a baseline tick that requests nothing;
+    returns the automation's and the dataset sensor's cursors."""
     sync = _sync_partitions(instance, defs)
     assert set(instance.get_dynamic_partitions("dataset")) == {"sim_lift_panda", "sim_lift_ur5e"}
     _materialise_all(instance, defs, ["sim_lift_panda", "sim_lift_ur5e"])
     first = dg.evaluate_automation_conditions(defs=defs, instance=instance)
     quiet = dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=first.cursor)
     assert _requested(quiet, defs) == {}
-    return defs, instance, quiet.cursor, sync.cursor
+    return quiet.cursor, sync.cursor
+
+
+@pytest.fixture
+def settled(conf, tmp_path):
+    defs = _defs(conf, tmp_path)
+    instance = dg.DagsterInstance.ephemeral()
+    return defs, instance, *_settle(defs, instance)
 
 
 def test_nothing_is_requested_when_nothing_changed(settled):
@@ -157,6 +164,7 @@ def test_adding_a_dataset_requests_its_chain_and_the_experiments_that_list_it(se
         "training_run/with_kinova": {None},
         "sim_evaluation/with_kinova": conditions,
         "results_db": {None},
+        "reports": {None},
     }
 
 
@@ -187,6 +195,7 @@ def _assert_exactly_the_chain_reruns(defs, instance, cursor, sensor_cursor, data
         f"training_run/{experiment}": {None},
         f"sim_evaluation/{experiment}": conditions,
         "results_db": {None},
+        "reports": {None},
     }
     return sync.cursor
 
@@ -271,3 +280,68 @@ def test_the_raw_hash_follows_the_source_files(tmp_path):
     assert raw_hash(cfg) == before
     _lerobot_episode(LeRobotDataset("lab/pick", root=root), 2)
     assert raw_hash(cfg) != before
+
+
+def test_a_new_trial_log_refreshes_only_the_results_views(settled):
+    """The trial sensor's run lands `real_robot_results`; automation then refreshes `results_db` and `reports`
+    once each, and retrains or re-evaluates nothing."""
+    defs, instance, cursor, _ = settled
+    _report(instance, "real_robot_results")
+    requested, _ = _until_quiet(defs, instance, cursor)
+    assert requested == {"results_db": {None}, "reports": {None}}
+
+
+def test_on_demand_datasets_are_tracked_only_once_opted_in(conf, tmp_path, monkeypatch):
+    """A fresh instance gets no partition for an `automation: on_demand` dataset, so nothing builds it; once
+    `python -m workflows.track` adds one, automation builds its chain and the sensor re-runs it on an edit."""
+    from workflows.track import main as track
+
+    text = (conf / "dataset" / "sim_lift_panda.yaml").read_text()
+    (conf / "dataset" / "sim_lift_heavy.yaml").write_text(
+        text.replace("name: sim_lift_panda", "name: sim_lift_heavy\nautomation: on_demand")
+    )
+    monkeypatch.setenv("DEXBEV_CONF_DIR", str(conf))
+    monkeypatch.setenv("DAGSTER_HOME", str(tmp_path / "home"))
+    (tmp_path / "home").mkdir()
+    defs = _defs(conf, tmp_path)
+    instance = dg.DagsterInstance.get()
+    quiet_cursor, sensor_cursor = _settle(defs, instance)  # the on-demand dataset has no partition
+
+    with pytest.raises(SystemExit):
+        track(["sim_lift_nowhere"])
+    assert track(["sim_lift_heavy"]) == 0
+    assert "sim_lift_heavy" in instance.get_dynamic_partitions("dataset")
+    again = _sync_partitions(instance, defs, sensor_cursor)
+    assert not again.run_requests  # opted in, unchanged: automation builds it (its partition is missing)
+    requested, _ = _until_quiet(defs, instance, quiet_cursor)
+    assert {k: v for k, v in requested.items() if k in ("dataset_config", "bev_cache")} == {
+        "dataset_config": {"sim_lift_heavy"},
+        "bev_cache": {"sim_lift_heavy"},
+    }
+    heavy = conf / "dataset" / "sim_lift_heavy.yaml"
+    heavy.write_text(heavy.read_text().replace("robot@robot: panda", "robot@robot: ur5e"))
+    edited = _sync_partitions(instance, defs, again.cursor)
+    assert [(r.partition_key, [k.to_user_string() for k in r.asset_selection]) for r in edited.run_requests] == [
+        ("sim_lift_heavy", ["dataset_config"])
+    ]
+    assert track(["sim_lift_heavy", "--stop"]) == 0
+    assert "sim_lift_heavy" not in instance.get_dynamic_partitions("dataset")
+
+
+def test_a_new_checkpoint_of_an_on_demand_experiment_triggers_its_evaluations(conf, tmp_path):
+    """An on-demand experiment is never trained unasked; once someone materialises its training, automation
+    evaluates the new checkpoint under every condition, and refreshes the results once."""
+    text = (conf / "experiment" / "demo.yaml").read_text().replace("automation: eager", "automation: on_demand")
+    (conf / "experiment" / "asked.yaml").write_text(text.replace("name: demo", "name: asked"))
+    defs = _defs(conf, tmp_path)
+    instance = dg.DagsterInstance.ephemeral()
+    _sync_partitions(instance, defs)
+    # everything but the on-demand experiment's assets
+    _materialise_all(instance, defs, ["sim_lift_panda", "sim_lift_ur5e"], skip=lambda key: key.path[-1] == "asked")
+    first = dg.evaluate_automation_conditions(defs=defs, instance=instance)
+    assert "training_run/asked" not in _requested(first, defs)
+    requested, _ = _until_quiet(defs, instance, first.cursor)
+    assert "training_run/asked" not in requested and "sim_evaluation/asked" not in requested
+    _report(instance, "training_run/asked")  # trained by hand: a new checkpoint
+    requested, _ = _until_quiet(defs, instance, first.cursor)
+    assert requested == {"sim_evaluation/asked": set(CONDITIONS), "results_db": {None}, "reports": {None}}

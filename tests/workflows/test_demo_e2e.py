@@ -23,8 +23,14 @@ def test_demo_materialises_the_graph_and_prints_results(tmp_path):
         timeout=1200,
     )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    assert "| experiment | robot | condition | episodes | success_rate |" in out.stdout
+    assert "| experiment | robot | condition | success | success_pct | wilson_95 |" in out.stdout
     assert "dagster dev -h 127.0.0.1" in out.stdout and "asset materialize -m workflows.definitions" in out.stdout
+    assert "Failed checks:" in out.stdout or "Every asset check passed." in out.stdout
+    reports = tmp_path / "store" / "reports"
+    for name in ("tab1_official.md", "tab2_mutated.md", "tab3_real_robot.md", "training_loss.png"):
+        assert str(reports / name) in out.stdout and (reports / name).is_file()
     with duckdb.connect(str(tmp_path / "store" / "results" / "results.duckdb"), read_only=True) as con:
-        assert con.sql("SELECT count(*) FROM sim_evaluation").fetchall()[0][0] == 8  # 2 robots x 4 conditions x 1
+        per_experiment = dict(con.sql("SELECT experiment, count(*) FROM sim_evaluation GROUP BY 1").fetchall())
+        assert per_experiment == {"demo": 2 * 6, "demo_dexbev": 2 * 2}  # robots x conditions x 1 episode
         assert con.sql("SELECT count(DISTINCT robot) FROM datasets").fetchall()[0][0] == 2
+        assert con.sql("SELECT sum(trials) FROM real_robot WHERE source = 'published'").fetchall()[0][0] == 450

@@ -31,6 +31,7 @@ RESULT_EXPERIMENTS = (
     "result_lerobot_act_long",
     "result_lerobot_diffusion_long",
     "probe_lerobot_act_lr",
+    "demo_dexbev",
     *(
         f"suite_{m}"
         for m in (
@@ -67,6 +68,7 @@ EXPECTED_DEPS = {
         *(f"{stage}/{e}" for e in RESULT_EXPERIMENTS for stage in ("training_run", "sim_evaluation")),
     },
     "tabletop_demo_bev": set(),
+    "reports": {"results_db"},
 }
 
 
@@ -84,7 +86,7 @@ def test_asset_keys_deps_and_automation(tmp_path):
     for key in ("raw_episodes", "aligned_episodes", "bev_cache", "training_run/demo"):
         condition = graph.get(dg.AssetKey.from_user_string(key)).automation_condition
         assert condition.get_label() == "eager | (code_version_changed & ~missing)"
-    assert graph.get(dg.AssetKey("results_db")).automation_condition.get_label() == "eager_allow_missing"
+    assert graph.get(dg.AssetKey("results_db")).automation_condition.get_label() == "once_upstream_settles"
     # training_run/demo reads exactly the caches the experiment lists
     mapping = graph.get_partition_mapping(dg.AssetKey(["training_run", "demo"]), dg.AssetKey("bev_cache"))
     assert set(mapping.partition_keys) == {"sim_lift_panda", "sim_lift_ur5e"}
@@ -102,36 +104,88 @@ def test_select_syntax_names_the_chain(tmp_path):
         "training_run/demo",
         "sim_evaluation/demo",
         "results_db",
+        "reports",
         "training_run/ladder_state",
         "sim_evaluation/ladder_state",
         *(f"{s}/{e}" for e in RESULT_EXPERIMENTS for s in ("training_run", "sim_evaluation")),
     }
 
 
-def test_nightly_schedule_yields_one_request_per_partition(tmp_path):
+def test_nightly_schedule_reevaluates_each_trained_experiment(tmp_path):
+    """One run request per condition of each eager experiment with a checkpoint, tagged with its experiment (the
+    run queue's per-experiment limit); an experiment with no checkpoint yet is skipped."""
     defs = _defs(tmp_path)
     schedule = defs.get_schedule_def("nightly_evaluation")
-    with dg.instance_for_test() as instance:
-        when = datetime.datetime(2026, 12, 15, 3, 0, tzinfo=datetime.UTC)
-        requests = list(schedule(dg.build_schedule_context(instance=instance, scheduled_execution_time=when)))
+    when = datetime.datetime(2026, 12, 15, 3, 0, tzinfo=datetime.UTC)
+    instance = dg.DagsterInstance.ephemeral()
+    assert isinstance(schedule(dg.build_schedule_context(instance, scheduled_execution_time=when)), dg.SkipReason)
+    (tmp_path / "training" / "demo").mkdir(parents=True)
+    (tmp_path / "training" / "demo" / "checkpoint.pt").write_bytes(b"")
+    requests = list(schedule(dg.build_schedule_context(instance, scheduled_execution_time=when)))
     expected = ["official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount"]
     assert sorted(r.partition_key for r in requests) == sorted(expected)
     assert all([k.to_user_string() for k in r.asset_selection] == ["sim_evaluation/demo"] for r in requests)
+    assert all(r.tags["dexbev/experiment"] == "demo" for r in requests)
     assert len({r.run_key for r in requests}) == len(expected)
 
 
-def test_trial_log_sensor_fires_on_new_logs_only(tmp_path):
+def test_trial_log_sensor_fires_on_new_and_edited_logs_only(tmp_path):
     defs = _defs(tmp_path)
     sensor = defs.get_sensor_def("real_robot_trials")
+    row = {"task": "lift", "platform": "lab", "method": "dexbev", "checkpoint": "c", "trial": 1, "success": True}
     with dg.instance_for_test() as instance:
         (tmp_path / "trials").mkdir()
-        (tmp_path / "trials" / "day1.jsonl").write_text(
-            json.dumps({"experiment": "demo", "trial": 1, "success": True}) + "\n"
-        )
-        first = sensor(dg.build_sensor_context(instance=instance, definitions=defs))
-        assert len(first.run_requests) == 1
-        again = sensor(dg.build_sensor_context(instance=instance, cursor=first.cursor, definitions=defs))
-        assert isinstance(again, dg.SkipReason)
+        log = tmp_path / "trials" / "day1.jsonl"
+        log.write_text(json.dumps(row) + "\n")
+
+        def tick(cursor):
+            return sensor(dg.build_sensor_context(instance=instance, cursor=cursor, definitions=defs))
+
+        first = tick(None)
+        assert [r.asset_selection for r in first.run_requests] == [[dg.AssetKey("real_robot_results")]]
+        assert isinstance(tick(first.cursor), dg.SkipReason)
+        log.write_text(json.dumps(row) + "\n" + json.dumps({**row, "trial": 2}) + "\n")  # edited
+        edited = tick(first.cursor)
+        assert len(edited.run_requests) == 1 and edited.run_requests[0].run_key != first.run_requests[0].run_key
+        (tmp_path / "trials" / "day2.csv").write_text("task,platform,method,checkpoint,trial,success\n")
+        assert len(tick(edited.cursor).run_requests) == 1
+
+
+def test_example_trial_log_runs_through_the_graph(tmp_path):
+    """The published Tab. 3 example through `real_robot_results` and `results_db` in an ephemeral instance: the
+    summary view holds the paper's counts, labelled published; a bad row in a second log is a failed (warn)
+    check naming its line, and that log's good rows are kept."""
+    import shutil
+
+    from tests.results.test_trials import EXAMPLE, OURS
+
+    defs = _defs(tmp_path)
+    (tmp_path / "trials").mkdir()
+    shutil.copy(EXAMPLE, tmp_path / "trials")
+    (tmp_path / "trials" / "lab.jsonl").write_text(
+        json.dumps({**OURS, "trial": 1, "success": True}) + "\n" + json.dumps({**OURS, "trial": "two"}) + "\n"
+    )
+    job = defs.resolve_implicit_global_asset_job_def()
+    keys = [dg.AssetKey("real_robot_results"), dg.AssetKey("results_db"), dg.AssetKey("reports")]
+    result = job.execute_in_process(instance=dg.DagsterInstance.ephemeral(), asset_selection=keys)
+    assert result.success
+    report = result.asset_materializations_for_node("reports")[0].metadata
+    assert "28/30 (93.3%)" in report["tab3"].value and "published" in report["tab3"].value
+    assert report["training_loss"].value.startswith("![training loss](data:image/png;base64,")
+    assert (tmp_path / "reports" / "tab3_real_robot.md").read_text() == report["tab3"].value
+    meta = result.asset_materializations_for_node("real_robot_results")[0].metadata
+    assert (meta["trials_published"].value, meta["trials_ours"].value, meta["bad_rows"].value) == (450, 1, 1)
+    assert "lab.jsonl:2" in meta["problems"].value and "Tab. 3" in meta["published_note"].value
+    checks = [e for e in result.all_events if e.event_type_value == "ASSET_CHECK_EVALUATION"]
+    (check,) = [e.asset_check_evaluation_data for e in checks]
+    assert check.check_name == "trial_rows_valid" and not check.passed
+    with duckdb.connect(defs.resources["results"].path, read_only=True) as con:
+        rows = con.sql(
+            "SELECT method, successes, trials, source FROM real_robot_summary "
+            "WHERE task = 'fold_cloth' AND platform = 'agilex' ORDER BY method"
+        ).fetchall()
+        assert rows == [("dexbev", 28, 30, "published"), ("pi0", 20, 30, "published"), ("x_vla", 24, 30, "published")]
+        assert con.sql("SELECT count(*) FROM real_robot WHERE source = 'ours'").fetchall()[0][0] == 1
 
 
 def test_data_chain_checks_and_results_db_materialise(sim_storage, tmp_path):

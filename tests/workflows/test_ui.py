@@ -43,6 +43,19 @@ def _stop(proc: subprocess.Popen, grace: float = 20.0) -> None:
     proc.wait(timeout=grace)
 
 
+def wait_for_server(port: int, proc: subprocess.Popen, log: Path, timeout: float = 180.0) -> None:
+    """Until the webserver answers `/server_info`; fails with the log's tail if it exits or times out first."""
+    deadline = time.time() + timeout
+    while True:
+        try:
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2)
+            return
+        except OSError:
+            if time.time() > deadline or proc.poll() is not None:
+                raise AssertionError("dagster dev did not come up:\n" + log.read_text()[-3000:]) from None
+            time.sleep(1)
+
+
 @pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed (make test-slow installs it)")
 def test_dagster_dev_serves_the_asset_graph(tmp_path):
     port = _free_port()
@@ -64,17 +77,7 @@ def test_dagster_dev_serves_the_asset_graph(tmp_path):
         start_new_session=True,
     )
     try:
-        deadline = time.time() + 180
-        while True:
-            try:
-                urllib.request.urlopen(f"http://127.0.0.1:{port}/server_info", timeout=2)
-                break
-            except OSError:
-                if time.time() > deadline or proc.poll() is not None:
-                    raise AssertionError(
-                        "dagster dev did not come up:\n" + (tmp_path / "dagster_dev.log").read_text()[-3000:]
-                    ) from None
-                time.sleep(1)
+        wait_for_server(port, proc, tmp_path / "dagster_dev.log")
         data = ["dataset_config", "raw_episodes", "aligned_episodes", "bev_cache"]
         text = page_text(
             f"http://127.0.0.1:{port}/locations/dexbev/asset-groups/data", data, screenshot=tmp_path / "data.png"

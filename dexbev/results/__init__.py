@@ -16,6 +16,7 @@ single writer; only ``refresh_views`` opens the database for writing. Query it f
 from __future__ import annotations
 
 import functools
+import math
 from pathlib import Path
 
 import pyarrow as pa
@@ -23,25 +24,12 @@ import pyarrow.parquet as pq
 
 from dexbev.io import atomic_path
 from dexbev.names import check_name
+from dexbev.results.trials import TRIAL_SCHEMA
 
 #: The file that keeps an empty fixed-schema table's view valid.
 EMPTY_PARTITION = "schema-only"
 #: Tables with a fixed schema, so their views exist (empty) before any row is written.
-SCHEMAS: dict[str, pa.Schema] = {
-    "real_robot": pa.schema(
-        [
-            ("experiment", pa.string()),
-            ("robot", pa.string()),
-            ("task", pa.string()),
-            ("trial", pa.int32()),
-            ("success", pa.bool_()),
-            ("duration_s", pa.float64()),
-            ("operator", pa.string()),
-            ("notes", pa.string()),
-            ("log_file", pa.string()),
-        ]
-    )
-}
+SCHEMAS: dict[str, pa.Schema] = {"real_robot": TRIAL_SCHEMA}
 
 
 def write_rows(results: str | Path, table: str, partition: str, rows: list[dict] | pa.Table) -> Path:
@@ -62,6 +50,12 @@ def remove_rows(results: str | Path, table: str, partition: str) -> None:
     (Path(results) / table / f"{partition}.parquet").unlink(missing_ok=True)
 
 
+def partition_files(folder: str | Path) -> list[Path]:
+    """A table's partition files: its ``*.parquet``, not the hidden temporary files of writers in progress."""
+    folder = Path(folder)
+    return [p for p in folder.glob("*.parquet") if not p.name.startswith(".")] if folder.exists() else []
+
+
 def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dict[str, int]:
     """(Re)create one view per table folder in the DuckDB file; returns the row count of each view."""
     import duckdb
@@ -78,12 +72,13 @@ def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dic
     with duckdb.connect(str(db_file)) as con:
         for table in tables:
             check_name(table, "results table")
-            files = sorted((results / table).glob("*.parquet")) if (results / table).exists() else []
+            files = sorted(partition_files(results / table))
             if not files:
                 if table not in SCHEMAS:
                     continue
                 write_rows(results, table, EMPTY_PARTITION, [])
-            glob = str(results / table / "*.parquet").replace("'", "''")
+            # `[!.]`: not a writer's hidden temporary file (io.atomic_path), which may be half-written
+            glob = str(results / table / "[!.]*.parquet").replace("'", "''")
             con.execute(f"CREATE OR REPLACE VIEW {table} AS SELECT * FROM read_parquet('{glob}', union_by_name = true)")
             counts[table] = con.execute(f"SELECT count(*) FROM {table}").fetchall()[0][0]
         columns = (
@@ -92,24 +87,54 @@ def refresh_views(results: str | Path, db_file: str | Path | None = None) -> dic
         if {"experiment", "robot", "condition", "success"} <= columns:
             con.execute(SIM_SUCCESS_VIEW.format(task="coalesce(task, '')" if "task" in columns else "''"))
             counts["sim_success"] = con.execute("SELECT count(*) FROM sim_success").fetchall()[0][0]
+        con.execute(REAL_ROBOT_SUMMARY_VIEW)
+        counts["real_robot_summary"] = con.execute("SELECT count(*) FROM real_robot_summary").fetchall()[0][0]
     return counts
 
 
-#: Success per experiment x task x robot x condition with its Wilson score 95% interval (z = 1.96), in percent
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of ``successes`` / ``n``, in percent (the views' ``wilson_*_pct``, in Python)."""
+    p = successes / n
+    centre, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return 100 * (centre - half) / (1 + z * z / n), 100 * (centre + half) / (1 + z * z / n)
+
+
+def wilson_sql(successes: str, n: str, bound: str) -> str:
+    """SQL for the Wilson score 95% interval's ``lo`` or ``hi`` bound (z = 1.96), in percent."""
+    sign = {"lo": "-", "hi": "+"}[bound]
+    p = f"({successes} / {n})"
+    return (
+        f"round(100 * (({p} + 1.96^2 / (2 * {n})) {sign} 1.96 * sqrt({p} * (1 - {p}) / {n} + 1.96^2 / (4 * {n}^2)))"
+        f" / (1 + 1.96^2 / {n}), 1)"
+    )
+
+
+#: Success per experiment x task x robot x condition with its Wilson score 95% interval, in percent
 #: (``{task}``: the column, or an empty one for rows written before tasks were recorded).
-SIM_SUCCESS_VIEW = """
+SIM_SUCCESS_VIEW = f"""
 CREATE OR REPLACE VIEW sim_success AS
 WITH cells AS (
-    SELECT experiment, {task} AS task, robot, condition, count(*) AS episodes, sum(success::INT) AS successes,
-           sum(success::INT) / count(*) AS p
+    SELECT experiment, {{task}} AS task, robot, condition, count(*) AS episodes, sum(success::INT) AS successes
     FROM sim_evaluation GROUP BY ALL
 )
-SELECT experiment, task, robot, condition, episodes, successes, round(100 * p, 1) AS success_pct,
-       round(100 * ((p + 1.96^2 / (2 * episodes)) - 1.96 * sqrt(p * (1 - p) / episodes + 1.96^2 / (4 * episodes^2)))
-             / (1 + 1.96^2 / episodes), 1) AS wilson_lo_pct,
-       round(100 * ((p + 1.96^2 / (2 * episodes)) + 1.96 * sqrt(p * (1 - p) / episodes + 1.96^2 / (4 * episodes^2)))
-             / (1 + 1.96^2 / episodes), 1) AS wilson_hi_pct
+SELECT experiment, task, robot, condition, episodes, successes, round(100 * successes / episodes, 1) AS success_pct,
+       {wilson_sql("successes", "episodes", "lo")} AS wilson_lo_pct,
+       {wilson_sql("successes", "episodes", "hi")} AS wilson_hi_pct
 FROM cells ORDER BY experiment, task, robot, condition
+"""
+
+#: Real-robot success per task x platform x method (and source: ours or published), Tab. 3's cells.
+REAL_ROBOT_SUMMARY_VIEW = f"""
+CREATE OR REPLACE VIEW real_robot_summary AS
+WITH cells AS (
+    SELECT task, platform, method, source, any_value(reference) AS reference,
+           sum(trials)::INT AS trials, sum(successes)::INT AS successes
+    FROM real_robot GROUP BY task, platform, method, source
+)
+SELECT task, platform, method, source, trials, successes, round(100 * successes / trials, 1) AS success_pct,
+       {wilson_sql("successes", "trials", "lo")} AS wilson_lo_pct,
+       {wilson_sql("successes", "trials", "hi")} AS wilson_hi_pct, reference
+FROM cells ORDER BY task, platform, source, method
 """
 
 
@@ -120,6 +145,12 @@ def query(db_file: str | Path, sql: str):
     with duckdb.connect(str(db_file), read_only=True) as con:
         rel = con.sql(sql)
         return rel.columns, rel.fetchall()
+
+
+def has_view(db_file: str | Path, name: str) -> bool:
+    """Whether the results file has the view ``name`` (``refresh_views`` creates one per table with rows)."""
+    _, rows = query(db_file, f"SELECT count(*) FROM duckdb_views() WHERE view_name = '{check_name(name, 'view')}'")
+    return rows[0][0] > 0
 
 
 def format_table(columns: list[str], rows: list[tuple]) -> str:
@@ -294,7 +325,8 @@ def main(argv=None) -> int:
     import argparse
 
     parser = argparse.ArgumentParser(
-        description="Print the success grid (experiment x task x robot x condition) of a results file."
+        prog="python -m dexbev.results",
+        description="Print the success grid (experiment x task x robot x condition) of a results file.",
     )
     parser.add_argument("db_file", type=Path)
     parser.add_argument("--like", default="%", help="SQL LIKE pattern on the experiment name, e.g. 'result_%%'")
@@ -330,7 +362,3 @@ def main(argv=None) -> int:
         print()
         print(format_table(columns, [tuple(row[c] for c in columns) for row in checked]))
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

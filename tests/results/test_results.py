@@ -9,7 +9,7 @@ from dexbev.results import failure_modes, format_table, query, refresh_views, su
 def test_views_over_partitions_and_an_empty_fixed_table(tmp_path):
     results = tmp_path / "results"
     counts = refresh_views(results)  # nothing written yet: the fixed-schema table exists, empty
-    assert counts == {"real_robot": 0}
+    assert counts == {"real_robot": 0, "real_robot_summary": 0}
     write_rows(
         results,
         "sim_evaluation",
