@@ -12,6 +12,10 @@
   LeRobot's default size 8 from their LeRobot export, and one chunk predicted by ``select_action`` on an empty
   queue (pre- and post-processing included; the image resize is the evaluation loop's, ``benchmarks/eval.py``).
 
+* a request to ``python -m dexbev.serve`` (the committed ``result_dexbev`` checkpoint, a live Lift observation,
+  one thread): over a local WebSocket in openpi's msgpack format (serialisation both ways, the BEV, the model),
+  against in-process ``act()`` on the same observation and the serialisation alone.
+
 It builds (once, then reuses) ``sim_lift_panda`` with 2 demos through the real stages.
 """
 
@@ -99,15 +103,62 @@ def baseline_row(kind: str, storage: str, repeats: int) -> tuple:
     return (f"lerobot_{kind}", params, one, two, statistics.median(latency))
 
 
+def serve_rows(obs: dict, robot, repeats: int) -> list[tuple]:
+    """(what, ms) of a served request against in-process ``act()`` and the serialisation alone."""
+    import threading
+    from pathlib import Path
+
+    from websockets.sync.client import connect
+
+    from dexbev.policy import load
+    from dexbev.serve import bev_frame_of, packb, serve, unpackb
+    from dexbev.sim.benchmark import deploy_observation
+
+    checkpoint = Path(__file__).resolve().parents[1] / "checkpoints" / "result_dexbev" / "checkpoint.pt"
+    policy = load(checkpoint, robot.name, bev_frame_of("sim_lift_panda_100"))
+    raw = deploy_observation(obs, robot)
+    act_ms, wire_ms, pack_ms = [], [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        policy.act(raw)
+        act_ms.append(1000 * (time.perf_counter() - start))
+        start = time.perf_counter()
+        unpackb(packb(raw))
+        pack_ms.append(1000 * (time.perf_counter() - start))
+    up = threading.Event()
+    holder = {}
+    thread = threading.Thread(
+        target=serve, args=(policy, "127.0.0.1", 0, 0, lambda srv: (holder.update(srv=srv), up.set())), daemon=True
+    )
+    thread.start()
+    up.wait(60)
+    port = holder["srv"].socket.getsockname()[1]
+    with connect(f"ws://127.0.0.1:{port}", max_size=None, compression=None) as ws:
+        unpackb(ws.recv())
+        for _ in range(repeats + 1):
+            start = time.perf_counter()
+            ws.send(packb(raw))
+            unpackb(ws.recv())
+            wire_ms.append(1000 * (time.perf_counter() - start))
+    holder["srv"].shutdown()
+    med = statistics.median
+    return [
+        ("`act()` in process (BEV + views + model)", med(act_ms)),
+        ("request through `dexbev.serve` (msgpack both ways + the same)", med(wire_ms[1:])),
+        ("msgpack pack + unpack of the observation alone", med(pack_ms)),
+    ]
+
+
 def main(argv=None) -> int:
-    from dexbev.evaluation.adapter import PolicyChunks, bev_frame
     from dexbev.geometry import CameraView, bev_from_views, invert_transform
+    from dexbev.policy.observation import PolicyChunks, bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--batch", type=int, default=32)
     parser.add_argument("--storage", default="outputs/bench")
+    parser.add_argument("--serve-only", action="store_true", help="only the served request's table")
     args = parser.parse_args(argv)
     run("sim_lift_panda", args.storage, ["source.n_episodes=2"], stages=("raw", "aligned", "cache"), progress=False)
     paths = DatasetPaths(args.storage, "sim_lift_panda")
@@ -129,7 +180,7 @@ def main(argv=None) -> int:
             ]
             bev_from_views(views, grid_chunks.grid)
             bev_ms.append(1000 * (time.perf_counter() - start))
-        for name in MODELS:
+        for name in () if args.serve_only else MODELS:
             model = model_for(name, paths.cache)
             params = sum(p.numel() for p in model.parameters())
             one = train_rate(model, paths.cache, args.batch, args.repeats, 1)
@@ -142,7 +193,8 @@ def main(argv=None) -> int:
                 chunks(obs, T_world_bev)
                 latency.append(1000 * (time.perf_counter() - start))
             rows.append((name, params, one, two, statistics.median(latency)))
-    for kind in ("act", "diffusion"):
+        served = serve_rows(obs, env.robot, args.repeats)
+    for kind in () if args.serve_only else ("act", "diffusion"):
         rows.append(baseline_row(kind, args.storage, args.repeats))
     print(f"one CPU core (two for the second column), batch {args.batch} (LeRobot's: 8), median of {args.repeats}\n")
     table = [
@@ -154,6 +206,8 @@ def main(argv=None) -> int:
         ["model", "parameters", "train samples/s, 1 thread", "2 threads", "ratio", "inference ms / chunk (1 thread)"],
         table,
     )
+    print(f"\n`result_dexbev` served (1 thread, Lift observation of 2 cameras at 128², median of {args.repeats})\n")
+    _common.print_table(["request", "ms"], [(what, f"{ms:.1f}") for what, ms in served])
     return 0
 
 

@@ -121,6 +121,19 @@ class Robot:
         return {arm: T[0] for arm, T in out.items()} if single else out
 
     @cached_property
+    def reach(self) -> dict[str, float]:
+        """Per arm, the farthest its TCP gets from the base (m), over 2000 joint configurations drawn within the
+        model's limits (unlimited joints over a full turn)."""
+        model, lo, hi = self.model, [], []
+        for j in self.joint_names:
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+            limited = bool(model.jnt_limited[jid])
+            lo.append(model.jnt_range[jid, 0] if limited else -np.pi)
+            hi.append(model.jnt_range[jid, 1] if limited else np.pi)
+        q = np.random.default_rng(0).uniform(lo, hi, size=(2000, len(lo)))
+        return {arm: float(np.linalg.norm(T[:, :3, 3], axis=-1).max()) for arm, T in self.fk(q).items()}
+
+    @cached_property
     def _surface_mesh(self) -> tuple[np.ndarray, np.ndarray, list[tuple[int, slice]]]:
         """The visual surface in the geoms' own frames: vertices (V, 3), faces (F, 3) and each geom's slice of
         the vertices. Every visible geom (alpha > 0) counts: robosuite's collision hulls are drawn as well as

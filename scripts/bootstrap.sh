@@ -4,7 +4,9 @@
 #   2. the dependencies, built from requirements.lock into an environment cached under a key of the
 #      lock's hash and shared by every checkout on the machine;
 #   3. .venv, this checkout's own small environment over that cache, with `dexbev` installed editable
-#      from this checkout (so two clones never import each other's code).
+#      from this checkout (so two clones never import each other's code);
+#   4. .venv-client, the robot side's environment (deploy/client-requirements.lock: openpi-client), cached
+#      the same way.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -88,3 +90,17 @@ here="$(cd / && "$venv/bin/python" -c 'import dexbev, pathlib; print(pathlib.Pat
 if [ "$here" != "$root" ]; then
   .venv/bin/python -m pip install -q --no-deps --no-build-isolation -e . >/dev/null
 fi
+
+# --- 4. the robot side's environment (openpi-client, numpy < 2), cached ---------------------------
+client_hash="$(cat deploy/client-requirements.lock | sha256sum | cut -c1-16)"
+client="$cache/client-py311-$client_hash"
+if [ ! -f "$client/.dexbev-complete" ]; then
+  rm -rf "$client"
+  echo "bootstrap: building the robot-side client environment in $client"
+  "$python_bin" -m venv "$client"
+  "$client/bin/python" -m pip install -q --upgrade "pip==25.3"
+  "$client/bin/python" -m pip install -q -r deploy/client-requirements.lock
+  "$client/bin/python" -m pip check
+  touch "$client/.dexbev-complete"
+fi
+ln -sfn "$client" .venv-client

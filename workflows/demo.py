@@ -104,7 +104,11 @@ def _failed_checks(result, partition) -> list[str]:
         check = event.asset_check_evaluation_data
         if not check.passed:
             where = check.asset_key.to_user_string() + (f"[{partition}]" if partition else "")
-            detail = {k: v.value for k, v in check.metadata.items() if isinstance(v.value, (int, float, str))}
+            detail = {  # the numbers; tables and long texts stay in the UI
+                k: round(v.value, 4) if isinstance(v.value, float) else v.value
+                for k, v in check.metadata.items()
+                if isinstance(v.value, (int, float)) or (isinstance(v.value, str) and len(v.value) < 80)
+            }
             out.append(f"{where} {check.check_name} ({check.severity.value}): {detail}")
     return out
 
@@ -130,11 +134,13 @@ def _print_results(defs, exp, report, failed_checks, seconds, storage) -> None:
     )
     print(format_table(cols, rows))
     print(
-        f"\n`{exp.name}` is the privileged-state policy: it reads the object's pose, not a camera, so its `camera` "
-        "rows equal `official` by construction (a moved camera changes nothing it sees);\n`layout` and `mount` are "
-        f"what it is tested on. `{VISION}` is the committed vision policy (checkpoints/result_dexbev/, Dex-BEV: the "
-        "BEV of the third-person camera and the wrist camera's tokens), on 10 of\nthe 50 seeds of "
-        "docs/results.md; its camera+layout rows are the point of the method."
+        f"\nWhat the rows mean: `{exp.name}` is the privileged-state policy. It reads the object's pose, not a "
+        "camera,\nso its `camera` and `mount` rows equal `official` by construction (a moved camera changes nothing "
+        "it sees);\nonly `layout` tests it. "
+        f"`{VISION}` is the committed vision policy (checkpoints/result_dexbev/: Dex-BEV, the BEV of the\n"
+        "third-person camera and the wrist camera's tokens), restored, not retrained (its training row is the "
+        "committed run's),\non seeds 1000-1009 of the 50 in docs/results.md: its camera+layout rows are what the "
+        "method is for."
     )
     print("\nFailed checks:" if failed_checks else "\nEvery asset check passed.")
     for line in failed_checks:
@@ -148,8 +154,8 @@ def _print_results(defs, exp, report, failed_checks, seconds, storage) -> None:
     dagster, python = ROOT / ".venv/bin/dagster", ROOT / ".venv/bin/python"
     query_cmd = f"import duckdb; print(duckdb.connect('{db}', read_only=True).sql('FROM sim_success'))"
     print(f"""
-Open the UI (the whole graph, with these materialisations; Ctrl-C stops the UI and its daemon):
-  {env} DEXBEV_SENSORS=stopped {dagster} dev -h 127.0.0.1 -p 3000
+Open the UI (the whole graph, with these materialisations; Ctrl-C or `kill <pid>` stops the UI and its daemon):
+  {env} {python} -m workflows.dev -p 3000        # = make ui
 Materialise one dataset's cache from the command line:
   {env} {dagster} asset materialize -m workflows.definitions --select bev_cache --partition {exp.datasets[0]}
 Query the results:

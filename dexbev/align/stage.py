@@ -29,6 +29,7 @@ from dexbev.align.icp import cloud_in_bev, refine_extrinsics
 from dexbev.align.timeline import align_timeline, coefficient_of_variation
 from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import CameraFrames, Episode
+from dexbev.data.plausibility import check_ee_near_fk, check_settings, check_tcp
 from dexbev.data.stages import aligned_hash, camera_settings
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
 from dexbev.geometry.se3 import invert_transform, poses_to_transforms, transforms_to_poses
@@ -105,16 +106,23 @@ def overridden_extrinsics(cfg: DictConfig, ep: Episode) -> tuple[dict[str, np.nd
     return poses, applied
 
 
-def tcp_in_bev(robot: Robot, ep: Episode, T_bev_world: np.ndarray) -> tuple[np.ndarray, dict]:
-    """(T, A, 7) TCP poses in the BEV frame from FK, and the offset to the dataset's own EE field."""
+def tcp_in_bev(
+    robot: Robot, ep: Episode, T_bev_world: np.ndarray, settings: dict | None = None, where: str = ""
+) -> tuple[np.ndarray, dict]:
+    """(T, A, 7) TCP poses in the BEV frame from FK, and the offset to the dataset's own EE field. The FK TCP
+    and that offset pass the plausibility checks of ``settings`` (``dexbev.data.plausibility``)."""
+    settings = settings or check_settings(None)
+    where = where or f"episode {ep.index}"
     T_bev_base = T_bev_world @ ep.T_ref_base
     report = {}
     if ep.joint_positions is not None:
         fk = robot.fk(ep.joint_positions)
         T_base_tcp = np.stack([fk[arm] for arm in robot.arms], axis=1)
+        check_tcp(robot, T_base_tcp, where, settings)
         if ep.tcp_pose is not None:
             T_ds = poses_to_transforms(ep.tcp_pose, f"episode {ep.index} dataset tcp_pose")
             dp = np.linalg.norm(T_ds[..., :3, 3] - T_base_tcp[..., :3, 3], axis=-1)
+            check_ee_near_fk(dp.max(axis=1), where, settings)
             R_err = np.swapaxes(T_ds[..., :3, :3], -1, -2) @ T_base_tcp[..., :3, :3]
             angle = np.rad2deg(Rotation.from_matrix(R_err.reshape(-1, 3, 3)).magnitude()).reshape(dp.shape)
             report = {
@@ -192,7 +200,9 @@ def align_episode(cfg, robot, ep: Episode, roi, estimator, missing_depth: list[s
     T_bev_world = invert_transform(T_world_bev)
     T_world_cam, overrides = overridden_extrinsics(cfg, ep)
     depth, depth_record = _fill_depth(cfg, ep, estimator, missing_depth)
-    tcp, tcp_report = tcp_in_bev(robot, ep, T_bev_world)
+    tcp, tcp_report = tcp_in_bev(
+        robot, ep, T_bev_world, check_settings(cfg), f"dataset '{cfg.name}' episode {ep.index}"
+    )
     limit = cfg.alignment.get("tcp", {}).get("max_offset_m")
     if limit is not None and tcp_report.get("position_max_m", 0.0) > float(limit):
         raise ValueError(

@@ -133,7 +133,8 @@ class Episode:
 
 def _distinct_frames(T: np.ndarray) -> list[int]:
     """Frames whose matrix differs from the previous one: validating them covers every frame."""
-    changed = np.r_[True, np.abs(np.diff(T.reshape(len(T), -1), axis=0)).max(axis=1) > 0]
+    step = np.abs(np.diff(T.reshape(len(T), -1), axis=0))
+    changed = np.r_[True, ~np.all(step == 0, axis=1)]  # a NaN differs from everything: its frame is checked
     return np.flatnonzero(changed).tolist()
 
 

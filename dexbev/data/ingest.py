@@ -17,6 +17,7 @@ from tqdm import tqdm
 from dexbev.data.calibration import Calibration, load_calibration, undistort_frames
 from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import Episode, depth_warnings
+from dexbev.data.plausibility import check_fps, check_gripper_direction, check_settings
 from dexbev.data.sources.lerobot import scratch_hf_cache
 from dexbev.data.stages import camera_settings, raw_hash
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
@@ -102,12 +103,16 @@ def _ingest(cfg: DictConfig, key: str, out_root: str | Path, work_dir: str | Pat
         objects=facts.get("objects", []),
         depth_scale=depth_scale,
     )
+    checks = check_settings(cfg)
+    if hasattr(source, "grippers"):
+        check_gripper_direction(source.grippers, robot, source.joint_map, source.location, checks)
     writer = StoreWriter(out_root, info)
     plausible = tuple(cfg.alignment.depth.plausible_m) if cfg.get("alignment") else (0.01, 20.0)
     for index in tqdm(source.episode_indices(), desc=f"ingest {cfg.name}", unit="episode", disable=not progress):
         if writer.done(index):
             continue
         ep = source.read(index)
+        check_fps(ep.timestamps, source.fps, f"{source.location} episode {index}", checks)
         _to_metres(ep, depth_scale, source.location)
         _apply_calibration(ep, calibrations, mounts, robot, source.location)
         ep.meta["warnings"] = _mask_invalid_depth(ep, source.location) + _log_warnings(ep, source.location)

@@ -39,10 +39,10 @@ from omegaconf import OmegaConf
 from dexbev.align.frames import roi_frame
 from dexbev.config import load_config
 from dexbev.data.checks import load_dataset_config
-from dexbev.evaluation.adapter import observation_bev
 from dexbev.geometry import BevGrid, bev_consistency, invert_transform
 from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
+from dexbev.policy.observation import observation_bev
 from dexbev.sim.benchmark import BenchmarkEnv
 
 CONDITIONS = ("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount")

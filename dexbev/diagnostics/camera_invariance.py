@@ -38,11 +38,11 @@ from omegaconf import OmegaConf
 
 from dexbev.data.checks import load_dataset_config
 from dexbev.diagnostics.chunk_fit import DISTANCE_BINS
-from dexbev.evaluation.adapter import PolicyChunks, bev_frame, observation_bev
 from dexbev.geometry import BevGrid, bev_consistency
 from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
 from dexbev.policy.checkpoint import load_policy
+from dexbev.policy.observation import PolicyChunks, bev_frame, observation_bev
 from dexbev.sim.benchmark import BenchmarkEnv
 from dexbev.sim.experts import ScriptedExpert
 

@@ -26,11 +26,11 @@ from dexbev.data.checks import load_dataset_config
 from dexbev.data.loader import BevCacheDataset
 from dexbev.data.stages import dataset_paths
 from dexbev.data.store import EpisodeStore
-from dexbev.evaluation.adapter import PolicyChunks
 from dexbev.paths import default_storage
 from dexbev.policy import FlowPolicy
 from dexbev.policy.cache_inputs import policy_config, training_fields
 from dexbev.policy.checkpoint import load_policy
+from dexbev.policy.observation import PolicyChunks
 from dexbev.sim.benchmark import BenchmarkEnv
 
 

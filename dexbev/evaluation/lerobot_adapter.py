@@ -20,9 +20,9 @@ import numpy as np
 import torch
 
 from dexbev.data.cache import view_sample
-from dexbev.evaluation.adapter import bev_frame, bev_proprio
 from dexbev.geometry import invert_transform
 from dexbev.policy.lerobot_baselines import STATE_KEY, TASK_KEY, image_key, load_baseline
+from dexbev.policy.observation import bev_frame, bev_proprio
 
 
 class LeRobotController:

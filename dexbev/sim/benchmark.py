@@ -256,3 +256,18 @@ def rollout(policy, task: str, robot: str, condition: str, seed: int, env: Bench
     finally:
         if own:
             env.close()
+
+
+def deploy_observation(obs: dict, robot) -> dict:
+    """A benchmark observation in a deployed policy's raw format (``dexbev.policy.deployed``, docs/deploy.md): what
+    a robot would send to ``act()`` or ``python -m dexbev.serve``."""
+    return {
+        "images": dict(obs["images"]),
+        "depth": dict(obs["depth"]),
+        "K": dict(obs["K"]),
+        "T_world_cam": dict(obs["T_world_cam"]),
+        "T_world_base": obs["T_world_base"],
+        "joint_positions": np.asarray(obs["joint_positions"], np.float64),
+        "gripper": np.array([obs["gripper"][a] for a in robot.arm_names]),
+        "instruction": obs["instruction"],
+    }

@@ -63,8 +63,8 @@ def test_the_state_encoder_needs_object_state():
 def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_storage, tmp_path):
     from dexbev.config import load_experiment_config
     from dexbev.diagnostics.chunk_fit import fit_by_phase
-    from dexbev.evaluation.adapter import PolicyChunks, bev_frame
     from dexbev.policy.checkpoint import load_policy
+    from dexbev.policy.observation import PolicyChunks, bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
     from dexbev.train import train
 
@@ -306,8 +306,8 @@ def test_a_base_frame_policy_moves_with_its_robot():
 @pytest.mark.parametrize("experiment", ["result_dexbev", "result_dexbev_bev", "result_ablation_2d"])
 def test_the_result_models_train_save_load_and_act_in_the_simulator(experiment, sim_storage, tmp_path):
     from dexbev.config import load_experiment_config
-    from dexbev.evaluation.adapter import PolicyChunks, bev_frame
     from dexbev.policy.checkpoint import load_policy
+    from dexbev.policy.observation import PolicyChunks, bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
     from dexbev.train import train
 
@@ -329,8 +329,8 @@ def test_the_result_models_train_save_load_and_act_in_the_simulator(experiment, 
 
 def test_model_cameras_picks_the_views_that_become_tokens(sim_storage, tmp_path):
     from dexbev.config import load_experiment_config
-    from dexbev.evaluation.adapter import PolicyChunks, bev_frame
     from dexbev.policy.checkpoint import load_policy
+    from dexbev.policy.observation import PolicyChunks, bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
     from dexbev.train import train
 
@@ -359,9 +359,9 @@ def test_a_state_policy_on_two_tasks_reads_each_object_in_its_own_slot(sim_stora
     slot per name (zeros where a task has none) in training and in the live observation alike."""
     from dexbev.config import load_experiment_config
     from dexbev.data.loader import BevCacheDataset
-    from dexbev.evaluation.adapter import PolicyChunks, bev_frame
     from dexbev.pipeline import run
     from dexbev.policy.checkpoint import load_policy
+    from dexbev.policy.observation import PolicyChunks, bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
     from dexbev.train import train
 

@@ -24,7 +24,8 @@ def test_demo_materialises_the_graph_and_prints_results(tmp_path):
     )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert "| experiment | robot | condition | success | success_pct | wilson_95 |" in out.stdout
-    assert "dagster dev -h 127.0.0.1" in out.stdout and "asset materialize -m workflows.definitions" in out.stdout
+    assert "-m workflows.dev -p 3000" in out.stdout and "asset materialize -m workflows.definitions" in out.stdout
+    assert "its `camera` and `mount` rows equal `official` by construction" in out.stdout
     assert "Failed checks:" in out.stdout or "Every asset check passed." in out.stdout
     reports = tmp_path / "store" / "reports"
     for name in ("tab1_official.md", "tab2_mutated.md", "tab3_real_robot.md", "training_loss.png"):

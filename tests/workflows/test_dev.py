@@ -51,3 +51,27 @@ def test_background_ui_stops_on_sigterm(tmp_path):
         assert "Shutting down Dagster services" in log.read_text()
     finally:
         _stop(proc)
+
+
+def test_the_project_instance_queues_runs_two_at_a_time(tmp_path):
+    """deploy/dagster.yaml, as `make ui` and `make demo` install it: a queued run coordinator that launches at most
+    2 runs (2 cores), one run per experiment tag at a time, and one step per experiment pool."""
+    import shutil
+
+    import dagster as dg
+
+    home = tmp_path / "home"
+    home.mkdir()
+    shutil.copyfile(ROOT / "deploy" / "dagster.yaml", home / "dagster.yaml")
+    instance = dg.DagsterInstance.from_config(str(home))
+    try:
+        assert type(instance.run_coordinator).__name__ == "QueuedRunCoordinator"
+        config = instance.get_concurrency_config()  # what the daemon's run queue reads
+        assert config.run_queue_config.max_concurrent_runs == 2
+        limits = config.run_queue_config.tag_concurrency_limits
+        assert [(x["key"], x["value"], x["limit"]) for x in limits] == [
+            ("dexbev/experiment", {"applyLimitPerUniqueValue": True}, 1)
+        ]
+        assert config.pool_config.default_pool_limit == 1
+    finally:
+        instance.dispose()

@@ -34,7 +34,7 @@ def generator_config(source: DictConfig, robot: str, out_dir: Path, name: str) -
     values = {
         "task": str(source.task),
         "condition": str(source.get("condition", "official")),
-        "n_episodes": int(source.n_episodes),
+        "n_episodes": _count(source.get("n_episodes"), "source.n_episodes", name),
         "seed": int(source.get("seed", 0)),
         "out_dir": str(out_dir),
         "repo_id": f"dexbev/{check_name(name, 'dataset')}",
@@ -110,3 +110,16 @@ def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotS
             "image_size": generated["image_size"],
         }
     return LeRobotSource(mapping, robot, episode_meta)
+
+
+def _count(value, key: str, dataset: str) -> int:
+    """A positive whole number from a config value; anything else is an error naming the key."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        value = None
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = float("nan")
+    if not (number == number and number >= 1 and number == int(number)):
+        raise ValueError(f"dataset '{dataset}': {key} must be a whole number >= 1, got {value!r}")
+    return int(number)

@@ -1,0 +1,133 @@
+"""`python -m dexbev.serve <checkpoint> --robot panda --dataset sim_lift_panda_100 [--host 127.0.0.1 --port 8000]`:
+a checkpoint behind openpi's WebSocket protocol, so an unchanged `openpi-client` (`WebsocketClientPolicy`) drives
+it (docs/deploy.md).
+
+The protocol, as openpi's server speaks it: on connect the server sends its metadata (msgpack); then each binary
+message from the client is one observation (msgpack with numpy arrays) and gets one reply, the chunk. A request
+that fails gets a text reply with the error, which `openpi-client` raises, and the connection goes on serving.
+Each connection samples from a generator of its own, seeded with `--seed`: a client's chunks are those of
+`dexbev.policy.load(...).act()` on the same observations with the same seed, whoever else is connected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+import numpy as np
+
+log = logging.getLogger("dexbev.serve")
+
+
+def _pack_default(obj):
+    """numpy arrays and scalars as openpi's msgpack_numpy writes them."""
+    if isinstance(obj, (np.ndarray, np.generic)) and obj.dtype.kind in ("V", "O", "c"):
+        raise ValueError(f"unsupported dtype {obj.dtype}")
+    if isinstance(obj, np.ndarray):
+        return {b"__ndarray__": True, b"data": obj.tobytes(), b"dtype": obj.dtype.str, b"shape": obj.shape}
+    if isinstance(obj, np.generic):
+        return {b"__npgeneric__": True, b"data": obj.item(), b"dtype": obj.dtype.str}
+    return obj
+
+
+def _unpack_hook(obj):
+    if b"__ndarray__" in obj:
+        return np.ndarray(buffer=obj[b"data"], dtype=np.dtype(obj[b"dtype"]), shape=obj[b"shape"])
+    if b"__npgeneric__" in obj:
+        return np.dtype(obj[b"dtype"]).type(obj[b"data"])
+    return obj
+
+
+def packb(obj) -> bytes:
+    import msgpack
+
+    return msgpack.packb(obj, default=_pack_default)
+
+
+def unpackb(data: bytes):
+    import msgpack
+
+    return msgpack.unpackb(data, object_hook=_unpack_hook)
+
+
+def handle(policy, seed: int):
+    """The per-connection handler: metadata, then one reply per observation. Connections are served at once, their
+    inferences one at a time: the shared weights in two threads at once gave chunks 1e-3 off those of `act()`."""
+    import threading
+
+    lock = threading.Lock()
+
+    def handler(ws) -> None:
+        session = policy.fork(seed)
+        ws.send(packb(policy.metadata))
+        for message in ws:
+            start = time.perf_counter()
+            try:
+                if isinstance(message, str):
+                    raise ValueError("an observation is a binary msgpack message, not text")
+                observation = unpackb(message)
+                with lock:
+                    out = session.act(observation)
+                out["server_timing"] = {"infer_ms": 1000 * (time.perf_counter() - start)}
+                ws.send(packb(out))
+            except Exception as err:  # the client gets the error; this connection and the others go on
+                log.warning("request refused: %s: %s", type(err).__name__, err)
+                ws.send(f"{type(err).__name__}: {err}")
+
+    return handler
+
+
+def serve(policy, host: str = "127.0.0.1", port: int = 8000, seed: int = 0, ready=None) -> None:
+    """Serve ``policy`` (a ``DeployedPolicy``) until interrupted; ``ready(server)`` is called once listening."""
+    from websockets.sync.server import serve as ws_serve
+
+    with ws_serve(handle(policy, seed), host, port, compression=None, max_size=None) as server:
+        log.info("serving %s on ws://%s:%d", policy.checkpoint, host, server.socket.getsockname()[1])
+        if ready is not None:
+            ready(server)
+        server.serve_forever()
+
+
+def bev_frame_of(dataset: str) -> np.ndarray:
+    """A dataset's configured BEV frame (``bev.frame: roi_bottom_center`` with its RoI) as ``T_world_bev``."""
+    from dexbev.align.frames import roi_frame
+    from dexbev.align.stage import configured_bev_frame
+    from dexbev.data.checks import load_dataset_config
+
+    frame = configured_bev_frame(load_dataset_config(dataset))
+    if frame is None or frame.get("frame") != "roi_bottom_center":
+        raise ValueError(f"dataset {dataset!r} has no fixed BEV frame in its config; pass --T-world-bev")
+    return roi_frame(frame["roi"])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m dexbev.serve", description=__doc__.split("\n\n")[0])
+    parser.add_argument("checkpoint")
+    parser.add_argument("--robot", required=True, help="the robot it runs on (a conf/robot/ name)")
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--dataset", help="take the deployment's BEV frame from this dataset's config")
+    where.add_argument("--T-world-bev", help="the BEV frame: 16 comma-separated numbers, row-major (or per request)")
+    parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--port", type=int, default=8000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--noise-scale", type=float, default=0.5, help="the flow's starting noise (conf/eval)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from dexbev.policy import load
+
+    if args.dataset:
+        T_world_bev = bev_frame_of(args.dataset)
+    else:
+        T_world_bev = np.array([float(x) for x in args.T_world_bev.split(",")]).reshape(4, 4)
+    policy = load(args.checkpoint, args.robot, T_world_bev, args.seed, args.noise_scale)
+    try:
+        serve(policy, args.host, args.port, args.seed)
+    except KeyboardInterrupt:
+        log.info("stopped")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

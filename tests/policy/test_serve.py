@@ -1,0 +1,187 @@
+"""`python -m dexbev.serve` driven by an unchanged openpi-client 0.1.2 in the robot side's own environment
+(.venv-client: numpy < 2): a sim episode through the server gets the chunks of in-process `act()` with the same
+seed; a malformed request gets an error reply and the server goes on; two clients at once each get their own."""
+
+import os
+import socket
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dexbev.serve import packb, unpackb
+from dexbev.sim.benchmark import deploy_observation
+
+ROOT = Path(__file__).resolve().parents[2]
+CHECKPOINT = ROOT / "checkpoints" / "result_dexbev" / "checkpoint.pt"
+CLIENT = ROOT / ".venv-client" / "bin" / "python"
+SEED = 7
+pytestmark = pytest.mark.skipif(not CLIENT.exists(), reason="no .venv-client: run scripts/bootstrap.sh")
+
+
+class Relay:
+    """openpi-client in its own environment, fed observations through a pipe."""
+
+    def __init__(self, port: int):
+        self.proc = subprocess.Popen(
+            [str(CLIENT), str(Path(__file__).with_name("openpi_relay.py")), str(port)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"},
+        )
+        self.metadata = self._read()["metadata"]
+
+    def _read(self):
+        head = self.proc.stdout.read(4)
+        assert len(head) == 4, "the client exited"
+        return unpackb(self.proc.stdout.read(struct.unpack(">I", head)[0]))
+
+    def infer(self, obs: dict) -> dict:
+        data = packb(obs)
+        self.proc.stdin.write(struct.pack(">I", len(data)) + data)
+        self.proc.stdin.flush()
+        return self._read()
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def server():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "dexbev.serve",
+            str(CHECKPOINT),
+            "--robot",
+            "panda",
+            "--dataset",
+            "sim_lift_panda_100",
+            "--port",
+            str(port),
+            "--seed",
+            str(SEED),
+        ],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+    )
+    deadline = time.time() + 120
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            break
+        except OSError:
+            assert proc.poll() is None and time.time() < deadline, proc.stderr.read().decode()[-3000:]
+            time.sleep(0.5)
+    yield port
+    proc.terminate()
+    proc.wait(timeout=30)
+
+
+def _drive(relay: Relay, condition: str, seed: int, steps: int = 24):
+    """A sim episode's first ``steps`` control steps with the server's chunks through the benchmark's tracker;
+    returns the observations sent and the replies."""
+    from dexbev.evaluation.control import ChunkController, ChunkTracker
+    from dexbev.serve import bev_frame_of
+    from dexbev.sim.benchmark import BenchmarkEnv
+
+    sent, replies = [], []
+    T_world_bev = bev_frame_of("sim_lift_panda_100")
+    with BenchmarkEnv("lift", "panda") as env:
+
+        def plan(obs, _):
+            raw = deploy_observation(obs, env.robot)
+            reply = relay.infer(raw)
+            assert "reply" in reply, reply
+            sent.append(raw)
+            replies.append(reply["reply"])
+            return reply["reply"]["actions"]
+
+        tracker = ChunkTracker(chunk_spacing=relay.metadata["chunk_spacing"], rate=0.1, lag_m=0.01, grip_margin=0.1)
+        controller = ChunkController(env.robot, env.arm_order, lambda obs: T_world_bev, tracker, 8, plan=plan)
+        controller.reset(seed)
+        obs = env.reset(seed, condition)
+        while env.steps < steps:
+            for action in np.atleast_2d(controller.act(obs)):
+                obs, _ = env.step(action)
+    return sent, replies
+
+
+def _in_process(sent):
+    from dexbev.policy import load
+    from dexbev.serve import bev_frame_of
+
+    policy = load(CHECKPOINT, "panda", bev_frame_of("sim_lift_panda_100"), seed=SEED)
+    return [policy.act(obs) for obs in sent]
+
+
+def test_a_sim_episode_through_openpi_client_gets_the_in_process_chunks(server):
+    relay = Relay(server)
+    assert relay.metadata["robot"] == "panda" and relay.metadata["tasks"] == ["lift the red cube"]
+    sent, replies = _drive(relay, "camera+layout", 1000)
+    relay.close()
+    assert len(replies) >= 3  # replanned as the episode went on
+    for reply, expected in zip(replies, _in_process(sent), strict=True):
+        np.testing.assert_allclose(reply["actions"], expected["actions"], atol=1e-5)
+        np.testing.assert_allclose(reply["tcp_poses"], expected["tcp_poses"], atol=1e-5)
+        assert reply["server_timing"]["infer_ms"] > 0
+
+
+def test_a_malformed_request_gets_an_error_and_the_server_goes_on(server):
+    from websockets.sync.client import connect
+
+    from dexbev.sim.benchmark import BenchmarkEnv
+
+    relay = Relay(server)
+    with BenchmarkEnv("lift", "panda") as env:
+        good = deploy_observation(env.reset(1000, "official"), env.robot)
+    bad = {k: v for k, v in good.items() if k != "images"}
+    error = relay.infer(bad)
+    assert "camera 'robot0_eye_in_hand': missing images" in error["error"]
+    assert "reply" in relay.infer(good)  # the same connection still serves
+    with connect(f"ws://127.0.0.1:{server}", max_size=None) as ws:  # not even msgpack
+        unpackb(ws.recv())
+        ws.send(b"\xc1 not msgpack")
+        assert isinstance(ws.recv(), str)
+        ws.send(packb(good))
+        assert "actions" in unpackb(ws.recv())
+    relay.close()
+
+
+def test_two_clients_at_once_each_get_their_own_chunks(server):
+    """Two openpi clients send their own observations at the same time (threads; the scenes are rendered first,
+    in this thread): each gets the chunks that its own sequence gives in process."""
+    import threading
+
+    from dexbev.sim.benchmark import BenchmarkEnv
+
+    with BenchmarkEnv("lift", "panda") as env:
+        sequences = [
+            [deploy_observation(env.reset(seed, condition), env.robot) for seed in seeds]
+            for condition, seeds in (("official", (1001, 1002, 1003)), ("camera", (1004, 1005, 1006)))
+        ]
+    relays = [Relay(server), Relay(server)]
+    replies = {}
+
+    def run(i):
+        replies[i] = [relays[i].infer(obs)["reply"] for obs in sequences[i]]
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=600)
+    for relay in relays:
+        relay.close()
+    for i in (0, 1):
+        for reply, expected in zip(replies[i], _in_process(sequences[i]), strict=True):
+            np.testing.assert_allclose(reply["actions"], expected["actions"], atol=1e-5)
