@@ -81,9 +81,11 @@ def _shared_dependencies() -> Path | None:
 
 
 def _bare_checkout(dst: Path) -> Path:
-    """What `scripts/bootstrap.sh` needs of a checkout: the script, the lock, the package and its metadata."""
+    """What `scripts/bootstrap.sh` needs of a checkout: the script, the locks, the package and its metadata."""
     (dst / "scripts").mkdir(parents=True)
+    (dst / "deploy").mkdir()
     shutil.copy2(ROOT / "scripts" / "bootstrap.sh", dst / "scripts" / "bootstrap.sh")
+    shutil.copy2(ROOT / "deploy" / "client-requirements.lock", dst / "deploy" / "client-requirements.lock")
     for name in ("requirements.lock", "pyproject.toml", "README.md"):
         shutil.copy2(ROOT / name, dst / name)
     shutil.copytree(ROOT / "dexbev", dst / "dexbev", ignore=shutil.ignore_patterns("__pycache__"))
@@ -127,6 +129,12 @@ def test_two_checkouts_each_import_their_own_code(tmp_path):
         assert not (clone / ".venv").is_symlink() and imported(clone) == clone.resolve() / "dexbev" / "__init__.py"
         assert (clone / ".venv" / ".dexbev-deps").read_text().strip() == str(deps)
     assert (deps / ".dexbev-complete").is_file()
+    # Both share the robot side's cached environment too (openpi-client, numpy < 2).
+    assert (
+        (clones[0] / ".venv-client").resolve()
+        == (clones[1] / ".venv-client").resolve()
+        == (ROOT / ".venv-client").resolve()
+    )
     # The shared environment holds the dependencies only, no checkout's editable install.
     assert not list(deps.glob("lib/python3.11/site-packages/dexbev-*.dist-info"))
     assert not list(deps.glob("lib/python3.11/site-packages/__editable__*dexbev*"))

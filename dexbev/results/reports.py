@@ -227,6 +227,16 @@ def _save(fig, path: Path) -> None:
     plt.close(fig)
 
 
+def final_losses(db_file, losses: dict[str, list[float]]) -> dict[str, float]:
+    """Each experiment's final loss as its training recorded it (the ``training`` table), else its last loss."""
+    from dexbev.results import has_view, query
+
+    recorded = (
+        dict(query(db_file, "SELECT experiment, final_loss FROM training")[1]) if has_view(db_file, "training") else {}
+    )
+    return {**{k: v[-1] for k, v in losses.items() if v}, **{k: float(v) for k, v in recorded.items() if v is not None}}
+
+
 def read_losses(folder: str | Path, experiments: list[str]) -> dict[str, list[float]]:
     """``<folder>/<experiment>/losses.json`` for each experiment that has one."""
     out = {}
@@ -246,7 +256,7 @@ def write_reports(db_file: str | Path, out_dir: str | Path, losses: dict[str, li
     out_dir.mkdir(parents=True, exist_ok=True)
     cells = _sim_cells(db_file)
     losses = losses or {}
-    report = Reports(mean_success=mean_success(cells), final_loss={k: v[-1] for k, v in losses.items() if v})
+    report = Reports(mean_success=mean_success(cells), final_loss=final_losses(db_file, losses))
     texts = {"tab1": tab1_official(cells), "tab2": tab2_mutated(cells), "tab3": tab3_real_robot(db_file)}
     for key, text in texts.items():
         report.files[key] = _write_text(out_dir / FILES[key], text)

@@ -80,7 +80,11 @@ def test_tables_plots_and_index(tmp_path):
     index = out.files["index"].read_text()
     assert all(p.name in index for k, p in out.files.items() if k != "index")
     assert out.mean_success[("suite_dexbev", "official")] == pytest.approx((90 + 70 + 40) / 3)
-    assert out.final_loss["suite_dexbev"] == pytest.approx(2.0 / (1 + 299 / 10))
+    assert out.final_loss["suite_dexbev"] == pytest.approx(2.0 / (1 + 299 / 10))  # no training table: the last loss
+    write_rows(db.parent, "training", "suite_dexbev", [{"experiment": "suite_dexbev", "final_loss": 0.25}])
+    refresh_views(db.parent)
+    again = write_reports(db, tmp_path / "reports", losses)
+    assert again.final_loss == {"suite_dexbev": 0.25, "suite_ablation_2d": pytest.approx(2.0 / (1 + 119 / 10))}
 
 
 def test_an_empty_results_file_still_reports(tmp_path):

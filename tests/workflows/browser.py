@@ -32,8 +32,11 @@ def chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def page_text(url: str, expect: list[str], timeout: float = 90.0, screenshot: Path | None = None) -> str:
-    """Open ``url``, wait until every string of ``expect`` is in the page's text (or ``timeout``); return the text."""
+def page_text(
+    url: str, expect: list[str], timeout: float = 90.0, screenshot: Path | None = None, script: str | None = None
+) -> str:
+    """Open ``url``, wait until every string of ``expect`` is in the page's text (or ``timeout``); return the text.
+    ``script``: JavaScript run then, before the screenshot (to scroll to or click something)."""
     profile = tempfile.mkdtemp(prefix="chromium-")
     proc = subprocess.Popen(
         [chromium(), *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0", "about:blank"],
@@ -51,14 +54,14 @@ def page_text(url: str, expect: list[str], timeout: float = 90.0, screenshot: Pa
         port = int(port_file.read_text().split()[0])
         pages = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list"))
         ws_url = next(p["webSocketDebuggerUrl"] for p in pages if p["type"] == "page")
-        return asyncio.run(_drive(ws_url, url, expect, timeout, screenshot))
+        return asyncio.run(_drive(ws_url, url, expect, timeout, screenshot, script))
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
         shutil.rmtree(profile, ignore_errors=True)
 
 
-async def _drive(ws_url, url, expect, timeout, screenshot) -> str:
+async def _drive(ws_url, url, expect, timeout, screenshot, script=None) -> str:
     import websockets
 
     async with websockets.connect(ws_url, max_size=None) as ws:
@@ -83,6 +86,9 @@ async def _drive(ws_url, url, expect, timeout, screenshot) -> str:
             text = result.get("result", {}).get("value", "")
             if all(e in text for e in expect):
                 break
+            await asyncio.sleep(1.0)
+        if script:
+            await call("Runtime.evaluate", expression=script, returnByValue=True, awaitPromise=True)
             await asyncio.sleep(1.0)
         if screenshot is not None:
             shot = await call("Page.captureScreenshot", format="png")
