@@ -118,6 +118,9 @@ class DeployedPolicy:
     def _observation(self, raw: dict) -> tuple[dict, np.ndarray]:
         if not isinstance(raw, dict):
             raise BadObservation(f"an observation is a dict of arrays, got {type(raw).__name__}")
+        for key in ("images", "depth", "K", "T_world_cam"):
+            if raw.get(key) is not None and not isinstance(raw[key], dict):
+                raise BadObservation(f"{key} must be a dict camera -> array, got {type(raw[key]).__name__}")
         T_world_bev = _transform(raw["T_world_bev"], "T_world_bev") if "T_world_bev" in raw else self.T_world_bev
         if T_world_bev is None:
             raise BadObservation("no BEV frame: give T_world_bev to load() or in the observation")

@@ -59,6 +59,7 @@ def test_act_gives_the_benchmark_adapters_chunk_as_base_frame_tcp_poses(scene):
         ),
         (lambda o: o.update(T_world_base=np.full((4, 4), 2.0)), r"T_world_base is not a rigid transform"),
         (lambda o: o.update(instruction="fold the cloth"), r"instruction 'fold the cloth' is not one of"),
+        (lambda o: o.update(images=list(o["images"].values())), r"images must be a dict camera -> array, got list"),
         (
             lambda o: o["images"].update(agentview=o["images"]["agentview"].astype(np.float32)),
             r"must be \(H, W, 3\) uint8",
