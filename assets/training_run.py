@@ -19,8 +19,8 @@ def training_key(experiment: str) -> dg.AssetKey:
 
 
 def experiment_pool(experiment: str) -> str:
-    """The concurrency pool of an experiment's training and evaluation assets: one step at a time across runs
-    (deploy/dagster.yaml's `concurrency.pools.default_limit`)."""
+    """The concurrency pool of an experiment's training and evaluation assets: one step at a time across runs where
+    the instance limits pools (deploy/dagster-postgres.yaml's `concurrency.pools.default_limit`)."""
     return f"experiment/{experiment}"
 
 

@@ -27,6 +27,7 @@ concurrency:
     default_limit: 1
 run_monitoring:                      # see deploy/dagster.yaml; set max_resume_run_attempts where the launcher can resume
   enabled: true
+  free_slots_after_run_end_seconds: 300   # the pool slots of a run that died holding them
   start_timeout_seconds: 180
   max_runtime_seconds: 43200
 telemetry:

@@ -18,11 +18,9 @@ concurrency:
       - key: dexbev/experiment
         value: {applyLimitPerUniqueValue: true}
         limit: 1
-  pools:
-    # Automation and the UI put several experiments' assets in one run, so a run tag cannot name one experiment.
-    # Each experiment's training and evaluation assets share a pool (`experiment/<name>`, assets/training_run.py):
-    # one step of an experiment at a time across all runs.
-    default_limit: 1
+  # No pool limit here: a run killed outright (SIGKILL, OOM) keeps its pool slots until a daemon's run monitoring
+  # frees them, and `scripts/result_runs.sh` runs without a daemon, so its rerun would wait forever. The experiments'
+  # pools (`experiment/<name>`) are limited in deploy/dagster-postgres.yaml, where a daemon runs.
 run_monitoring:
   enabled: true
   start_timeout_seconds: 180       # a run still STARTING after this is failed

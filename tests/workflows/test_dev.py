@@ -55,7 +55,8 @@ def test_background_ui_stops_on_sigterm(tmp_path):
 
 def test_the_project_instance_queues_runs_two_at_a_time(tmp_path):
     """deploy/dagster.yaml, as `make ui` and `make demo` install it: a queued run coordinator that launches at most
-    2 runs (2 cores), one run per experiment tag at a time, and one step per experiment pool."""
+    2 runs (2 cores) and one run per experiment tag at a time, and no pool limit (a killed run's slots would outlive
+    it where no daemon frees them); the Postgres template limits each experiment's pool to one step."""
     import shutil
 
     import dagster as dg
@@ -72,6 +73,11 @@ def test_the_project_instance_queues_runs_two_at_a_time(tmp_path):
         assert [(x["key"], x["value"], x["limit"]) for x in limits] == [
             ("dexbev/experiment", {"applyLimitPerUniqueValue": True}, 1)
         ]
-        assert config.pool_config.default_pool_limit == 1
+        assert config.pool_config.default_pool_limit is None
     finally:
         instance.dispose()
+    import yaml
+
+    shared = yaml.safe_load((ROOT / "deploy" / "dagster-postgres.yaml").read_text())
+    assert shared["concurrency"]["pools"]["default_limit"] == 1
+    assert shared["run_monitoring"]["free_slots_after_run_end_seconds"] > 0
