@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dexbev.geometry import invert_transform
+from dexbev.geometry import check_transform, invert_transform
 from dexbev.io import file_sha256
 from dexbev.layout import unpack_state
 from dexbev.policy.checkpoint import flow_policy, read_checkpoint
@@ -184,7 +184,7 @@ def _array(raw: dict, key: str, shape: tuple, name: str | None = None, finite: b
 
 def _transform(value, label: str) -> np.ndarray:
     T = _array({label: value}, label, (4, 4))
-    R = T[:3, :3]
-    if not np.allclose(T[3], [0, 0, 0, 1]) or not np.allclose(R @ R.T, np.eye(3), atol=1e-4):
-        raise BadObservation(f"{label} is not a rigid transform (last row {T[3].tolist()}, R R^T != I)")
-    return T
+    try:
+        return check_transform(T, label)
+    except ValueError as err:
+        raise BadObservation(f"{label} is not a rigid transform ({err})") from None
