@@ -22,14 +22,13 @@ def real_robot_results(context: dg.AssetExecutionContext, storage: Storage) -> d
     """Real-robot trials from `<storage>/trials/*.jsonl|*.csv` (the format: `dexbev/results/trials.py`,
     docs/results.md). A bad row is reported with its file and line and left out; good rows are kept.
     Rows with `source: published` are figures copied from a paper, not trials run here."""
-    from dexbev.results.trials import log_files, read_trial_log
+    from dexbev.results.trials import log_files, read_trial_logs
 
     storage.trials.mkdir(parents=True, exist_ok=True)
     files = log_files(storage.trials)
     rows, problems = [], []
-    for path in files:
-        log = read_trial_log(path)
-        write_rows(storage.results, "real_robot", path.name, log.rows)
+    for log in read_trial_logs(files):
+        write_rows(storage.results, "real_robot", log.path.name, log.rows)
         rows += log.rows
         problems += log.problems
     for message in problems:

@@ -91,12 +91,34 @@ def load_experiment_config(name: str, overrides: Sequence[str] = (), conf: Path 
     """Compose ``conf/experiment/<name>.yaml`` (with its model and train groups)."""
 
     cfg = load_named_config("experiment", name, overrides, conf)
+    where = str(Path(conf or conf_dir()) / "experiment" / f"{name}.yaml")
+    check_experiment_names(cfg, where)
     known = dataset_names(conf)
     for dataset in cfg.datasets:
-        check_name(dataset, "dataset")
         if dataset not in known:
             raise ValueError(
-                f"{Path(conf or conf_dir()) / 'experiment' / f'{name}.yaml'}: lists dataset {dataset!r}, which "
-                f"has no config conf/dataset/{dataset}.yaml (known datasets: {known})"
+                f"{where}: lists dataset {dataset!r}, which has no config conf/dataset/{dataset}.yaml "
+                f"(known datasets: {known})"
             )
     return cfg
+
+
+def check_experiment_names(cfg: DictConfig, where: str) -> None:
+    """Every name of an experiment config that becomes part of a path (the datasets it lists, the tasks and robots
+    of its evaluation cells: each episode is kept as ``<task>-<robot>-<seed>``, the cameras of its model), named
+    by its key."""
+    for i, dataset in enumerate(cfg.get("datasets") or []):
+        check_name(dataset, "dataset", f"{where}: datasets[{i}]")
+    ev = cfg.get("eval") or {}
+    cells = {str(t): robots for t, robots in (ev.get("tasks") or {}).items()}
+    if not cells and ev.get("task") is not None:
+        cells = {ev.task: ev.get("robots") or {}}
+    for task, robots in cells.items():
+        key = "eval.tasks" if ev.get("tasks") else "eval.task"
+        check_name(task, "task", f"{where}: {key}")
+        for robot, dataset in (robots or {}).items():
+            prefix = f"eval.tasks.{task}" if ev.get("tasks") else "eval.robots"
+            check_name(robot, "robot", f"{where}: {prefix}")
+            check_name(dataset, "dataset", f"{where}: {prefix}.{robot}")
+    for i, cam in enumerate((cfg.get("model") or {}).get("cameras") or []):
+        check_name(cam, "camera", f"{where}: model.cameras[{i}]")

@@ -325,6 +325,25 @@ def build_model(cfg: DictConfig) -> mujoco.MjModel:
     return world.get_model(mode="mujoco")
 
 
+def _check_model_section(model, path: str) -> None:
+    """The ``model`` section's shape, read when the config loads, not when a stage first builds the model."""
+    how = (
+        "a `model` section: {source: robosuite, robots: [{robot: Panda, gripper: PandaGripper}]} "
+        "or {source: file, path: robot.xml}"
+    )
+    if model is None:
+        raise ValueError(f"{path}: the robot config has no `model` section; every robot needs {how}")
+    source = model.get("source") if hasattr(model, "get") else None
+    if source == "file":
+        if not model.get("path"):
+            raise ValueError(f"{path}: model.source is file but model.path (the MJCF/URDF file) is not set")
+    elif source == "robosuite":
+        if not model.get("robots"):
+            raise ValueError(f"{path}: model.source is robosuite but model.robots (robot and gripper classes) is empty")
+    else:
+        raise ValueError(f"{path}: model.source must be robosuite or file, got {source!r}; every robot needs {how}")
+
+
 def robot_names() -> list[str]:
     return sorted(p.stem for p in (conf_dir() / "robot").glob("*.yaml"))
 
@@ -340,7 +359,8 @@ def load_robot(name: str) -> Robot:
 
 def robot_from_config(cfg: DictConfig, path: str = "robot config") -> Robot:
     """A ``Robot`` from a robot config already loaded (e.g. composed into a dataset config)."""
-    name = check_name(str(cfg.get("name")), "robot")
+    name = check_name(cfg.get("name"), "robot", f"{path}: name")
+    _check_model_section(cfg.get("model"), path)
     try:
         arms = {
             arm: ArmSpec(

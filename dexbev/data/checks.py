@@ -13,7 +13,11 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import conf_dir, load_named_config
+from dexbev.data.sources.mapping import check_camera_mapping
 from dexbev.data.stages import ALIGNED_KEYS, RAW_KEYS, SOURCE_EXECUTION_KEYS, aligned_bev, stores_config
+from dexbev.names import check_name
+from dexbev.robots import robot_from_config
+from dexbev.sim.perturbation import check_condition
 
 #: Keys of ``cameras.<name>`` in a dataset config.
 CAMERA_KEYS = {"calibration", "convention", "depth_scale", "mount", "extrinsic_override", "icp"}
@@ -47,6 +51,7 @@ def check_dataset_config(cfg: DictConfig, where: str | None = None) -> DictConfi
     """Raise ``ConfigError`` on the first value that breaks a rule; return ``cfg`` unchanged."""
     where = where or f"dataset config '{cfg.get('name')}' (conf/dataset/{cfg.get('name')}.yaml)"
     data = OmegaConf.to_container(cfg, resolve=True)
+    _check_path_names(where, data)
     cache = data.get("cache") or {}
     if cache:
         _number(where, "cache.chunk_steps", cache.get("chunk_steps"), minimum=1, integer=True)
@@ -85,6 +90,30 @@ def check_dataset_config(cfg: DictConfig, where: str | None = None) -> DictConfi
     for cam, settings in (data.get("cameras") or {}).items():
         _check_camera(where, cam, settings or {})
     return cfg
+
+
+def _check_path_names(where: str, data: dict) -> None:
+    """Every name of the config that becomes part of a path (``dexbev.names.check_name``), named by its key."""
+
+    def name(value, kind: str, key: str) -> None:
+        check_name(value, kind, f"{where}: {key}")
+
+    name(data.get("name"), "dataset", "name")
+    name((data.get("robot") or {}).get("name"), "robot", "robot.name")
+    source = data.get("source") or {}
+    if source.get("demos_of") is not None:
+        name(source["demos_of"], "dataset", "source.demos_of")
+    if source.get("type") == "sim":  # a benchmark task and condition (for MCAP, `task` is the instruction's text)
+        name(source.get("task"), "task", "source.task")
+        try:
+            check_condition(source.get("condition", "official"))
+        except ValueError as err:
+            raise ConfigError(f"{where}: source.condition: {err}") from None
+    check_camera_mapping(source.get("cameras") or {}, where, lerobot=source.get("type") == "lerobot")
+    for cam in data.get("cameras") or {}:
+        name(cam, "camera", "cameras")
+    for i, cam in enumerate((data.get("bev") or {}).get("cameras") or []):
+        name(cam, "camera", f"bev.cameras[{i}]")
 
 
 def _check_camera(where: str, cam: str, settings: dict) -> None:
@@ -134,6 +163,9 @@ def load_dataset_config(name: str, overrides: Sequence[str] = (), conf: Path | N
     values checked (``check_dataset_config``)."""
     where = f"{Path(conf or conf_dir()) / 'dataset' / f'{name}.yaml'}"
     cfg = check_dataset_config(load_named_config("dataset", name, overrides, conf), where)
+    robot = cfg.get("robot") or {}
+    robot_file = Path(conf or conf_dir()) / "robot" / f"{robot.get('name')}.yaml"
+    robot_from_config(robot, f"{robot_file} (the robot of {where})")
     owner = (cfg.get("source") or {}).get("demos_of")
     if owner:
         check_shared_stores(cfg, load_dataset_config(str(owner), overrides, conf), where)

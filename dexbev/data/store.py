@@ -25,6 +25,7 @@ import pyarrow.parquet as pq
 from dexbev.data.arrow import episode_schema, episode_to_table, table_to_episode
 from dexbev.data.episode import Episode, Stage
 from dexbev.io import DiskFullError, PartialDir, atomic_path, write_json
+from dexbev.names import check_name
 
 FORMAT = "dexbev-episodes/1"
 _EPISODE_META = b"dexbev.episode"
@@ -69,6 +70,14 @@ class DatasetInfo:
     def n_frames(self) -> int:
         return sum(e["frames"] for e in self.episodes)
 
+    def check_names(self, where: str) -> None:
+        """The names a store's readers make paths of (the dataset, the robot, each camera: the BEV cache writes
+        ``<camera>.rgb.npy``), whether they came from a config or from the data."""
+        check_name(self.name, "dataset", f"{where}: name")
+        check_name(self.robot, "robot", f"{where}: robot")
+        for cam in self.cameras:
+            check_name(cam, "camera", f"{where}: cameras")
+
     def to_dict(self) -> dict:
         return asdict(self)
 
@@ -96,6 +105,10 @@ class EpisodeStore:
             raise StoreError(f"{manifest}: unreadable manifest: {err}") from err
         if self.info.format != FORMAT:
             raise StoreError(f"{manifest}: format {self.info.format!r}, expected {FORMAT!r}")
+        try:
+            self.info.check_names(str(manifest))
+        except ValueError as err:
+            raise StoreError(str(err)) from err
 
     def __len__(self) -> int:
         return len(self.info.episodes)
@@ -148,6 +161,7 @@ class StoreWriter:
     def __init__(self, root: str | os.PathLike, info: DatasetInfo):
         self.final = Path(root)
         self.info = info
+        info.check_names(f"{self.final} (dataset.json, from {info.source.get('location', 'its source')})")
         self._dir = PartialDir(self.final, info.config_hash)
         self._dir.abandon_others()
         self.partial = self._dir.path

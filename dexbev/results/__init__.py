@@ -34,8 +34,8 @@ SCHEMAS: dict[str, pa.Schema] = {"real_robot": TRIAL_SCHEMA}
 
 def write_rows(results: str | Path, table: str, partition: str, rows: list[dict] | pa.Table) -> Path:
     """Replace ``<results>/<table>/<partition>.parquet`` with ``rows`` (a list of dicts or a table)."""
-    check_name(table, "results table")
-    check_name(partition, "results partition")
+    check_name(table, "results table", str(results))
+    check_name(partition, "results partition", str(Path(results) / table))
     if not isinstance(rows, pa.Table) and table not in SCHEMAS:  # every row's keys: from_pylist reads the first's
         keys = list(dict.fromkeys(k for row in rows for k in row))
         rows = [{k: row.get(k) for k in keys} for row in rows]

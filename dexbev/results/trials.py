@@ -21,7 +21,9 @@ A log is a ``.jsonl`` file (one JSON object per line) or a ``.csv`` file (a head
     trials      int   >= 1       aggregate rows only: how many trials the row counts
     successes   int   0..trials  aggregate rows only
 
-A bad row is reported with its file and line and left out; the file's good rows are kept.
+A bad row is reported with its file and line and left out; the file's good rows are kept. A trial is counted
+once: a row repeating an earlier row's trial key (``TRIAL_KEY``: the same trial index of the same task, platform,
+embodiment, method, checkpoint, OOD tag and source, in any log of the folder) is a bad row naming both lines.
 """
 
 from __future__ import annotations
@@ -62,6 +64,8 @@ LOG_FIELDS = [f for f in TRIAL_SCHEMA.names if f not in ("log_file", "line")]
 REQUIRED = ("task", "platform", "method")
 SOURCES = ("ours", "published")
 LOG_SUFFIXES = (".jsonl", ".csv")
+#: What identifies one trial: a second row with the same values would count the same trial twice.
+TRIAL_KEY = ("task", "platform", "embodiment", "method", "checkpoint", "ood", "source", "trial")
 
 
 class BadTrialRow(ValueError):
@@ -101,6 +105,32 @@ def read_trial_log(path: str | Path) -> TrialLog:
         except BadTrialRow as err:
             log.problems.append(f"{path}:{line}: {err}")
     return log
+
+
+def read_trial_logs(paths) -> list[TrialLog]:
+    """Parse every log (in the order given) and keep each trial once: a row whose ``TRIAL_KEY`` an earlier row
+    (in this log or an earlier one) already has goes to ``problems``, naming both lines, and out of ``rows``."""
+    logs = [read_trial_log(p) for p in paths]
+    first: dict[tuple, str] = {}
+    for log in logs:
+        kept = []
+        for row in log.rows:
+            if row["trial"] is None:  # an aggregate row counts trials that have no index
+                kept.append(row)
+                continue
+            key = tuple(row[k] for k in TRIAL_KEY)
+            here = f"{log.path}:{row['line']}"
+            if key in first:
+                what = " x ".join(f"{k} {row[k]!r}" for k in ("task", "platform", "method", "checkpoint"))
+                log.problems.append(
+                    f"{here}: trial {row['trial']} of {what} repeats {first[key]}; a trial is counted once, so this "
+                    "row is left out (give it another `trial` index if it is another trial)"
+                )
+                continue
+            first[key] = here
+            kept.append(row)
+        log.rows = kept
+    return logs
 
 
 def _raw_rows(path: Path):

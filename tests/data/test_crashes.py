@@ -88,3 +88,37 @@ def test_a_full_disk_names_the_file_and_the_partial_folder(lerobot_cfg, tmp_path
     monkeypatch.undo()
     store = ingest(lerobot_cfg, tmp_path / "raw", tmp_path / "work", progress=False)  # space freed: it resumes
     assert len(store) == 2 and isinstance(EpisodeStore(tmp_path / "raw"), EpisodeStore)
+
+
+_KILLED_INGEST = """
+import json, sys
+from omegaconf import OmegaConf
+from dexbev.data.ingest import ingest
+ingest(OmegaConf.create(json.loads(sys.argv[1])), sys.argv[2], sys.argv[3], progress=False)
+"""
+
+
+def test_a_killed_ingest_leaves_no_scratch_after_its_rerun(lerobot_cfg, tmp_path):
+    """SIGKILL during a real ingest skips the `finally` that deletes the Hugging Face scratch cache; the rerun
+    reclaims it (its owner is gone) and finishes the store."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from omegaconf import OmegaConf
+
+    work, target = tmp_path / "work", tmp_path / "raw"
+    config = json.dumps(OmegaConf.to_container(lerobot_cfg, resolve=True))
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED_INGEST, config, str(target), str(work)])
+    deadline = time.time() + 120
+    while not list(work.glob("hf-datasets-*")) and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    time.sleep(0.5)  # inside the ingest, lerobot loading into the scratch cache
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    left = list(work.glob("hf-datasets-*"))
+    assert proc.returncode == -signal.SIGKILL and left, "the kill came too late to leave a scratch folder"
+    store = ingest(lerobot_cfg, target, work, progress=False)
+    assert list(work.glob("hf-datasets-*")) == [] and len(store) == 2

@@ -129,3 +129,55 @@ def test_an_episode_field_the_schema_lacks_is_an_error(tmp_path):
     ep.joint_positions = np.zeros((n, 7))
     with pytest.raises(ValueError, match=r"no column for \['joint_positions'\]"):
         writer.write(ep)
+
+
+def test_two_publishers_on_joint_states_are_merged_by_name(sim_storage, sim_cfg, tmp_path):
+    """An arm driver at the frame rate and a gripper driver at 3x that rate, offset 10 ms, both on `/joint_states`
+    (each message naming only its own joints; the gripper's comes first in the file). Merged by name: the arm
+    joints are the arm publisher's own samples, the gripper its publisher's samples interpolated to the frames."""
+    from dexbev.data.sources.mcap import McapSource
+
+    _, out = sim_storage
+    raw_sim, robot = out["raw"], load_robot("panda")
+    arm_names = {k: v for k, v in FRANKA_NAMES.items() if k.startswith("robot0_")}
+    files = [
+        write_episode_mcap(
+            raw_sim.read(i),
+            tmp_path / "logs" / f"ep{i}.mcap",
+            robot,
+            joint_names=FRANKA_NAMES,
+            gripper_topic="/joint_states",
+            gripper_rate=3,
+            gripper_phase_s=0.01,
+        )
+        for i in range(len(raw_sim))
+    ]
+    source = {
+        "type": "mcap",
+        "files": [str(f) for f in files],
+        "base_frame": "base_link",
+        "tolerance_s": 0.01,
+        "topics": {"joint_states": "/joint_states"},
+        "joint_map": arm_names,
+        "gripper": {"joint": "panda_finger_joint1", "open": 0.04, "closed": 0.0},
+        "cameras": {
+            c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"}
+            for c in raw_sim.info.cameras
+        },
+    }
+    cfg = replace_sections(sim_cfg, name="lab_two_publishers", source=source)
+    raw = ingest(cfg, tmp_path / "raw", tmp_path / "work", progress=False)
+    for i in range(len(raw)):
+        a, b = raw.read(i), raw_sim.read(i)
+        assert a.n_frames == b.n_frames and a.meta["sync"]["frames_dropped"] == 0
+        np.testing.assert_allclose(a.joint_positions, b.joint_positions, atol=1e-12)
+        # The logged gripper trajectory, rebuilt from the writer's rule: 3 samples per frame from 10 ms after it.
+        dt = float(np.median(np.diff(b.timestamps)))
+        t_log = (b.timestamps[:, None] + 0.01 + np.arange(3) * dt / 3).ravel()
+        finger = 0.04 * (1.0 - np.clip(np.interp(t_log, b.timestamps, b.gripper[:, 0]), 0, 1))
+        expected = 1.0 - np.interp(b.timestamps, t_log, finger) / 0.04
+        # 1e-6: stamps near the epoch's 1.7e9 s keep about 0.2 us in float64 seconds.
+        np.testing.assert_allclose(a.gripper[:, 0], expected, atol=1e-6)
+        np.testing.assert_allclose(a.gripper[:, 0], b.gripper[:, 0], atol=0.05)  # and close to the true state
+    publishers = McapSource(cfg.source, robot).read(0).meta["sync"]["joint_publishers"]
+    assert publishers == [list(arm_names.values()), ["panda_finger_joint1"]]

@@ -188,6 +188,34 @@ def test_example_trial_log_runs_through_the_graph(tmp_path):
         assert con.sql("SELECT count(*) FROM real_robot WHERE source = 'ours'").fetchall()[0][0] == 1
 
 
+def test_a_trial_logged_three_times_is_counted_once(tmp_path):
+    """Trial 1 logged three times (twice in one log, once in another) beside trial 2: the summary counts 2 trials
+    at 50%, and each repeat is a bad row naming its line and the first one, in `problems` and the check."""
+    from tests.results.test_trials import OURS
+
+    defs = _defs(tmp_path)
+    (tmp_path / "trials").mkdir()
+    one, two = json.dumps({**OURS, "trial": 1, "success": True}), json.dumps({**OURS, "trial": 2, "success": False})
+    (tmp_path / "trials" / "a.jsonl").write_text(f"{one}\n{two}\n{one}\n")
+    (tmp_path / "trials" / "b.jsonl").write_text(f"{one}\n")
+    job = defs.resolve_implicit_global_asset_job_def()
+    keys = [dg.AssetKey("real_robot_results"), dg.AssetKey("results_db")]
+    result = job.execute_in_process(instance=dg.DagsterInstance.ephemeral(), asset_selection=keys)
+    meta = result.asset_materializations_for_node("real_robot_results")[0].metadata
+    assert (meta["trials_ours"].value, meta["bad_rows"].value) == (2, 2)
+    first = f"{tmp_path / 'trials' / 'a.jsonl'}:1"
+    for repeat in ("a.jsonl:3", "b.jsonl:1"):
+        assert f"{repeat}: trial 1 of task 'lift'" in meta["problems"].value
+    assert meta["problems"].value.count(f"repeats {first}") == 2
+    (check,) = [
+        e.asset_check_evaluation_data for e in result.all_events if e.event_type_value == "ASSET_CHECK_EVALUATION"
+    ]
+    assert check.check_name == "trial_rows_valid" and not check.passed and check.metadata["bad_rows"].value == 2
+    with duckdb.connect(defs.resources["results"].path, read_only=True) as con:
+        summary = con.sql("SELECT trials, successes, success_pct FROM real_robot_summary WHERE task = 'lift'")
+        assert summary.fetchall() == [(2, 1, 50.0)]
+
+
 def test_data_chain_checks_and_results_db_materialise(sim_storage, tmp_path):
     """The real assets on the session's sim stores (same config, so the stages find their work done)."""
     from tests.conftest import SIM_OVERRIDES

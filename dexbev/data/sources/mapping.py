@@ -26,8 +26,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dexbev.names import check_name
+
 #: Keys of one arm's gripper mapping.
 GRIPPER_KEYS = frozenset({"joint", "topic", "feature", "index", "open", "closed"})
+
+
+#: A LeRobot camera mapping's keys whose values are feature keys (lerobot reads ``videos/<key>/...`` by them).
+FEATURE_KEYS = ("rgb", "depth", "K", "T_world_cam")
+
+
+def check_camera_mapping(cameras: dict, where: str, lerobot: bool = False) -> None:
+    """A source's camera mapping (``source.cameras``): each camera name, and for a LeRobot source each feature key,
+    becomes part of a path (the BEV cache's ``<camera>.rgb.npy``, lerobot's video folders), so each must pass
+    ``dexbev.names.check_name``; the error names the key."""
+    for cam, spec in (cameras or {}).items():
+        check_name(cam, "camera", f"{where}: source.cameras")
+        if lerobot and isinstance(spec, dict):
+            for key in FEATURE_KEYS:
+                if spec.get(key) is not None:
+                    check_name(spec[key], "LeRobot feature key", f"{where}: source.cameras.{cam}.{key}")
 
 
 def joint_map(source_cfg, robot, where: str) -> dict[str, str]:

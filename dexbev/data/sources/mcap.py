@@ -36,8 +36,17 @@ import numpy as np
 
 from dexbev.data.calibration import Calibration, calibration_from_camera_info
 from dexbev.data.episode import CameraFrames, Episode
-from dexbev.data.sources.mapping import gripper_sources, joint_indices, joint_map, pick_entry
-from dexbev.data.sources.mcap_log import LogMessages, TfBuffer, decode_image, joint_vector, msg_field, nearest, read_log
+from dexbev.data.sources.mapping import check_camera_mapping, gripper_sources, joint_indices, joint_map, pick_entry
+from dexbev.data.sources.mcap_log import (
+    LogMessages,
+    TfBuffer,
+    decode_image,
+    joint_publishers,
+    joint_vector,
+    merged_joints,
+    nearest,
+    read_log,
+)
 
 
 class McapSource:
@@ -55,6 +64,7 @@ class McapSource:
         self.cameras = {name: dict(spec) for name, spec in (source.get("cameras") or {}).items()}
         if not self.cameras:
             raise ValueError("mcap source: no cameras mapped (source.cameras)")
+        check_camera_mapping(self.cameras, f"mcap source {self.files[0].parent}")
         if self.topics.get("gripper"):
             raise ValueError(
                 "mcap source: topics.gripper is gone; map the gripper with source.gripper "
@@ -98,12 +108,12 @@ class McapSource:
         streams = self._streams()
         log = read_log(path, streams, self.time_mode)
         where = f"{path} episode {index}"
-        ref, t_ref, picks, frames = self._synchronise(log, streams, where)
+        ref, publishers, picks, frames = self._synchronise(log, streams, where)
+        t_frames = publishers[0].times[frames]
         tf = TfBuffer(log)
         world = str(self.cfg.get("world_frame", "world"))
-        joints, gripper = self._joints([log.topics[ref][i][1] for i in frames], log, picks, frames, where)
+        joints, gripper = self._joints(publishers, frames, t_frames, log, picks, where)
         base_frame = self.cfg.get("base_frame")
-        t_frames = t_ref[frames]
         base = np.stack(
             [
                 tf.lookup(world, base_frame, t, f"{where} frame {k}") if base_frame else np.eye(4)
@@ -117,11 +127,13 @@ class McapSource:
                 calibs[name] = calib
         if index == 0:
             self._calibs = calibs
+        clock = publishers[0].times
         sync = {
             "reference": ref,
-            "frames_in_log": int(len(t_ref)),
-            "frames_dropped": int(len(t_ref) - len(frames)),
+            "frames_in_log": int(len(clock)),
+            "frames_dropped": int(len(clock) - len(frames)),
             "tolerance_s": self.tolerance,
+            **({"joint_publishers": [list(p.names) for p in publishers]} if len(publishers) > 1 else {}),
         }
         meta = {"file": str(path), "sync": sync, **({"truncated": log.truncated} if log.truncated else {})}
         return Episode(
@@ -144,8 +156,9 @@ class McapSource:
         return streams
 
     def _synchronise(self, log: LogMessages, streams: set[str], where: str):
-        """The reference stream's times, each other stream's nearest message per reference frame, and the
-        frames where every stream (but CameraInfo) lies within ``tolerance_s``."""
+        """The reference stream's publishers (the frame clock first: ``joint_publishers``), each other stream's
+        nearest message per frame, and the frames where every stream (but CameraInfo) lies within ``tolerance_s``
+        and every other joint publisher has a sample within ``tolerance_s`` or one of its own periods."""
         for topic in streams - {self.topics.get("task")}:  # a task channel is optional (source.task)
             if not log.topics.get(topic):
                 raise ValueError(
@@ -153,8 +166,12 @@ class McapSource:
                     f"{sorted(t for t, m in log.topics.items() if m)})"
                 )
         ref = self.topics["joint_states"]
-        t_ref = log.times(ref)
+        arm_joints = [self.joint_map[j] for j in self.robot.joint_names]
+        publishers = joint_publishers(log.topics[ref], arm_joints, f"{where} topic {ref}")
+        t_ref = publishers[0].times
         keep = np.ones(len(t_ref), bool)
+        for other in publishers[1:]:  # interpolated to the clock, so a sample within a period of its own will do
+            keep &= nearest(other.times, t_ref)[1] <= max(self.tolerance, other.period)
         picks = {}
         for topic in streams - {ref, self.topics.get("task")}:
             idx, dt = nearest(log.times(topic), t_ref)
@@ -164,7 +181,7 @@ class McapSource:
         frames = np.flatnonzero(keep)
         if len(frames) < 2:
             raise ValueError(f"{where}: fewer than 2 frames have every stream within {self.tolerance} s of {ref}")
-        return ref, t_ref, picks, frames
+        return ref, publishers, picks, frames
 
     def _camera(
         self, log, name, spec, picks, frames, tf, world, t_frames, path, where
@@ -195,10 +212,10 @@ class McapSource:
         )
         return CameraFrames(rgb, depth, K, T), calib
 
-    def _joints(self, msgs, log, picks, frames, where):
-        names = [str(n) for n in msg_field(msgs[0], "name")]
+    def _joints(self, publishers, frames, t_frames, log, picks, where):
+        """Arm joints and grippers per frame, merged by name over the joint-state topic's publishers."""
+        names, pos = merged_joints(publishers, frames, t_frames)
         idx = joint_indices(names, self.robot, self.joint_map, f"{where} topic {self.topics['joint_states']}")
-        pos = np.array([np.asarray(msg_field(m, "position"), np.float64) for m in msgs])
         cols = []
         for position, g in enumerate(self.grippers):
             if g.topic:

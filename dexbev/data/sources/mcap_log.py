@@ -206,3 +206,57 @@ def nearest(times: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.ndarra
     left = np.clip(right - 1, 0, len(st) - 1)
     pick = np.where(np.abs(query - st[left]) <= np.abs(st[right] - query), left, right)
     return order[pick], np.abs(st[pick] - query)
+
+
+@dataclass
+class JointPublisher:
+    """The messages of one publisher on a joint-state topic: its joint names, their (sorted) stamps and values."""
+
+    names: tuple[str, ...]
+    times: np.ndarray  # (N,) seconds
+    positions: np.ndarray  # (N, len(names))
+
+    @property
+    def period(self) -> float:
+        return float(np.median(np.diff(self.times))) if len(self.times) > 1 else 0.0
+
+
+def joint_publishers(messages: list, clock_joints: list[str], where: str) -> list[JointPublisher]:
+    """A joint-state topic's messages split by publisher: several drivers (an arm at 10 Hz, a gripper at 30 Hz) often
+    share ``/joint_states``, each message naming only its own joints, and ``robot_state_publisher`` merges them by
+    name. Publishers are told apart by their name lists; the first returned is the frame clock, the one publishing
+    most of ``clock_joints`` (the robot's arm joints, by their source names), ties going to the first heard."""
+    groups: dict[tuple[str, ...], list] = {}
+    for t, msg in messages:
+        names = tuple(str(n) for n in msg_field(msg, "name"))
+        position = np.asarray(msg_field(msg, "position"), np.float64)
+        if len(position) != len(names):
+            raise ValueError(
+                f"{where}: the message at t={float(t):.6f} s names {len(names)} joints but has {len(position)} "
+                "positions"
+            )
+        groups.setdefault(names, []).append((float(t), position))
+    publishers = []
+    for names, samples in groups.items():
+        order = np.argsort([t for t, _ in samples], kind="stable")
+        times = np.array([samples[i][0] for i in order])
+        positions = np.array([samples[i][1] for i in order]).reshape(len(order), len(names))
+        publishers.append(JointPublisher(names, times, positions))
+    wanted = set(clock_joints)
+    clock = max(range(len(publishers)), key=lambda i: (len(wanted & set(publishers[i].names)), -i))
+    return [publishers[clock], *(p for i, p in enumerate(publishers) if i != clock)]
+
+
+def merged_joints(publishers: list[JointPublisher], frames: np.ndarray, t_frames: np.ndarray):
+    """(names, (F, n) positions) at the frame clock: the clock publisher's joints at its own ``frames``, every other
+    publisher's joints linearly interpolated to ``t_frames`` from that publisher's samples. A joint two publishers
+    name is taken from the first (the clock, then in the order heard)."""
+    names, columns = [], []
+    for k, pub in enumerate(publishers):
+        for j, name in enumerate(pub.names):
+            if name in names:
+                continue
+            names.append(name)
+            values = pub.positions[frames, j] if k == 0 else np.interp(t_frames, pub.times, pub.positions[:, j])
+            columns.append(values)
+    return names, np.stack(columns, axis=1) if columns else np.zeros((len(t_frames), 0))

@@ -115,6 +115,8 @@ def write_episode_mcap(
     gripper_topic: str | None = None,
     depth_encoding: str = "32FC1",
     compression: str = "zstd",
+    gripper_rate: int = 1,
+    gripper_phase_s: float = 0.0,
 ) -> Path:
     """Write a raw (world-frame) episode as a ROS 2 MCAP log: joint states (with gripper joints), tf,
     per camera colour, depth and CameraInfo, and the task on a JSON channel.
@@ -123,7 +125,10 @@ def write_episode_mcap(
     camera messages later than the joint states, as real drivers do. ``joint_names`` renames model
     joints the way a lab's driver would (model -> published name), ``gripper_topic`` publishes the
     gripper joints on a JointState topic of their own (as franka_ros does), and ``depth_encoding``
-    is ``32FC1`` (metres) or ``16UC1`` (millimetres). ``compression`` is ``zstd`` or ``none``.
+    is ``32FC1`` (metres) or ``16UC1`` (millimetres). ``compression`` is ``zstd`` or ``none``. With a
+    ``gripper_topic``, the gripper's driver publishes ``gripper_rate`` messages per frame, the first
+    ``gripper_phase_s`` after the frame's stamp, each the episode's gripper trajectory (linear between frames) at
+    its own stamp; ``gripper_topic="/joint_states"`` makes it a second publisher on the arm's topic.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -143,18 +148,24 @@ def write_episode_mcap(
             grip = [float(arm.gripper.joint_value(ep.gripper[k, a])) for a, arm in enumerate(robot.arms.values())]
             arm_q = list(map(float, ep.joint_positions[k]))
             if gripper_topic:
-                w.write_message(
-                    gripper_topic,
-                    schemas["JointState"],
-                    {
-                        "header": _header(t, base_frame),
-                        "name": grip_names,
-                        "position": grip,
-                        "velocity": [],
-                        "effort": [],
-                    },
-                    log_time=ns,
-                )
+                dt = float(np.median(np.diff(ep.timestamps))) if ep.n_frames > 1 else 0.0
+                for s in range(gripper_rate):
+                    tg = float(ep.timestamps[k]) + gripper_phase_s + s * dt / gripper_rate
+                    state = [np.interp(tg, ep.timestamps, ep.gripper[:, a]) for a in range(len(robot.arms))]
+                    w.write_message(
+                        gripper_topic,
+                        schemas["JointState"],
+                        {
+                            "header": _header(T0 + tg, base_frame),
+                            "name": grip_names,
+                            "position": [
+                                float(arm.gripper.joint_value(g)) for g, arm in zip(state, robot.arms.values())
+                            ],
+                            "velocity": [],
+                            "effort": [],
+                        },
+                        log_time=int(round((T0 + tg) * 1e9)),
+                    )
                 names, q = arm_names, arm_q
             else:
                 names, q = arm_names + grip_names, arm_q + grip
