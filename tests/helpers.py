@@ -172,10 +172,13 @@ FRANKA_NAMES = {
 }
 
 
-def write_lab_lerobot(raw, root, names: dict[str, str], order: list[str]):
+def write_lab_lerobot(raw, root, names: dict[str, str], order: list[str], depth_dtype="float32", edit=None):
     """The episodes of a raw (world-frame) Panda store as a LeRobot v3.0 dataset a lab might record: a
     joints-only ``observation.state`` in the driver's names and order (both fingers), no EE field, per
-    camera the image, metric depth, ``K`` and ``T_world_cam``, and the base pose. Written by lerobot."""
+    camera the image, metric depth, ``K`` and ``T_world_cam``, and the base pose. Written by lerobot.
+
+    ``depth_dtype``: the depth feature's type (an integer type stores millimetres); ``edit(episode, t, frame)``
+    may change a frame before it is added (bad data)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from dexbev.robots import load_robot
@@ -194,7 +197,7 @@ def write_lab_lerobot(raw, root, names: dict[str, str], order: list[str]):
             "shape": (h, w, 3),
             "names": ["height", "width", "channels"],
         }
-        features[f"observation.depth.{cam}"] = {"dtype": "float32", "shape": (h, w), "names": ["height", "width"]}
+        features[f"observation.depth.{cam}"] = {"dtype": depth_dtype, "shape": (h, w), "names": ["height", "width"]}
         features[f"observation.camera.{cam}.K"] = {"dtype": "float64", "shape": (3, 3), "names": None}
         features[f"observation.camera.{cam}.T_world_cam"] = {"dtype": "float64", "shape": (4, 4), "names": None}
     ds = LeRobotDataset.create(
@@ -219,7 +222,12 @@ def write_lab_lerobot(raw, root, names: dict[str, str], order: list[str]):
                 "task": ep.tasks[t],
             }
             for cam, c in ep.cameras.items():
-                frame.update(camera_frame(cam, c.rgb[t], c.depth[t], c.K[t], c.T_ref_cam[t]))
+                depth = c.depth[t]
+                if np.issubdtype(np.dtype(depth_dtype), np.integer):
+                    depth = np.rint(np.nan_to_num(depth * 1000.0, nan=0.0, posinf=0.0)).clip(0, 65535)
+                frame.update(camera_frame(cam, c.rgb[t], depth.astype(depth_dtype), c.K[t], c.T_ref_cam[t]))
+            if edit is not None:
+                edit(ep.index, t, frame)
             ds.add_frame(frame)
         ds.save_episode()
     ds.finalize()

@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from scipy.spatial.transform import Rotation
-from tqdm import tqdm
 
 from dexbev.align.depth import load_depth_estimator, replay_depth
 from dexbev.align.frames import bev_square_box, heading_frame, roi_box_in_bev, roi_frame, suggest_roi
@@ -33,6 +32,7 @@ from dexbev.data.plausibility import check_ee_near_fk, check_settings, check_tcp
 from dexbev.data.stages import aligned_hash, camera_settings
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
 from dexbev.geometry.se3 import invert_transform, poses_to_transforms, transforms_to_poses
+from dexbev.progress import progress_bar
 from dexbev.robots import Robot, robot_from_config
 
 
@@ -184,7 +184,7 @@ def align(cfg: DictConfig, raw: EpisodeStore, out_root: str | Path, progress: bo
     )
     info.bev = {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin}
     writer = StoreWriter(out_root, info)
-    for i in tqdm(range(len(raw)), desc=f"align {cfg.name}", unit="episode", disable=not progress):
+    for i in progress_bar(range(len(raw)), desc=f"align {cfg.name}", unit="episode", disable=not progress):
         index = raw.info.episodes[i]["index"]
         if writer.done(index):
             continue

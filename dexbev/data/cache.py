@@ -37,7 +37,6 @@ from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
 
 from dexbev.data.checks import check_bev_cameras, check_dataset_config
 from dexbev.data.robot_layer import RobotMasking, scene_bev
@@ -47,6 +46,7 @@ from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, scale_intri
 from dexbev.geometry.se3 import matrix_to_rot6d, poses_to_transforms, quat_to_matrix
 from dexbev.io import PartialDir, write_json
 from dexbev.layout import STATE_DIM, pack_state
+from dexbev.progress import progress_bar
 from dexbev.robots import robot_from_config
 from dexbev.temporal import resample
 
@@ -175,7 +175,7 @@ def build_cache(
         else:
             todo.append(i)
     workers = int(c.workers if workers is None else workers)
-    bar = tqdm(
+    bar = progress_bar(
         total=len(aligned.info.episodes),
         initial=len(shards),
         desc=f"bev cache {cfg.name}",

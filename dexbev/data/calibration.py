@@ -105,7 +105,7 @@ def calibration_from_camera_info(msg, source: str = "CameraInfo") -> Calibration
 
 
 def _validated(calib: Calibration, where: str) -> Calibration:
-    calib.K = check_intrinsics(calib.K, f"{where} K")
+    calib.K = check_intrinsics(calib.K, f"{where} K", tuple(calib.image_size) if calib.image_size else None)
     if calib.T_world_cam is not None:
         calib.T_world_cam = check_transform(calib.T_world_cam, f"{where} extrinsics")
     if calib.dist is not None:

@@ -77,6 +77,8 @@ def check_dataset_config(cfg: DictConfig, where: str | None = None) -> DictConfi
         _number(where, "temporal.v_std", temporal.get("v_std"), positive=True)
         _number(where, "temporal.omega_std", temporal.get("omega_std"), positive=True)
         _number(where, "temporal.eps", temporal.get("eps"), minimum=0)
+        if temporal.get("static", "keep") not in ("keep", "drop"):
+            raise ConfigError(f"{where}: temporal.static must be keep or drop, got {temporal['static']!r}")
     depth = ((data.get("alignment") or {}).get("depth")) or {}
     if depth.get("plausible_m") is not None:
         lo, hi = _vector(where, "alignment.depth.plausible_m", depth["plausible_m"], 2, positive=True)

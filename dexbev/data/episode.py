@@ -88,10 +88,10 @@ class Episode:
         if len(bad):
             f = int(bad[0])
             if not np.isfinite(t[f]):
-                raise ValueError(f"{self.where(f, source)}: timestamp {t[f]!r} is not finite")
+                raise ValueError(f"{self.where(f, source)}: timestamp {float(t[f])!r} is not finite")
             raise ValueError(
                 f"{self.where(f, source)}: timestamps are not monotonic "
-                f"({t[f]!r} s follows {t[f - 1]!r} s at frame {f - 1})"
+                f"({float(t[f])!r} s follows {float(t[f - 1])!r} s at frame {f - 1})"
             )
         _check_rows(self, "tasks", len(self.tasks), n, source)
         _check_shape(self, "gripper", self.gripper, (n, None), source)

@@ -22,12 +22,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from dexbev.data.cache import view_sample
 from dexbev.data.store import EpisodeStore
 from dexbev.layout import STATE_NAMES, pack_state
 from dexbev.names import check_name
+from dexbev.progress import progress_bar
 
 
 def _check_stores(stores: list[EpisodeStore]) -> None:
@@ -144,7 +144,7 @@ def export_lerobot(
     )
     episodes = []
     for store in stores:
-        for ep in tqdm(store, desc=f"export {store.info.name}", unit="episode", leave=False):
+        for ep in progress_bar(store, desc=f"export {store.info.name}", unit="episode", leave=False):
             for frame in _episode_frames(ep, features, cameras, image_size, tasks):
                 dataset.add_frame(frame)
             dataset.save_episode()

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig
-from tqdm import tqdm
 
 from dexbev.data.calibration import Calibration, load_calibration, undistort_frames
 from dexbev.data.checks import check_dataset_config
@@ -23,6 +22,7 @@ from dexbev.data.stages import camera_settings, raw_hash
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
 from dexbev.geometry.se3 import poses_to_transforms
 from dexbev.names import check_name
+from dexbev.progress import progress_bar
 from dexbev.robots import Robot, robot_from_config
 
 #: Depth beyond this is no sensor's reading (a corrupt log, a wrong scale): it is made a hole.
@@ -108,7 +108,9 @@ def _ingest(cfg: DictConfig, key: str, out_root: str | Path, work_dir: str | Pat
         check_gripper_direction(source.grippers, robot, source.joint_map, source.location, checks)
     writer = StoreWriter(out_root, info)
     plausible = tuple(cfg.alignment.depth.plausible_m) if cfg.get("alignment") else (0.01, 20.0)
-    for index in tqdm(source.episode_indices(), desc=f"ingest {cfg.name}", unit="episode", disable=not progress):
+    for index in progress_bar(
+        source.episode_indices(), desc=f"ingest {cfg.name}", unit="episode", disable=not progress
+    ):
         if writer.done(index):
             continue
         ep = source.read(index)
@@ -231,10 +233,18 @@ def _apply_calibration(
         calib = calibrations.get(cam)
         if calib is None:
             for what, arr in (("K", frames.K), ("T_world_cam", frames.T_ref_cam)):
-                if not np.all(np.isfinite(arr)):
+                finite = np.isfinite(arr).reshape(len(arr), -1).all(axis=1)
+                if not finite.any():
                     raise ValueError(
                         f"{location} episode {ep.index} camera '{cam}': no {what} in the data and no calibration file "
                         f"(set cameras.{cam}.calibration in the dataset config)"
+                    )
+                if not finite.all():  # the data has it, but some frames' values are broken
+                    bad = np.flatnonzero(~finite)
+                    raise ValueError(
+                        f"{ep.where(int(bad[0]), location)} camera '{cam}': {what} is not finite "
+                        f"({len(bad)} of {len(arr)} frames: {bad[:5].tolist()}{'...' if len(bad) > 5 else ''}):\n"
+                        f"{arr[bad[0]]}"
                     )
             continue
         frames.K = np.broadcast_to(calib.K, frames.K.shape).copy()

@@ -66,7 +66,7 @@ def check_inputs(
     progress: bool = True,
 ) -> list[dict]:
     """One row per demo and input: the live input against the cached one (and, with a checkpoint, the chunk errors)."""
-    from tqdm import tqdm
+    from dexbev.progress import progress_bar
 
     aligned = EpisodeStore(aligned_root)
     index = load_cache_index(cache_root)
@@ -89,7 +89,7 @@ def check_inputs(
     rows = []
     with BenchmarkEnv(sim["task"], sim["robot"], image_size=tuple(sim["image_size"])) as env:
         chunks = PolicyChunks(model, tasks, grid, env.robot, state.get("objects", []) if checkpoint else [])
-        for entry in tqdm(entries, desc=f"inputs {aligned.info.name}", unit="demo", disable=not progress):
+        for entry in progress_bar(entries, desc=f"inputs {aligned.info.name}", unit="demo", disable=not progress):
             meta = entry["meta"]
             T_world_bev = np.asarray(meta["T_world_bev"], np.float64)
             obs = env.reset(int(meta["seed"]), meta["sim"]["condition"], render=True)

@@ -76,7 +76,7 @@ def replay_demos(
     progress: bool = True,
 ) -> list[dict]:
     """Replay up to ``episodes`` demos of a sim-born dataset; one row per demo."""
-    from tqdm import tqdm
+    from dexbev.progress import progress_bar
 
     aligned = EpisodeStore(aligned_root)
     index = load_cache_index(cache_root)
@@ -89,7 +89,7 @@ def replay_demos(
     sim = entries[0]["meta"]["sim"]
     rows = []
     with BenchmarkEnv(sim["task"], sim["robot"], image_size=tuple(sim["image_size"])) as env:
-        for entry in tqdm(entries, desc=f"replay {aligned.info.name}", unit="demo", disable=not progress):
+        for entry in progress_bar(entries, desc=f"replay {aligned.info.name}", unit="demo", disable=not progress):
             row = replay_episode(
                 env,
                 entry["meta"],

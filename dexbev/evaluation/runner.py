@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
 
 from dexbev.align.stage import configured_bev_frame
 from dexbev.data.checks import load_dataset_config
@@ -31,6 +30,7 @@ from dexbev.evaluation.adapter import policy_controller
 from dexbev.evaluation.lerobot_adapter import LeRobotController
 from dexbev.io import KeptResults, file_sha256
 from dexbev.policy.checkpoint import flow_policy, read_checkpoint
+from dexbev.progress import progress_bar
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
 
 
@@ -192,7 +192,7 @@ def evaluate(
     kept = kept_episodes(keep, jobs) if keep is not None else None
     workers = max(1, int(exp.eval.get("workers", 1)))
     rows = []
-    bar = tqdm(
+    bar = progress_bar(
         total=sum(len(j.seeds) for j in jobs), desc=f"eval {exp.name} {condition}", unit="episode", disable=not progress
     )
     if kept is not None and len(kept):

@@ -17,11 +17,16 @@ from dexbev.geometry.se3 import check_transform
 R_GL_CV = np.diag([1.0, -1.0, -1.0])
 
 
+#: No camera's focal length or principal point lies this many pixels out (1000x a 10 000-pixel-wide sensor).
+MAX_FOCAL_PX = 1e7
+
+
 def check_intrinsics(K, name: str = "K", size: tuple[int, int] | None = None) -> np.ndarray:
     """Validate a 3x3 pinhole matrix (positive focal lengths, last row ``[0, 0, 1]``); float64.
 
-    With the image ``size`` (height, width), focal lengths over 1000x the image and principal points
-    more than an image away from it are refused too (a unit or parsing error, never a real lens).
+    Focal lengths and principal points beyond ``MAX_FOCAL_PX`` are refused; with the image ``size`` (height, width),
+    focal lengths over 1000x the image and principal points more than an image away from it are refused too (a unit
+    or parsing error, never a real lens).
     """
     K = np.asarray(K, dtype=np.float64)
     if K.shape != (3, 3):
@@ -44,6 +49,11 @@ def check_intrinsics(K, name: str = "K", size: tuple[int, int] | None = None) ->
                 f"{name}: principal point ({K[0, 2]:g}, {K[1, 2]:g}) lies more than an image away from "
                 f"the {w}x{h} image"
             )
+    if max(K[0, 0], K[1, 1]) > MAX_FOCAL_PX or max(abs(K[0, 2]), abs(K[1, 2])) > MAX_FOCAL_PX:
+        raise ValueError(
+            f"{name}: fx={K[0, 0]:g}, fy={K[1, 1]:g}, cx={K[0, 2]:g}, cy={K[1, 2]:g} px is implausible for any camera "
+            f"(over {MAX_FOCAL_PX:g} px); check the calibration's units"
+        )
     return K
 
 

@@ -156,8 +156,12 @@ def has_view(db_file: str | Path, name: str) -> bool:
 def format_table(columns: list[str], rows: list[tuple]) -> str:
     """A markdown table of query results."""
 
-    def cell(v):
-        return f"{v:.3g}" if isinstance(v, float) else str(v)
+    def cell(v):  # 3 significant digits, but never an exponent for a count of seconds or steps
+        if not isinstance(v, float) or not math.isfinite(v):
+            return str(v)
+        if v.is_integer() and abs(v) < 1e15:
+            return str(int(v))
+        return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
 
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]

@@ -21,9 +21,9 @@ import time
 from pathlib import Path
 
 from omegaconf import OmegaConf
-from tqdm import tqdm
 
 from dexbev.io import atomic_path
+from dexbev.progress import progress_bar
 from dexbev.sim.benchmark import BenchmarkEnv, load_benchmark, rollout
 from dexbev.sim.experts import ScriptedExpert
 from dexbev.sim.perturbation import CONDITIONS
@@ -49,7 +49,7 @@ def evaluate(tasks, robots, conditions, n_episodes: int, seed: int, out: Path) -
             with BenchmarkEnv(task, robot) as env:
                 expert = ScriptedExpert(task, env.arm_order)
                 for condition in conditions:
-                    bar = tqdm(range(seed, seed + n_episodes), desc=f"{task}/{robot}/{condition}", leave=False)
+                    bar = progress_bar(range(seed, seed + n_episodes), desc=f"{task}/{robot}/{condition}", leave=False)
                     for s in bar:
                         result = rollout(expert, task, robot, condition, s, env=env).to_dict()
                         results.append(result)

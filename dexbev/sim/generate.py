@@ -36,12 +36,12 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from dexbev.config import load_config  # noqa: E402
 from dexbev.geometry.se3 import transform_to_pose  # noqa: E402
 from dexbev.io import KeptResults  # noqa: E402
 from dexbev.names import check_name  # noqa: E402
+from dexbev.progress import progress_bar  # noqa: E402
 from dexbev.sim.benchmark import BenchmarkEnv  # noqa: E402
 from dexbev.sim.experts import ScriptedExpert  # noqa: E402
 from dexbev.sim.perturbation import check_condition  # noqa: E402
@@ -225,7 +225,7 @@ def _record(
     workers = max(1, int(cfg.get("workers", 1) or 1))
     expert = ScriptedExpert(cfg.task, env.arm_order)
     seeds = list(range(cfg.seed, cfg.seed + cfg.n_episodes * cfg.max_attempts_per_episode))
-    bar = tqdm(total=cfg.n_episodes, desc=f"{repo_id}", unit="episode")
+    bar = progress_bar(total=cfg.n_episodes, desc=f"{repo_id}", unit="episode")
     if len(finished):
         bar.write(f"{repo_id}: reading {len(finished)} episodes an interrupted run simulated ({finished.folder})")
     pool = None

@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
 
 from dexbev.config import config_hash
 from dexbev.data.export import export_lerobot
@@ -36,6 +35,7 @@ from dexbev.policy.lerobot_baselines import (
     make_processors,
     save_pretrained,
 )
+from dexbev.progress import progress_bar
 from dexbev.train.loop import TIMING_STEPS
 from dexbev.train.report import plot_losses
 from dexbev.train.resume import EXECUTION_KEYS, finished_run, load_resume
@@ -120,7 +120,7 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
     scheduler = _scheduler(scheduler_preset, optimiser, total, len(losses))
     budget = 60.0 * float(exp.train.max_minutes) if exp.train.get("max_minutes") else math.inf
     every = int(exp.train.get("checkpoint_every", 200) or 0)
-    bar = tqdm(total=total, initial=len(losses), desc=f"train {exp.name}", unit="step", disable=not progress)
+    bar = progress_bar(total=total, initial=len(losses), desc=f"train {exp.name}", unit="step", disable=not progress)
     policy.train()
     # The budget is CPU time of this (one-threaded) process, so a machine shared with other work gives the same steps.
     started, wall_started, stopped_early = time.process_time(), time.perf_counter(), False

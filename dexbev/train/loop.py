@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
 
 from dexbev.data.cache import load_cache_index
 from dexbev.data.loader import BevCacheDataset, make_dataloader, prefetched
@@ -21,6 +20,7 @@ from dexbev.policy import FlowPolicy, PolicyConfig
 from dexbev.policy.augment import augment_batch, augment_fields
 from dexbev.policy.cache_inputs import policy_config, training_fields
 from dexbev.policy.checkpoint import save_checkpoint
+from dexbev.progress import progress_bar
 from dexbev.train.report import bev_images, plot_losses
 from dexbev.train.resume import finished_run, initial_checkpoint, load_resume, resume_key, save_resume
 
@@ -197,7 +197,7 @@ def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
     max_seconds = 60.0 * float(cfg.max_minutes) if cfg.get("max_minutes") else math.inf
     image_every = int(cfg.get("log_images_every", 1000) or 0)
     losses = run.losses
-    bar = tqdm(
+    bar = progress_bar(
         total=run.steps,
         initial=len(losses),
         desc=f"train {run.exp.name}",

@@ -39,6 +39,7 @@ K = [[500.0, 0.0, 319.5], [0.0, 500.0, 239.5], [0.0, 0.0, 1.0]]
         ("bev.extent=-1", r"bev.extent must be > 0"),
         ("bev.z_min=2.0", r"bev.z_min \(2.0\) must be below bev.z_max"),
         ("temporal.v_std=0", r"temporal.v_std must be > 0"),
+        ("temporal.static=bogus", r"temporal.static must be keep or drop, got 'bogus'"),
         ("alignment.depth.plausible_m=[20,0.01]", r"alignment.depth.plausible_m must be \[low, high\] with low < high"),
     ],
 )
@@ -68,6 +69,28 @@ def test_yaml_syntax_error_in_a_dataset_config_names_the_file(scratch_conf):
     path.write_text(path.read_text() + "\nbev: {frame: robot_base\n  roi: [1, 2\n")
     with pytest.raises(ValueError, match=r"sim_lift_panda.yaml: invalid YAML: .*line \d+"):
         load_dataset_config("sim_lift_panda")
+
+
+def test_a_robot_without_a_model_section_is_named_when_its_dataset_config_loads(scratch_conf):
+    """Before, an experiment on such a robot loaded and the pipeline failed later with "ConfigAttributeError: Missing
+    key model ... (an internal error)"; now composing any dataset on it names the robot's file."""
+    from dexbev.config import load_experiment_config
+
+    path = scratch_conf / "robot" / "panda.yaml"
+    cfg = yaml.safe_load(path.read_text())
+    del cfg["model"]
+    path.write_text(yaml.safe_dump(cfg))
+    load_experiment_config("demo")  # lists sim_lift_panda; its own file is fine
+    with pytest.raises(
+        ValueError,
+        match=r"conf/robot/panda.yaml \(the robot of .*sim_lift_panda.yaml\): the robot "
+        r"config has no `model` section",
+    ):
+        load_dataset_config("sim_lift_panda")
+    from dexbev.robots import load_robot
+
+    with pytest.raises(ValueError, match=r"conf/robot/panda.yaml: the robot config has no `model` section"):
+        load_robot("panda")
 
 
 def test_yaml_syntax_error_in_a_robot_config_names_that_file(scratch_conf):
@@ -148,18 +171,16 @@ def test_a_calibration_missing_k(tmp_path):
         load_calibration(path)
 
 
-def test_a_focal_length_of_1e300(tmp_path):
+@pytest.mark.parametrize("sized", [True, False], ids=["with its image size", "without"])
+def test_a_focal_length_of_1e300_is_refused_by_load_calibration(tmp_path, sized):
+    """The library call refuses it, not only the pipeline's episode check: against the file's own image size when it
+    gives one, against any camera's (over 1e7 px) when it does not."""
     path = tmp_path / "plain.yaml"
-    path.write_text(
-        yaml.safe_dump({"K": [[1e300, 0, 319.5], [0, 1e300, 239.5], [0, 0, 1]], "width": 640, "height": 480})
-    )
-    calib = load_calibration(path)  # a file alone does not know the image size; the episode check does
-    from tests.data.test_bad_input import _episode
-
-    ep = _episode()
-    ep.cameras["front"].K[:] = calib.K
-    with pytest.raises(ValueError, match=r"camera 'front' K: focal length fx=1e\+300.* implausible for a 8x8 image"):
-        ep.validate("data.parquet")
+    size = {"width": 640, "height": 480} if sized else {}
+    path.write_text(yaml.safe_dump({"K": [[1e300, 0, 319.5], [0, 1e300, 239.5], [0, 0, 1]], **size}))
+    why = "implausible for a 640x480 image" if sized else "implausible for any camera"
+    with pytest.raises(ValueError, match=rf"plain.yaml K: .*fx=1e\+300.*{why}"):
+        load_calibration(path)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -294,3 +294,53 @@ def test_a_bit_flipped_mcap_chunk_never_reaches_the_store(sim_storage, sim_cfg, 
     assert 2 <= got.n_frames < ep.n_frames  # the prefix before the corrupt chunk
     assert all(np.nanmax(c.depth) < 1000 for c in got.cameras.values())
     assert any("corrupt (CRC mismatch)" in w for w in store.info.provenance["warnings"])
+
+
+def _lab_dataset(sim_storage, tmp_path, **write):
+    from tests.data.test_real_sources import DRIVER_ORDER
+    from tests.helpers import FRANKA_NAMES, lab_lerobot_source, write_lab_lerobot
+
+    raw_sim = sim_storage[1]["raw"]
+    root = write_lab_lerobot(raw_sim, tmp_path / "lab", FRANKA_NAMES, DRIVER_ORDER, **write)
+    return lab_lerobot_source(root, raw_sim.info.cameras)
+
+
+def test_a_nan_k_in_one_frame_is_named_through_the_pipeline(sim_storage, sim_cfg, tmp_path):
+    """The K is there, so the error is not "no K in the data": it names episode 0, frame 6 and the camera."""
+
+    def nan_k(episode, t, frame):
+        if episode == 0 and t == 6:
+            frame["observation.camera.agentview.K"] = np.full((3, 3), np.nan)
+
+    source = _lab_dataset(sim_storage, tmp_path, edit=nan_k)
+    cfg = replace_sections(sim_cfg, name="lab_nan_k", source=source)
+    with pytest.raises(
+        ValueError, match=r"lab episode 0 frame 6 camera 'agentview': K is not finite \(1 of \d+ frames"
+    ):
+        ingest(cfg, tmp_path / "raw", tmp_path / "work", progress=False)
+    assert not (tmp_path / "raw").exists()
+
+
+@pytest.mark.parametrize("dtype", ["uint16", "int32"])
+def test_integer_depth_without_a_scale_names_its_own_type(sim_storage, sim_cfg, tmp_path, dtype):
+    """lerobot hands integer columns back as int64; the message names the dataset's declared type."""
+    source = _lab_dataset(sim_storage, tmp_path, depth_dtype=dtype)
+    cfg = replace_sections(sim_cfg, name="lab_int_depth", source=source)
+    with pytest.raises(ValueError, match=rf"episode 0 camera 'agentview': depth is {dtype}; set cameras.agentview"):
+        ingest(cfg, tmp_path / "raw", tmp_path / "work", progress=False)
+    millimetres = replace_sections(cfg, cameras={c: {"depth_scale": 0.001} for c in source["cameras"]})
+    raw = ingest(millimetres, tmp_path / "raw", tmp_path / "work", progress=False)
+    want = sim_storage[1]["raw"].read(0).cameras["agentview"].depth
+    got = raw.read(0).cameras["agentview"].depth
+    valid = np.isfinite(want) & (want < 60.0)
+    np.testing.assert_allclose(got[valid], want[valid], atol=5e-4 + 1e-6)
+
+
+def test_a_timestamp_is_printed_as_a_number():
+    ep = _episode()
+    ep.timestamps[2] = np.nan
+    with pytest.raises(ValueError, match=r"episode 3 frame 2: timestamp nan is not finite"):
+        ep.validate("data.parquet")
+    ep.timestamps[2] = ep.timestamps[1]
+    with pytest.raises(ValueError, match=r"\(0.05 s follows 0.05 s at frame 1\)"):
+        ep.validate("data.parquet")

@@ -90,7 +90,7 @@ def test_a_full_disk_names_the_file_and_the_partial_folder(lerobot_cfg, tmp_path
     assert len(store) == 2 and isinstance(EpisodeStore(tmp_path / "raw"), EpisodeStore)
 
 
-_KILLED_INGEST = """
+INGEST_SCRIPT = """
 import json, sys
 from omegaconf import OmegaConf
 from dexbev.data.ingest import ingest
@@ -111,7 +111,7 @@ def test_a_killed_ingest_leaves_no_scratch_after_its_rerun(lerobot_cfg, tmp_path
 
     work, target = tmp_path / "work", tmp_path / "raw"
     config = json.dumps(OmegaConf.to_container(lerobot_cfg, resolve=True))
-    proc = subprocess.Popen([sys.executable, "-c", _KILLED_INGEST, config, str(target), str(work)])
+    proc = subprocess.Popen([sys.executable, "-c", INGEST_SCRIPT, config, str(target), str(work)])
     deadline = time.time() + 120
     while not list(work.glob("hf-datasets-*")) and proc.poll() is None and time.time() < deadline:
         time.sleep(0.02)

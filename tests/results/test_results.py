@@ -244,3 +244,10 @@ def test_the_suite_targets_file_names_the_suite_experiments():
     names = set(experiment_names())
     for target in spec.targets:
         assert {target.model, *target.get("rivals", [])} <= names
+
+
+def test_format_table_writes_seconds_and_losses_without_exponents():
+    from dexbev.results import format_table
+
+    table = format_table(["seconds", "loss", "pct"], [(2490.0, 0.012345, 33.333), (1234.56, 1e-5, None)])
+    assert table.splitlines()[2:] == ["| 2490 | 0.0123 | 33.3 |", "| 1235 | 1e-05 | None |"]

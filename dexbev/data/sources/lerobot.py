@@ -101,6 +101,16 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _declared_dtype(feature: dict, fallback: np.dtype) -> np.dtype:
+    """The dtype ``meta/info.json`` declares for a feature: lerobot hands integer columns back widened (uint16 and
+    int32 depth come out as int64), and the unit check should name the dataset's own type. Values are unchanged."""
+    try:
+        declared = np.dtype(str(feature.get("dtype")))
+    except TypeError:
+        return fallback
+    return declared if np.issubdtype(declared, np.number) else fallback
+
+
 class LeRobotSource:
     """One LeRobot v3.0 dataset folder as canonical episodes (calibration is applied by ``ingest``)."""
 
@@ -294,6 +304,7 @@ class LeRobotSource:
         if spec.get("depth"):
             depth = np.stack([np.asarray(it[spec["depth"]]) for it in items])
             depth = depth.reshape(depth.shape[0], *depth.shape[-2:]) if depth.ndim == 4 else depth
+            depth = depth.astype(_declared_dtype(self.features[spec["depth"]], depth.dtype), copy=False)
         n = len(items)
         K = (
             np.stack([np.asarray(it[spec["K"]], np.float64) for it in items])
