@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 import time
 
@@ -60,23 +61,49 @@ def handle(policy, seed: int):
     lock = threading.Lock()
 
     def handler(ws) -> None:
+        from websockets.exceptions import ConnectionClosed
+
+        client, requests = _peer(ws), 0
+        log.info("client %s connected", client)
         session = policy.fork(seed)
-        ws.send(packb(policy.metadata))
-        for message in ws:
-            start = time.perf_counter()
-            try:
-                if isinstance(message, str):
-                    raise ValueError("an observation is a binary msgpack message, not text")
-                observation = unpackb(message)
-                with lock:
-                    out = session.act(observation)
-                out["server_timing"] = {"infer_ms": 1000 * (time.perf_counter() - start)}
-                ws.send(packb(out))
-            except Exception as err:  # the client gets the error; this connection and the others go on
-                log.warning("request refused: %s: %s", type(err).__name__, err)
-                ws.send(f"{type(err).__name__}: {err}")
+        try:
+            ws.send(packb(policy.metadata))
+            for message in ws:
+                requests += 1
+                _reply(ws, session, lock, message)
+        except ConnectionClosed as closed:  # a client that just goes away (openpi's does) is the normal end
+            log.info("client %s disconnected after %d requests (%s)", client, requests, _close_reason(closed))
+            return
+        log.info("client %s disconnected after %d requests", client, requests)
 
     return handler
+
+
+def _reply(ws, session, lock, message) -> None:
+    """One observation -> one reply: the chunk, or the error as a text message (the connection goes on)."""
+    start = time.perf_counter()
+    try:
+        if isinstance(message, str):
+            raise ValueError("an observation is a binary msgpack message, not text")
+        observation = unpackb(message)
+        with lock:
+            out = session.act(observation)
+        out["server_timing"] = {"infer_ms": 1000 * (time.perf_counter() - start)}
+    except Exception as err:  # the client gets the error; this connection and the others go on
+        log.warning("request refused: %s: %s", type(err).__name__, err)
+        ws.send(f"{type(err).__name__}: {err}")
+        return
+    ws.send(packb(out))
+
+
+def _peer(ws) -> str:
+    address = getattr(ws, "remote_address", None)
+    return f"{address[0]}:{address[1]}" if isinstance(address, tuple) and len(address) >= 2 else str(address)
+
+
+def _close_reason(closed) -> str:
+    frame = closed.rcvd or closed.sent
+    return f"close code {frame.code}" if frame is not None else "no close frame"
 
 
 def serve(policy, host: str = "127.0.0.1", port: int = 8000, seed: int = 0, ready=None) -> None:
@@ -115,6 +142,7 @@ def main(argv=None) -> int:
     parser.add_argument("--noise-scale", type=float, default=0.5, help="the flow's starting noise (conf/eval)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    logging.getLogger("websockets").setLevel(logging.WARNING)  # its open/close lines: ours say who and how many
     from dexbev.policy import load
 
     if args.dataset:
@@ -122,11 +150,16 @@ def main(argv=None) -> int:
     else:
         T_world_bev = np.array([float(x) for x in args.T_world_bev.split(",")]).reshape(4, 4)
     policy = load(args.checkpoint, args.robot, T_world_bev, args.seed, args.noise_scale)
+    signal.signal(signal.SIGTERM, _stop)  # `kill <pid>` stops it like Ctrl-C: the socket closed, one line logged
     try:
         serve(policy, args.host, args.port, args.seed)
     except KeyboardInterrupt:
         log.info("stopped")
     return 0
+
+
+def _stop(signum, frame):
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

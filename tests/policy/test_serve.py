@@ -3,6 +3,7 @@
 seed; a malformed request gets an error reply and the server goes on; two clients at once each get their own."""
 
 import os
+import signal
 import socket
 import struct
 import subprocess
@@ -51,8 +52,17 @@ class Relay:
         self.proc.wait(timeout=30)
 
 
+#: The module's server process, for the last test, which stops it.
+SERVER = {}
+
+
 @pytest.fixture(scope="module")
-def server():
+def server_log(tmp_path_factory):
+    return tmp_path_factory.mktemp("serve") / "server.log"
+
+
+@pytest.fixture(scope="module")
+def server(server_log):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -72,16 +82,13 @@ def server():
             str(SEED),
         ],
         cwd=ROOT,
-        stderr=subprocess.PIPE,
+        stderr=open(server_log, "wb"),
     )
     deadline = time.time() + 120
-    while True:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            break
-        except OSError:
-            assert proc.poll() is None and time.time() < deadline, proc.stderr.read().decode()[-3000:]
-            time.sleep(0.5)
+    while "serving" not in server_log.read_text():  # a probe connection would log a client of its own
+        assert proc.poll() is None and time.time() < deadline, server_log.read_text()[-3000:]
+        time.sleep(0.5)
+    SERVER["proc"] = proc
     yield port
     proc.terminate()
     proc.wait(timeout=30)
@@ -185,3 +192,27 @@ def test_two_clients_at_once_each_get_their_own_chunks(server):
     for i in (0, 1):
         for reply, expected in zip(replies[i], _in_process(sequences[i]), strict=True):
             np.testing.assert_allclose(reply["actions"], expected["actions"], atol=1e-5)
+
+
+def test_a_client_going_away_is_one_info_line_and_sigterm_stops_the_server(server, server_log):
+    """openpi's client closes without a close frame; that is a normal end: one INFO line, no ERROR, no traceback.
+    Then `kill <pid>` (SIGTERM) stops the server with a line of its own (docs/deploy.md)."""
+    from websockets.sync.client import connect
+
+    start = len(server_log.read_text())
+    relay = Relay(server)
+    relay.close()  # the relay's process exits: its socket goes without a close frame
+    with connect(f"ws://127.0.0.1:{server}", max_size=None) as ws:  # and a client that says goodbye
+        unpackb(ws.recv())
+    deadline = time.time() + 30
+    while server_log.read_text()[start:].count("disconnected") < 2 and time.time() < deadline:
+        time.sleep(0.2)
+    new = server_log.read_text()[start:]
+    assert "ERROR" not in new and "Traceback" not in new, new
+    lines = [line for line in new.splitlines() if "disconnected" in line]
+    assert len(lines) == 2 and all(" INFO client 127.0.0.1:" in line for line in lines), new
+    assert "after 0 requests (no close frame)" in lines[0] or "after 0 requests (no close frame)" in lines[1], new
+    proc = SERVER["proc"]
+    proc.send_signal(signal.SIGTERM)  # `kill <pid>`
+    assert proc.wait(timeout=30) == 0
+    assert server_log.read_text().rstrip().endswith("dexbev.serve INFO stopped"), server_log.read_text()[-2000:]
