@@ -8,6 +8,8 @@ from dexbev.results import EMPTY_PARTITION, partition_files, remove_rows, write_
 
 GROUP = "results"
 ROWS_CHECK = "trial_rows_valid"
+#: The metadata key of the trial folder's state the table was read from (`dexbev.results.trials.folder_state`).
+LOGS_STATE = "logs_state"
 
 
 @dg.asset(
@@ -22,9 +24,10 @@ def real_robot_results(context: dg.AssetExecutionContext, storage: Storage) -> d
     """Real-robot trials from `<storage>/trials/*.jsonl|*.csv` (the format: `dexbev/results/trials.py`,
     docs/results.md). A bad row is reported with its file and line and left out; good rows are kept.
     Rows with `source: published` are figures copied from a paper, not trials run here."""
-    from dexbev.results.trials import log_files, read_trial_logs
+    from dexbev.results.trials import folder_state, log_files, read_trial_logs
 
     storage.trials.mkdir(parents=True, exist_ok=True)
+    state = folder_state(storage.trials)  # before reading: an edit during the run makes the sensor ask again
     files = log_files(storage.trials)
     rows, problems = [], []
     for log in read_trial_logs(files):
@@ -50,6 +53,7 @@ def real_robot_results(context: dg.AssetExecutionContext, storage: Storage) -> d
             "bad_rows": len(problems),
             "problems": dg.MetadataValue.md("\n".join(f"- `{m}`" for m in problems) or "none"),
             "folder": dg.MetadataValue.path(str(storage.trials)),
+            LOGS_STATE: state,
             "per_log": markdown_table(
                 [{"log": p.name, "rows": sum(r["log_file"] == p.name for r in rows)} for p in files], ["log", "rows"]
             ),

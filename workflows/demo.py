@@ -53,9 +53,7 @@ def main(argv=None) -> int:
 
     import dagster as dg
 
-    from assets.partitions import condition_partitions, dataset_partitions
-    from assets.sim_evaluation import evaluation_key
-    from assets.training_run import training_key
+    from assets.partitions import dataset_partitions
     from workflows.definitions import build_definitions
 
     defs = build_definitions()
@@ -78,22 +76,32 @@ def main(argv=None) -> int:
     new = [d for d in exp.datasets if not instance.has_dynamic_partition(dataset_partitions.name, d)]
     if new:
         instance.add_dynamic_partitions(dataset_partitions.name, new)
-    for name in exp.datasets:
-        run(["dataset_config", "raw_episodes", "aligned_episodes", "bev_cache"], name)
-    run([training_key(exp.name)])
-    for condition in condition_partitions.get_partition_keys():
-        run([evaluation_key(exp.name)], condition)
-    if not args.no_vision:  # the committed vision checkpoint: restored (no training), then evaluated
-        run([training_key(VISION)])
-        for condition in VISION_CONDITIONS:
-            run([evaluation_key(VISION)], condition)
     trials = Path(defs.resources["storage"].trials)
     trials.mkdir(parents=True, exist_ok=True)
     if not (trials / EXAMPLE_TRIALS.name).exists():  # the paper's published Tab. 3, so Tab. 3 has rows
         shutil.copyfile(EXAMPLE_TRIALS, trials / EXAMPLE_TRIALS.name)
-    report = run(["real_robot_results", "results_db", "reports"])
+    for keys, partition in demo_plan(exp, vision=not args.no_vision):
+        report = run(keys, partition)
     _print_results(defs, exp, report, failed_checks, time.perf_counter() - start, args.storage.resolve())
     return 0
+
+
+def demo_plan(exp, vision: bool = True) -> list[tuple[list[str], str | None]]:
+    """What `make demo` materialises, in order, as (asset keys, partition): each dataset's chain, the demo policy's
+    training and its evaluations, the committed vision checkpoint's restore and its two evaluations, then the
+    results. `tests/workflows/test_automation.py` checks that a UI started after it has nothing to do."""
+    from assets.partitions import condition_partitions
+    from assets.sim_evaluation import evaluation_key
+    from assets.training_run import training_key
+
+    plan = [(["dataset_config", "raw_episodes", "aligned_episodes", "bev_cache"], name) for name in exp.datasets]
+    plan.append(([training_key(exp.name).to_user_string()], None))
+    plan += [([evaluation_key(exp.name).to_user_string()], c) for c in condition_partitions.get_partition_keys()]
+    if vision:  # the committed vision checkpoint: restored (no training), then evaluated
+        plan.append(([training_key(VISION).to_user_string()], None))
+        plan += [([evaluation_key(VISION).to_user_string()], c) for c in VISION_CONDITIONS]
+    plan.append((["real_robot_results", "results_db", "reports"], None))
+    return plan
 
 
 def _failed_checks(result, partition) -> list[str]:

@@ -3,11 +3,15 @@ start and to stop.
 
 * `DAGSTER_HOME` defaults to `.dagster_home/`, with the project's instance config (deploy/dagster.yaml: two runs
   at a time, one step per experiment, run monitoring), as `make demo` sets it up; the host defaults to 127.0.0.1.
-* Heavy datasets and experiments are opt-in (`automation: on_demand`; `python -m workflows.track <dataset>`).
-* It stops on Ctrl-C, and on `kill <pid>` (SIGTERM) even when started in the background. Plain `dagster dev &`
-  does not: a background job starts with SIGINT ignored, and `dagster dev` handles SIGTERM with SIGINT's handler,
-  so it ignores both, and its daemon goes on launching runs. This wrapper restores SIGINT's default before it
-  starts `dagster dev` in its place (same pid), which then shuts the webserver and the daemon down cleanly.
+* Heavy datasets and experiments are opt-in (`automation: on_demand`; `python -m workflows.track <dataset>`), so
+  after `make demo` a started UI has nothing to build (tests/workflows/test_automation.py).
+* **Stopping** (Ctrl-C, or `kill <pid>` even when started in the background) ends every process the UI started
+  within `STOP_S` seconds: `dagster dev` runs in a process group of its own and gets SIGINT (it shuts its webserver
+  and daemon down); after `GRACE_S` whatever is left of the group (the code server, in-flight run workers and
+  their step processes) gets SIGTERM, then SIGKILL. Runs cut off that way are marked CANCELED, never left STARTED;
+  queued runs stay queued for the next start. (Plain `dagster dev &` ignores both signals: a background job starts
+  with SIGINT ignored and `dagster dev` handles SIGTERM with SIGINT's handler, and its code server and run workers
+  outlive it.)
 """
 
 from __future__ import annotations
@@ -15,10 +19,15 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: How long `dagster dev` gets to shut down on its own, then its leftovers after SIGTERM; the sum bounds a stop.
+GRACE_S, TERM_S = 15.0, 5.0
+STOP_S = GRACE_S + TERM_S + 5.0
 
 
 def dev_command(argv: list[str]) -> list[str]:
@@ -29,8 +38,55 @@ def dev_command(argv: list[str]) -> list[str]:
     return [str(dagster), "dev", *args]
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _wait_group(proc: subprocess.Popen, seconds: float) -> bool:
+    """Reap ``proc`` and wait until its whole process group is gone; False if it is still there after ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        proc.poll()
+        if proc.returncode is not None and not _group_alive(proc.pid):
+            return True
+        time.sleep(0.2)
+    proc.poll()
+    return proc.returncode is not None and not _group_alive(proc.pid)
+
+
+def stop_group(proc: subprocess.Popen) -> None:
+    """SIGINT to `dagster dev`, then SIGTERM and SIGKILL to what is left of its group."""
+    for sig, wait in ((signal.SIGINT, GRACE_S), (signal.SIGTERM, TERM_S), (signal.SIGKILL, 5.0)):
+        if not _group_alive(proc.pid):
+            break
+        try:
+            (os.kill if sig == signal.SIGINT else os.killpg)(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+        if _wait_group(proc, wait):
+            break
+    proc.poll()
+
+
+def cancel_cut_off_runs(message: str) -> list[str]:
+    """Runs of this instance still STARTING, STARTED or CANCELING once the UI's processes are gone: marked CANCELED."""
+    import dagster as dg
+
+    stuck = [dg.DagsterRunStatus.STARTING, dg.DagsterRunStatus.STARTED, dg.DagsterRunStatus.CANCELING]
+    with dg.DagsterInstance.get() as instance:
+        runs = instance.get_runs(dg.RunsFilter(statuses=stuck))
+        for run in runs:
+            instance.report_run_canceled(run, message=message)
+    return [run.run_id for run in runs]
+
+
+def _install_home() -> Path:
     os.environ.setdefault("DAGSTER_HOME", str(ROOT / ".dagster_home"))
     home = Path(os.environ["DAGSTER_HOME"])
     home.mkdir(parents=True, exist_ok=True)
@@ -38,12 +94,40 @@ def main(argv=None) -> int:
         shutil.copyfile(ROOT / "deploy" / "dagster.yaml", home / "dagster.yaml")
     os.environ.setdefault("WANDB_MODE", "offline")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    return home
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    home = _install_home()
     command = dev_command(argv)
-    print(f"DAGSTER_HOME={home} {' '.join(command)}  (pid {os.getpid()}: Ctrl-C or `kill {os.getpid()}` stops it)")
-    sys.stdout.flush()
-    signal.signal(signal.SIGINT, signal.SIG_DFL)  # kept across exec; Python then installs its KeyboardInterrupt
-    os.execv(command[0], command)
-    return 0  # not reached
+    print(
+        f"DAGSTER_HOME={home} {' '.join(command)}  (pid {os.getpid()}: Ctrl-C or `kill {os.getpid()}` stops it and "
+        f"every process it started within {STOP_S:.0f} s)",
+        flush=True,
+    )
+    stopping = []
+
+    def request_stop(signum, frame):
+        stopping.append(signum)
+
+    # Caught, not ignored (a background job starts with SIGINT ignored): so `dagster dev` starts with the default.
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    # Its own group: a terminal's Ctrl-C reaches only this wrapper, which stops the whole group in order.
+    proc = subprocess.Popen(command, start_new_session=True)
+    while proc.poll() is None and not stopping:
+        time.sleep(0.2)
+    started = time.monotonic()
+    stop_group(proc)
+    why = f"signal {signal.Signals(stopping[0]).name}" if stopping else f"dagster dev exited ({proc.returncode})"
+    canceled = cancel_cut_off_runs(f"the UI was stopped ({why}) while this run was in flight")
+    print(
+        f"stopped the UI and its processes in {time.monotonic() - started:.1f} s ({why})"
+        + (f"; marked {len(canceled)} cut-off run(s) CANCELED: {canceled}" if canceled else ""),
+        flush=True,
+    )
+    return 0 if stopping else int(proc.returncode or 0)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -90,19 +89,28 @@ def trial_log_sensor(storage, status=dg.DefaultSensorStatus.RUNNING) -> dg.Senso
         "only `real_robot_results` runs, and `results_db` refreshes after it.",
     )
     def real_robot_trials(context: dg.SensorEvaluationContext):
-        from dexbev.results.trials import log_files
+        from dexbev.results.trials import folder_state
 
         folder = Path(storage.trials)
-        state = {p.name: [p.stat().st_mtime_ns, p.stat().st_size] for p in log_files(folder)}
-        if context.cursor and json.loads(context.cursor) == state:
+        state = folder_state(folder)
+        if context.cursor == state:
             return dg.SkipReason(f"no change in {folder}")
-        key = json.dumps(state, sort_keys=True)
-        run_key = hashlib.sha256(key.encode()).hexdigest()[:16]
+        if state == _recorded_logs_state(context.instance):  # e.g. `make demo` read these logs before the UI started
+            return dg.SensorResult(run_requests=[], cursor=state)
         return dg.SensorResult(
-            run_requests=[dg.RunRequest(run_key=run_key, asset_selection=[real_robot_results.key])], cursor=key
+            run_requests=[dg.RunRequest(run_key=state, asset_selection=[real_robot_results.key])], cursor=state
         )
 
     return real_robot_trials
+
+
+def _recorded_logs_state(instance: dg.DagsterInstance) -> str | None:
+    """The trial folder's state the latest `real_robot_results` was read from (its `logs_state` metadata)."""
+    from assets.real_robot_results import LOGS_STATE
+
+    event = instance.get_latest_materialization_event(real_robot_results.key)
+    entry = event.asset_materialization.metadata.get(LOGS_STATE) if event and event.asset_materialization else None
+    return getattr(entry, "value", None)
 
 
 def run_worker_pids(instance: dg.DagsterInstance, run_id: str) -> list[int]:

@@ -7,6 +7,7 @@ defaults:
   - _self_
 
 name: sim_lift_panda_head
+automation: on_demand     # no experiment of `make demo` reads it: built when asked, so `make ui` starts nothing
 source:
   demos_of: sim_lift_panda
 bev:

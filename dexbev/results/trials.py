@@ -88,6 +88,15 @@ def log_files(folder: str | Path) -> list[Path]:
     return sorted(p for p in folder.iterdir() if p.suffix in LOG_SUFFIXES and not p.name.startswith("."))
 
 
+def folder_state(folder: str | Path) -> str:
+    """A short hash of the logs in ``folder`` (names, sizes and modification times): the trial sensor and the asset
+    that read them agree on whether the table is up to date."""
+    import hashlib
+
+    state = {p.name: [p.stat().st_mtime_ns, p.stat().st_size] for p in log_files(folder)}
+    return hashlib.sha256(json.dumps(state, sort_keys=True).encode()).hexdigest()[:16]
+
+
 def read_trial_log(path: str | Path) -> TrialLog:
     """Parse one log; rows that fail go to ``problems`` as ``<file>:<line>: <what is wrong>``."""
     path = Path(path)

@@ -345,3 +345,50 @@ def test_a_new_checkpoint_of_an_on_demand_experiment_triggers_its_evaluations(co
     _report(instance, "training_run/asked")  # trained by hand: a new checkpoint
     requested, _ = _until_quiet(defs, instance, first.cursor)
     assert requested == {"sim_evaluation/asked": set(CONDITIONS), "results_db": {None}, "reports": {None}}
+
+
+def _trial_sensor_tick(defs, instance, cursor=None):
+    sensor = defs.get_sensor_def("real_robot_trials")
+    return sensor(dg.build_sensor_context(instance=instance, cursor=cursor, definitions=defs))
+
+
+def test_a_ui_started_after_make_demo_starts_nothing(tmp_path):
+    """`make demo`'s materialisations (workflows.demo.demo_plan, on the shipped conf/) on an instance, then what a
+    fresh `make ui` daemon does on its first ticks with empty cursors: the dataset sensor, the trial-log sensor and
+    the automation sensor. None may start a run, and the dataset sensor registers no partition automation would build
+    (before: `sim_lift_panda_head`'s chain, and `real_robot_results` again)."""
+    import json
+
+    from workflows.demo import EXAMPLE_TRIALS, demo_plan
+
+    defs = _defs(conf_dir(), tmp_path)
+    hydra = defs.resources["hydra"]
+    exp = hydra.experiment("demo")
+    instance = dg.DagsterInstance.ephemeral()
+    instance.add_dynamic_partitions("dataset", list(exp.datasets))
+    trials = tmp_path / "store" / "trials"
+    trials.mkdir(parents=True)
+    shutil.copyfile(EXAMPLE_TRIALS, trials / EXAMPLE_TRIALS.name)
+    job = defs.resolve_implicit_global_asset_job_def()
+    for keys, partition in demo_plan(exp):
+        if keys == ["real_robot_results", "results_db", "reports"]:  # cheap: run for real, metadata and all
+            keys = ["real_robot_results"]
+            job.execute_in_process(instance=instance, asset_selection=[dg.AssetKey(keys[0])], raise_on_error=True)
+            keys = ["results_db", "reports"]
+        for key in keys:
+            _report(instance, key, partition)
+
+    sync = _sync_partitions(instance, defs)
+    assert sync.run_requests == []
+    assert set(instance.get_dynamic_partitions("dataset")) == set(exp.datasets), json.loads(sync.cursor)
+    trial_tick = _trial_sensor_tick(defs, instance)
+    assert trial_tick.run_requests == [] and trial_tick.cursor, trial_tick  # the demo read these logs
+    first = dg.evaluate_automation_conditions(defs=defs, instance=instance)
+    assert _requested(first, defs) == {}
+    # A new trial log is still picked up.
+    (trials / "lab.jsonl").write_text(
+        json.dumps({"task": "lift", "platform": "lab", "method": "dexbev", "checkpoint": "c", "trial": 1, "success": 1})
+    )
+    assert [r.asset_selection for r in _trial_sensor_tick(defs, instance, trial_tick.cursor).run_requests] == [
+        [dg.AssetKey("real_robot_results")]
+    ]

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from tests.workflows.test_ui import _free_port, _group_alive, _stop, wait_for_server
+from tests.workflows.test_ui import _free_port, _stop, wait_for_server
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -17,7 +17,36 @@ def _ignore_sigint():  # what a shell does for `cmd &`
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def test_background_ui_stops_on_sigterm(tmp_path):
+def _procs() -> dict[int, tuple[str, int, int]]:
+    """Live processes from /proc: pid -> (state, parent, session)."""
+    out = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z":
+            out[int(stat.parent.name)] = (fields[0], int(fields[1]), int(fields[3]))
+    return out
+
+
+def _ui_processes(wrapper: int) -> set[int]:
+    """The wrapper, and every process of the session `dagster dev` runs in (the wrapper's child leads it): the
+    webserver, the daemon, the code server and run workers, however they were reparented."""
+    procs = _procs()
+    sessions = {pid for pid, (_, parent, _) in procs.items() if parent == wrapper}
+    return {wrapper, *(pid for pid, (_, _, sid) in procs.items() if sid in sessions)}
+
+
+def test_stopping_the_ui_ends_its_processes_and_cancels_the_run_in_flight(tmp_path):
+    """`make ui` started as a background job (SIGINT ignored), a real run in flight (sim_lift_panda's raw stage,
+    launched by the daemon from the queue), then `kill <pid>`: the wrapper, `dagster dev`, its webserver, daemon,
+    code server and the run worker are all gone within STOP_S, and the run is CANCELED, not left STARTED."""
+    import dagster as dg
+    from dagster_graphql import DagsterGraphQLClient
+
+    from workflows.dev import STOP_S
+
     port = _free_port()
     home = tmp_path / "home"
     env = {
@@ -39,16 +68,31 @@ def test_background_ui_stops_on_sigterm(tmp_path):
     try:
         wait_for_server(port, proc, log)
         assert (home / "dagster.yaml").read_text() == (ROOT / "deploy" / "dagster.yaml").read_text()
+        instance = dg.DagsterInstance.from_config(str(home))
+        instance.add_dynamic_partitions("dataset", ["sim_lift_panda"])
+        run_id = DagsterGraphQLClient("127.0.0.1", port_number=port).submit_job_execution(
+            "__ASSET_JOB", asset_selection=[["raw_episodes"]], tags={"dagster/partition": "sim_lift_panda"}
+        )
+        deadline = time.time() + 120
+        while instance.get_run_by_id(run_id).status != dg.DagsterRunStatus.STARTED:  # the daemon launched it
+            assert time.time() < deadline, log.read_text()[-3000:]
+            time.sleep(0.5)
+        time.sleep(5)  # into the stage: the run worker is generating demos
+        ui = _ui_processes(proc.pid)
+        assert len(ui) >= 6, ui  # wrapper, dagster dev, webserver, daemon, code server, run worker...
+        stopped = time.time()
         os.kill(proc.pid, signal.SIGTERM)  # `kill <pid>`, to the process alone, not its group
         try:
-            code = proc.wait(timeout=60)  # reaps it: a zombie leader would keep the group "alive"
+            code = proc.wait(timeout=STOP_S + 10)
         except subprocess.TimeoutExpired:
-            raise AssertionError("still running 60 s after SIGTERM:\n" + log.read_text()[-3000:]) from None
-        deadline = time.time() + 30
-        while _group_alive(proc.pid) and time.time() < deadline:  # the webserver, the daemon, the code server
-            time.sleep(0.5)
-        assert code == 0 and not _group_alive(proc.pid), log.read_text()[-3000:]
-        assert "Shutting down Dagster services" in log.read_text()
+            raise AssertionError("still running after SIGTERM:\n" + log.read_text()[-3000:]) from None
+        assert code == 0 and time.time() - stopped < STOP_S, log.read_text()[-3000:]
+        left = set(_procs()) & ui
+        assert not left, f"still running: {left}\n" + log.read_text()[-3000:]
+        run = instance.get_run_by_id(run_id)
+        assert run.status in (dg.DagsterRunStatus.CANCELED, dg.DagsterRunStatus.FAILURE), run.status
+        assert "stopped the UI and its processes" in log.read_text()
+        instance.dispose()
     finally:
         _stop(proc)
 
