@@ -93,43 +93,24 @@ def timelines_monotonic(context: dg.AssetCheckExecutionContext, hydra: Hydra, st
 @dg.asset_check(
     asset=aligned_episodes,
     partitions_def=dataset_partitions,
-    description="BEV images of the same frame from different cameras agree where both see the scene",
+    description="BEV images of the same frame from different cameras agree (mean height difference under 1 cm) where "
+    "both see the scene, the robot's own pixels left out as the BEV cache leaves them out",
 )
 def bev_view_invariance(context: dg.AssetCheckExecutionContext, hydra: Hydra, storage: Storage) -> dg.AssetCheckResult:
-    from itertools import combinations
-
+    from dexbev.data.robot_layer import view_agreement
     from dexbev.data.store import EpisodeStore
-    from dexbev.geometry import BevGrid, CameraView, bev_consistency, bev_from_views
+    from dexbev.geometry import BevGrid
+    from dexbev.robots import robot_from_config
 
     cfg = hydra.dataset(context.partition_key)
-    grid = BevGrid.from_config(cfg.bev)
-    store = EpisodeStore(storage.dataset(cfg).aligned)
-    pairs = []
-    for i in range(len(store)):
-        ep = store.read(i)
-        bevs = {
-            n: bev_from_views([CameraView(c.rgb[0], c.depth[0], c.K[0], c.T_ref_cam[0], n)], grid)
-            for n, c in ep.cameras.items()
-            if c.depth is not None
-        }
-        for a, b in combinations(sorted(bevs), 2):
-            r = bev_consistency(bevs[a], bevs[b])
-            if r.cells_both >= 50:
-                pairs.append(
-                    {
-                        "episode": ep.index,
-                        "views": f"{a}/{b}",
-                        "cells_both": r.cells_both,
-                        "height_mae_m": r.height_mae,
-                        "iou": r.iou,
-                    }
-                )
+    robot = robot_from_config(cfg.robot, f"dataset '{cfg.name}' robot")
+    pairs = view_agreement(EpisodeStore(storage.dataset(cfg).aligned), BevGrid.from_config(cfg.bev), robot)
     worst = max((p["height_mae_m"] for p in pairs), default=0.0)
     return dg.AssetCheckResult(
         passed=worst < 0.01,
         severity=dg.AssetCheckSeverity.WARN,
         metadata={
             "worst_height_mae_m": float(worst),
-            "pairs": markdown_table(pairs, ["episode", "views", "cells_both", "height_mae_m", "iou"]),
+            "pairs": markdown_table(pairs, ["episode", "views", "robot_left_out", "cells_both", "height_mae_m", "iou"]),
         },
     )

@@ -228,3 +228,14 @@ def _json_scalar(value):
     if hasattr(value, "item") and getattr(value, "shape", None) == ():
         return value.item()
     raise TypeError(f"a kept result holds a {type(value).__name__}, which JSON cannot hold")
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process of this host with this pid runs (another user's counts as running)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

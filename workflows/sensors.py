@@ -10,6 +10,7 @@ import dagster as dg
 from assets.dataset_config import dataset_config
 from assets.partitions import dataset_partitions
 from assets.real_robot_results import real_robot_results
+from dexbev.io import pid_alive
 
 
 def dataset_hashes(hydra) -> dict[str, str]:
@@ -125,18 +126,6 @@ def run_worker_pids(instance: dg.DagsterInstance, run_id: str) -> list[int]:
     return pids
 
 
-def _alive(pid: int) -> bool:
-    import os
-
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process: alive
-        return True
-    return True
-
-
 def mark_dead_runs_failed(instance: dg.DagsterInstance, grace_s: float = 30.0) -> list[str]:
     """Runs still STARTED whose every run-worker process has exited (a `kill -9`, an OOM kill) are reported
     failed; returns their ids. Only meaningful on a single-host instance, where the pids are this host's."""
@@ -147,7 +136,7 @@ def mark_dead_runs_failed(instance: dg.DagsterInstance, grace_s: float = 30.0) -
         run = record.dagster_run
         started = record.start_time or record.create_timestamp.timestamp()
         pids = run_worker_pids(instance, run.run_id)
-        if not pids or time.time() - started < grace_s or any(_alive(p) for p in pids):
+        if not pids or time.time() - started < grace_s or any(pid_alive(p) for p in pids):
             continue
         instance.report_run_failed(
             run,

@@ -123,3 +123,40 @@ def _scene_image(views: Sequence[CameraView], grid: BevGrid) -> BevImage:
         return bev_from_views(views, grid)
     r = grid.resolution
     return BevImage(np.zeros((r, r, 3), np.uint8), np.full((r, r), np.nan, np.float32), grid)
+
+
+def view_agreement(store, grid: BevGrid, robot=None, min_cells: int = 50) -> list[dict]:
+    """Per episode (its first frame) and pair of depth cameras, how far the BEV heights of the two views alone differ
+    where both see the scene: a calibration check. With the ``robot`` (a ``dexbev.robots.Robot``) and the store's
+    joints, each view's robot pixels are left out first, as the BEV cache leaves them out: a camera sees the robot
+    from its own side (a wrist camera its fingers, a third-person camera the arm above them), so the robot's heights
+    differ by viewpoint, not by calibration (on `sim_lift_ur5e`: 1.89 cm with the robot, 0.02 cm without)."""
+    from itertools import combinations
+
+    from dexbev.geometry import bev_consistency
+
+    pairs = []
+    for ep in store:
+        views = {
+            name: CameraView(c.rgb[0], c.depth[0], c.K[0], c.T_ref_cam[0], name)
+            for name, c in ep.cameras.items()
+            if c.depth is not None
+        }
+        masked = robot is not None and ep.joint_positions is not None
+        surface = robot.surface(ep.joint_positions[0], ep.gripper[0]) if masked else None
+        base = ep.T_ref_base[0] if ep.T_ref_base is not None else np.eye(4)
+        bevs = {name: scene_bev([v], grid, surface, base).image for name, v in views.items()}
+        for a, b in combinations(sorted(bevs), 2):
+            r = bev_consistency(bevs[a], bevs[b])
+            if r.cells_both >= min_cells:
+                pairs.append(
+                    {
+                        "episode": ep.index,
+                        "views": f"{a}/{b}",
+                        "robot_left_out": masked,
+                        "cells_both": r.cells_both,
+                        "height_mae_m": r.height_mae,
+                        "iou": r.iou,
+                    }
+                )
+    return pairs

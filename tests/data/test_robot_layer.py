@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from dexbev.align.frames import roi_frame
+from dexbev.data.checks import load_dataset_config
 from dexbev.data.robot_layer import RobotMasking, robot_mask, scene_bev
 from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, invert_transform
 from dexbev.geometry.mesh import mesh_depth
@@ -134,3 +135,21 @@ def test_the_observed_channel_is_what_the_cameras_frusta_allow(frames):
         grown = _window(seeable, np.max) if GRID.fill else seeable
         assert not np.any(scene.observed & ~grown), "a cell no camera can see is marked observed"
         assert (~seeable).sum() > 100  # the test means something: part of the square is out of every view
+
+
+def test_views_agree_once_the_robot_is_left_out(sim_storage):
+    """`bev_view_invariance`'s measure on the session's sim store (MuJoCo-rendered depth, so the calibration is
+    exact): with each view's robot pixels left out, the views' BEV heights agree to well under the check's 1 cm; with
+    them in, the robot seen from two sides disagrees more (the WARN `make demo` reported on sim_lift_ur5e)."""
+    from dexbev.data.robot_layer import view_agreement
+    from dexbev.geometry import BevGrid
+    from dexbev.robots import load_robot
+
+    _, out = sim_storage
+    aligned = out["aligned"]
+    grid = BevGrid.from_config(load_dataset_config("sim_lift_panda").bev)
+    without = view_agreement(aligned, grid, load_robot(aligned.info.robot))
+    with_robot = view_agreement(aligned, grid)
+    assert without and all(p["robot_left_out"] for p in without)
+    assert max(p["height_mae_m"] for p in without) < 0.003, without
+    assert max(p["height_mae_m"] for p in with_robot) > max(p["height_mae_m"] for p in without), with_robot

@@ -41,6 +41,7 @@ from omegaconf import DictConfig
 from dexbev.data.episode import CameraFrames, Episode
 from dexbev.data.sources.mapping import check_camera_mapping, gripper_sources, joint_indices, joint_map, pick_entry
 from dexbev.data.store import read_parquet
+from dexbev.io import pid_alive
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
@@ -80,7 +81,7 @@ def sweep_stale_scratch(parent: str | Path) -> list[Path]:
     for folder in Path(parent).glob(f"{SCRATCH_PREFIX}*"):
         host, _, rest = folder.name.removeprefix(SCRATCH_PREFIX).rpartition("-")[0].rpartition("-")
         owned = host and rest.isdigit()
-        if owned and (host != _host() or _alive(int(rest))):
+        if owned and (host != _host() or pid_alive(int(rest))):
             continue
         shutil.rmtree(folder, ignore_errors=True)
         gone.append(folder)
@@ -89,16 +90,6 @@ def sweep_stale_scratch(parent: str | Path) -> list[Path]:
 
 def _host() -> str:
     return "".join(c if c.isalnum() else "_" for c in os.uname().nodename) or "host"
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process: alive
-        return True
-    return True
 
 
 def _declared_dtype(feature: dict, fallback: np.dtype) -> np.dtype:

@@ -18,7 +18,9 @@
 
 Frames follow the reference stream (``joint_states``): every other stream contributes its message
 nearest in time, and a frame where a stream has none within ``tolerance_s`` is dropped (counted
-in the episode's ``meta.sync``). Camera poses come from ``/tf`` and ``/tf_static`` (the image
+in the episode's ``meta.sync``). Several publishers on the joint-state topic (an arm driver and a gripper driver,
+each naming only its joints) are merged by name: the arm's publisher is the clock, the others' joints are
+interpolated to it (``mcap_log.joint_publishers``). Camera poses come from ``/tf`` and ``/tf_static`` (the image
 header's ``frame_id``, or ``frame``, is the OpenCV optical frame). Intrinsics and distortion come
 from ``CameraInfo`` (a calibration file in the dataset config overrides them).
 
