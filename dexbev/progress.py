@@ -54,9 +54,9 @@ class StageLine:
     def set_postfix(self, **values) -> None:
         self.postfix = ", ".join(f"{k}={v}" for k, v in values.items())
 
-    def write(self, message: str) -> None:
+    def write(self, message: str) -> None:  # a message, to stdout as tqdm.write does; the stage's line goes to stderr
         if not self.disable:
-            print(message, file=sys.stderr, flush=True)
+            print(message, flush=True)
 
     def close(self) -> None:
         if self._closed:
@@ -68,4 +68,4 @@ class StageLine:
         done = f"{self.n}/{self.total}" if self.total is not None else str(self.n)
         resumed = f", {self._start} done before" if self._start else ""
         extra = f" ({self.postfix})" if self.postfix else ""
-        self.write(f"{self.desc}: {done} {self.unit}s in {seconds:.0f} s{resumed}{extra}")
+        print(f"{self.desc}: {done} {self.unit}s in {seconds:.0f} s{resumed}{extra}", file=sys.stderr, flush=True)

@@ -21,6 +21,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import conf_dir
+from dexbev.geometry.mesh import simplify_mesh
 from dexbev.geometry.se3 import invert_transform, make_transform
 from dexbev.names import check_name
 
@@ -249,24 +250,6 @@ def site_pose(model, data, site: str) -> np.ndarray:
 SURFACE_RESOLUTION_M = 0.004
 
 
-def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex clustering: vertices in the same ``cell``-metre voxel merge into their mean, and faces that
-    collapse (two corners merged) or repeat are dropped. No vertex moves by more than a voxel's diagonal."""
-    if cell <= 0 or not len(faces):
-        return vertices, faces
-    _, cluster, counts = np.unique(
-        np.floor(vertices / cell).astype(np.int64), axis=0, return_inverse=True, return_counts=True
-    )
-    cluster = cluster.reshape(-1)
-    mean = np.zeros((len(counts), 3))
-    np.add.at(mean, cluster, vertices)
-    mean /= counts[:, None]
-    f = cluster[faces]
-    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
-    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
-    return mean, f[np.sort(first)]
-
-
 def geom_mesh(model: mujoco.MjModel, geom: int, segments: int = 12) -> tuple[np.ndarray, np.ndarray] | None:
     """(vertices (V, 3), faces (F, 3)) of one geom in its own frame: a mesh's, or a box, sphere, ellipsoid,
     cylinder or capsule tessellated with ``segments`` around its axis; None for planes and height fields."""
@@ -327,21 +310,13 @@ def build_model(cfg: DictConfig) -> mujoco.MjModel:
 
 def _check_model_section(model, path: str) -> None:
     """The ``model`` section's shape, read when the config loads, not when a stage first builds the model."""
-    how = (
-        "a `model` section: {source: robosuite, robots: [{robot: Panda, gripper: PandaGripper}]} "
-        "or {source: file, path: robot.xml}"
-    )
-    if model is None:
-        raise ValueError(f"{path}: the robot config has no `model` section; every robot needs {how}")
     source = model.get("source") if hasattr(model, "get") else None
-    if source == "file":
-        if not model.get("path"):
-            raise ValueError(f"{path}: model.source is file but model.path (the MJCF/URDF file) is not set")
-    elif source == "robosuite":
-        if not model.get("robots"):
-            raise ValueError(f"{path}: model.source is robosuite but model.robots (robot and gripper classes) is empty")
-    else:
-        raise ValueError(f"{path}: model.source must be robosuite or file, got {source!r}; every robot needs {how}")
+    needs = {"robosuite": "robots", "file": "path"}
+    if source not in needs or not model.get(needs[source]):
+        raise ValueError(
+            f"{path}: the robot config needs a `model` section, {{source: robosuite, robots: [{{robot: Panda, "
+            f"gripper: PandaGripper}}]}} or {{source: file, path: robot.xml}}; got {model!r}"
+        )
 
 
 def robot_names() -> list[str]:

@@ -17,7 +17,7 @@ from dexbev.data.calibration import Calibration, load_calibration, undistort_fra
 from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import Episode, depth_warnings
 from dexbev.data.plausibility import check_fps, check_gripper_direction, check_settings
-from dexbev.data.sources.lerobot import scratch_hf_cache
+from dexbev.data.sources.hf_scratch import scratch_hf_cache
 from dexbev.data.stages import camera_settings, raw_hash
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
 from dexbev.geometry.se3 import poses_to_transforms

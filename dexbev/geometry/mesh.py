@@ -146,3 +146,21 @@ def mesh_bev(vertices, faces, grid) -> tuple[np.ndarray, np.ndarray]:
     top[empty] = np.nan
     bottom[empty] = np.nan
     return top, bottom
+
+
+def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex clustering: vertices in the same ``cell``-metre voxel merge into their mean, and faces that
+    collapse (two corners merged) or repeat are dropped. No vertex moves by more than a voxel's diagonal."""
+    if cell <= 0 or not len(faces):
+        return vertices, faces
+    _, cluster, counts = np.unique(
+        np.floor(vertices / cell).astype(np.int64), axis=0, return_inverse=True, return_counts=True
+    )
+    cluster = cluster.reshape(-1)
+    mean = np.zeros((len(counts), 3))
+    np.add.at(mean, cluster, vertices)
+    mean /= counts[:, None]
+    f = cluster[faces]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    return mean, f[np.sort(first)]

@@ -25,7 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import config_hash
 from dexbev.data.export import export_lerobot
-from dexbev.data.sources.lerobot import scratch_hf_cache
+from dexbev.data.sources.hf_scratch import scratch_hf_cache
 from dexbev.data.store import EpisodeStore
 from dexbev.io import atomic_path, write_json
 from dexbev.policy.lerobot_baselines import (

@@ -256,7 +256,7 @@ def test_lerobot_arrow_copies_go_to_a_scratch_cache_that_is_deleted(tmp_path):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from dexbev.data.sources.lerobot import scratch_hf_cache
+    from dexbev.data.sources.hf_scratch import scratch_hf_cache
 
     pq.write_table(pa.table({"x": list(range(100))}), tmp_path / "part.parquet")
     before = datasets.config.HF_DATASETS_CACHE

@@ -102,6 +102,20 @@ def _write_camera(
     )
 
 
+def _gripper_stamps(ep: Episode, k: int, rate: int, phase_s: float) -> list[float]:
+    """Episode times of a gripper driver's ``rate`` messages in frame ``k``, the first ``phase_s`` after it."""
+    dt = float(np.median(np.diff(ep.timestamps))) if ep.n_frames > 1 else 0.0
+    return [float(ep.timestamps[k]) + phase_s + s * dt / rate for s in range(rate)]
+
+
+def _write_gripper(w: Writer, schemas: dict, topic: str, ep: Episode, robot, tg: float, names, frame: str) -> None:
+    """The gripper driver's JointState at episode time ``tg``: the gripper trajectory, linear between frames."""
+    state = [np.interp(tg, ep.timestamps, ep.gripper[:, a]) for a in range(len(robot.arms))]
+    position = [float(arm.gripper.joint_value(g)) for g, arm in zip(state, robot.arms.values())]
+    message = {"header": _header(T0 + tg, frame), "name": names, "position": position, "velocity": [], "effort": []}
+    w.write_message(topic, schemas["JointState"], message, log_time=int(round((T0 + tg) * 1e9)))
+
+
 def write_episode_mcap(
     ep: Episode,
     path: str | Path,
@@ -148,24 +162,8 @@ def write_episode_mcap(
             grip = [float(arm.gripper.joint_value(ep.gripper[k, a])) for a, arm in enumerate(robot.arms.values())]
             arm_q = list(map(float, ep.joint_positions[k]))
             if gripper_topic:
-                dt = float(np.median(np.diff(ep.timestamps))) if ep.n_frames > 1 else 0.0
-                for s in range(gripper_rate):
-                    tg = float(ep.timestamps[k]) + gripper_phase_s + s * dt / gripper_rate
-                    state = [np.interp(tg, ep.timestamps, ep.gripper[:, a]) for a in range(len(robot.arms))]
-                    w.write_message(
-                        gripper_topic,
-                        schemas["JointState"],
-                        {
-                            "header": _header(T0 + tg, base_frame),
-                            "name": grip_names,
-                            "position": [
-                                float(arm.gripper.joint_value(g)) for g, arm in zip(state, robot.arms.values())
-                            ],
-                            "velocity": [],
-                            "effort": [],
-                        },
-                        log_time=int(round((T0 + tg) * 1e9)),
-                    )
+                for tg in _gripper_stamps(ep, k, gripper_rate, gripper_phase_s):
+                    _write_gripper(w, schemas, gripper_topic, ep, robot, tg, grip_names, base_frame)
                 names, q = arm_names, arm_q
             else:
                 names, q = arm_names + grip_names, arm_q + grip
