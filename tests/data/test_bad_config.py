@@ -84,12 +84,12 @@ def test_a_robot_without_a_model_section_is_named_when_its_dataset_config_loads(
     with pytest.raises(
         ValueError,
         match=r"conf/robot/panda.yaml \(the robot of .*sim_lift_panda.yaml\): the robot "
-        r"config has no `model` section",
+        r"config needs a `model` section, \{source: robosuite",
     ):
         load_dataset_config("sim_lift_panda")
     from dexbev.robots import load_robot
 
-    with pytest.raises(ValueError, match=r"conf/robot/panda.yaml: the robot config has no `model` section"):
+    with pytest.raises(ValueError, match=r"conf/robot/panda.yaml: the robot config needs a `model` section.*got None"):
         load_robot("panda")
 
 
