@@ -18,7 +18,7 @@ from dexbev.paths import DatasetPaths
 #: The parts of a dataset config the raw stage depends on.
 RAW_KEYS = ("name", "source", "robot", "cameras")
 #: Source settings that change how the raw stage runs, not what it writes (left out of its hash).
-SOURCE_EXECUTION_KEYS = ("workers",)
+SOURCE_EXECUTION_KEYS = ("workers", "reader")
 #: The parts of a dataset config the aligned stage depends on (plus the raw store's hash and ``aligned_bev``).
 ALIGNED_KEYS = ("robot", "alignment", "temporal", "cameras")
 #: Bumped whenever what a cache shard holds changes (2: T_bev_base, object_state; 3: the robot layer; 4: robot masks

@@ -36,6 +36,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from dexbev.data.episode import CameraFrames, Episode
+from dexbev.data.sources.lerobot_frames import episode_frames
 from dexbev.data.sources.mapping import check_camera_mapping, gripper_sources, joint_indices, joint_map, pick_entry
 from dexbev.data.store import read_parquet
 
@@ -185,44 +186,45 @@ class LeRobotSource:
 
     def read(self, index: int) -> Episode:
         start, stop = self._ranges[index]
-        items = [self.dataset[i] for i in range(start, stop)]
+        camera_keys = [spec["rgb"] for spec in self.camera_fields.values()]
+        frames = episode_frames(self.dataset, start, stop, camera_keys, str(self.cfg.get("reader") or "arrow"))
         where = f"{self.root} episode {index}"
 
         def stack(key, dtype=np.float64):
-            return np.stack([np.asarray(it[key], dtype=dtype) for it in items])
+            return frames.array(key, dtype)
 
         n_arms = len(self.robot.arms)
         joints = stack(self.fields["joint_positions"])[:, self._joint_index] if self._joint_index is not None else None
-        gripper = np.stack([self._gripper(items, g, a, where) for a, g in enumerate(self.grippers)], axis=1)
+        gripper = np.stack([self._gripper(frames, g, a, where) for a, g in enumerate(self.grippers)], axis=1)
         tcp = None
         if self.fields["tcp_pose"]:
-            raw = _sliced(stack(self.fields["tcp_pose"]).reshape(len(items), -1), self.tcp_slice)
-            tcp = pose7(raw.reshape(len(items), n_arms, -1), self.tcp_format, where)
+            raw = _sliced(stack(self.fields["tcp_pose"]).reshape(len(frames), -1), self.tcp_slice)
+            tcp = pose7(raw.reshape(len(frames), n_arms, -1), self.tcp_format, where)
         if self.fields["T_world_base"]:
-            base = stack(self.fields["T_world_base"]).reshape(len(items), 4, 4)
+            base = stack(self.fields["T_world_base"]).reshape(len(frames), 4, 4)
         else:
             base = np.broadcast_to(
-                np.asarray(self.cfg.get("base_pose") or np.eye(4), np.float64), (len(items), 4, 4)
+                np.asarray(self.cfg.get("base_pose") or np.eye(4), np.float64), (len(frames), 4, 4)
             ).copy()
-        cameras = {name: self._camera(items, name, spec) for name, spec in self.camera_fields.items()}
+        cameras = {name: self._camera(frames, name, spec) for name, spec in self.camera_fields.items()}
         objects = None
         if self.fields["object_pose"]:
-            objects = stack(self.fields["object_pose"]).reshape(len(items), -1, 7)
+            objects = stack(self.fields["object_pose"]).reshape(len(frames), -1, 7)
         return Episode(
             index=index,
             timestamps=stack("timestamp"),
-            tasks=[it["task"] for it in items],
+            tasks=frames.tasks(),
             gripper=gripper,
             cameras=cameras,
             joint_positions=joints,
             tcp_pose=tcp,
             T_ref_base=base,
-            action=stack(self.fields["action"], np.float32).reshape(len(items), -1) if self.fields["action"] else None,
+            action=stack(self.fields["action"], np.float32).reshape(len(frames), -1) if self.fields["action"] else None,
             object_pose=objects,
             meta=dict(self.episode_meta.get(index, {})),
         )
 
-    def _gripper(self, items, g, position: int, where: str) -> np.ndarray:
+    def _gripper(self, frames, g, position: int, where: str) -> np.ndarray:
         """One arm's gripper state per frame, from its own feature or from a joint of the state feature."""
         key = g.feature or self.fields["joint_positions"]
         if not key:
@@ -233,30 +235,23 @@ class LeRobotSource:
                 f"{where}: {key!r} has no joint names, so the gripper joint {g.joint!r} cannot be found; "
                 "set source.gripper {feature, index, open, closed}"
             )
+        rows = frames.array(key)
         values = [
-            pick_entry(np.asarray(it[key]).reshape(-1), names, g, position, f"{where} frame {k} feature {key!r}")
-            for k, it in enumerate(items)
+            pick_entry(np.asarray(row).reshape(-1), names, g, position, f"{where} frame {k} feature {key!r}")
+            for k, row in enumerate(rows)
         ]
         return g.normalise(values, f"{where} feature {key!r}")
 
-    def _camera(self, items, name, spec) -> CameraFrames:
-        rgb = np.stack([_to_uint8_hwc(it[spec["rgb"]]) for it in items])
+    def _camera(self, frames, name, spec) -> CameraFrames:
+        rgb = frames.rgb(spec["rgb"])
         depth = None
         if spec.get("depth"):
-            depth = np.stack([np.asarray(it[spec["depth"]]) for it in items])
+            depth = frames.array(spec["depth"])
             depth = depth.reshape(depth.shape[0], *depth.shape[-2:]) if depth.ndim == 4 else depth
             depth = depth.astype(_declared_dtype(self.features[spec["depth"]], depth.dtype), copy=False)
-        n = len(items)
-        K = (
-            np.stack([np.asarray(it[spec["K"]], np.float64) for it in items])
-            if spec.get("K")
-            else np.full((n, 3, 3), np.nan)
-        )
-        T = (
-            np.stack([np.asarray(it[spec["T_world_cam"]], np.float64) for it in items])
-            if spec.get("T_world_cam")
-            else np.full((n, 4, 4), np.nan)
-        )
+        n = len(frames)
+        K = frames.array(spec["K"], np.float64) if spec.get("K") else np.full((n, 3, 3), np.nan)
+        T = frames.array(spec["T_world_cam"], np.float64) if spec.get("T_world_cam") else np.full((n, 4, 4), np.nan)
         return CameraFrames(rgb, depth, K.reshape(n, 3, 3), T.reshape(n, 4, 4))
 
 
@@ -332,18 +327,6 @@ def pose7(raw: np.ndarray, fmt: str, where: str) -> np.ndarray:
 
 def _sliced(values: np.ndarray, bounds) -> np.ndarray:
     return values if bounds is None else values[:, int(bounds[0]) : int(bounds[1])]
-
-
-def _to_uint8_hwc(image) -> np.ndarray:
-    """lerobot yields float CHW in [0, 1] (decoded from uint8), so this inverts it exactly."""
-    a = np.asarray(image)
-    if a.ndim == 3 and a.shape[0] in (1, 3) and a.shape[-1] not in (1, 3):
-        a = np.moveaxis(a, 0, -1)
-    if a.dtype != np.uint8:
-        a = np.clip(np.rint(a.astype(np.float32) * 255.0), 0, 255).astype(np.uint8)
-    if a.shape[-1] == 1:
-        a = np.repeat(a, 3, axis=-1)
-    return np.ascontiguousarray(a)
 
 
 def _image_hw(feature: dict) -> tuple[int, int]:
