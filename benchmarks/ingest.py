@@ -27,36 +27,11 @@ from dexbev.data.checks import load_dataset_config
 from dexbev.data.ingest import ingest
 from dexbev.data.sources.hf_scratch import scratch_hf_cache
 from dexbev.data.sources.lerobot import LeRobotSource
+from dexbev.data.sources.sim import generated_mapping
 from dexbev.pipeline import run
 from dexbev.robots import load_robot
 
 _common.pin_one_core()
-
-
-def lerobot_mapping(root: Path, cameras: list[str]) -> dict:
-    """The LeRobot-source mapping of the sim generator's features (what `dexbev.data.sources.sim` builds)."""
-    return {
-        "type": "lerobot",
-        "root": str(root),
-        "repo_id": "dexbev/sim_lift_panda",
-        "fields": {
-            "joint_positions": "observation.state",
-            "tcp_pose": "observation.tcp_pose",
-            "T_world_base": "observation.T_world_base",
-            "action": "action",
-            "object_pose": "observation.object_pose",
-        },
-        "gripper": {"feature": "observation.gripper"},
-        "cameras": {
-            c: {
-                "rgb": f"observation.images.{c}",
-                "depth": f"observation.depth.{c}",
-                "K": f"observation.camera.{c}.K",
-                "T_world_cam": f"observation.camera.{c}.T_world_cam",
-            }
-            for c in cameras
-        },
-    }
 
 
 def main() -> None:
@@ -66,10 +41,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=3)
     args = parser.parse_args()
     overrides = [f"source.n_episodes={args.episodes}"]
-    out = run("sim_lift_panda", args.storage, overrides, stages=("raw",), progress=False)
+    run("sim_lift_panda", args.storage, overrides, stages=("raw",), progress=False)
     root = args.storage / "work" / "sources" / "dexbev" / "sim_lift_panda"
-    mapping = lerobot_mapping(root, list(out["raw"].info.cameras))
     robot = load_robot("panda")
+    mapping = OmegaConf.to_container(generated_mapping(root, robot, "sim_lift_panda"))
     times = {"lerobot": [], "arrow": []}
     with scratch_hf_cache(args.storage / "work"):
         sources = {r: LeRobotSource(OmegaConf.create({**mapping, "reader": r}), robot) for r in times}

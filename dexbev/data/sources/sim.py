@@ -67,9 +67,10 @@ def sim_dataset(source: DictConfig, robot: str, work_dir: Path, name: str) -> Pa
     return generate(OmegaConf.merge(cfg, {"overwrite": True}))
 
 
-def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotSource:
-    root = sim_dataset(source, robot.name, work_dir, name)
-    info = json.loads((root / "meta" / "info.json").read_text())
+def generated_mapping(root: Path, robot, name: str) -> DictConfig:
+    """The LeRobot-source mapping of a generated dataset's features (``dexbev.sim.generate``): every camera with its
+    depth, ``K`` and ``T_world_cam``, the joints, TCP poses, base pose, actions and object poses."""
+    info = json.loads((Path(root) / "meta" / "info.json").read_text())
     cameras = {}
     for key in info["features"]:
         if key.startswith("observation.images."):
@@ -80,7 +81,7 @@ def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotS
                 "K": f"observation.camera.{cam}.K",
                 "T_world_cam": f"observation.camera.{cam}.T_world_cam",
             }
-    mapping = OmegaConf.create(
+    return OmegaConf.create(
         {
             "type": "lerobot",
             "root": str(root),
@@ -96,6 +97,11 @@ def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotS
             "cameras": cameras,
         }
     )
+
+
+def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotSource:
+    root = sim_dataset(source, robot.name, work_dir, name)
+    mapping = generated_mapping(root, robot, name)
     episode_meta = {}
     for line in (root / "meta" / "dexbev_episodes.jsonl").read_text().splitlines():
         e = json.loads(line)
