@@ -8,8 +8,9 @@ start and to stop.
 * **Stopping** (Ctrl-C, or `kill <pid>` even when started in the background) ends every process the UI started
   within `STOP_S` seconds: `dagster dev` runs in a process group of its own and gets SIGINT (it shuts its webserver
   and daemon down); after `GRACE_S` whatever is left of the group (the code server, in-flight run workers and
-  their step processes) gets SIGTERM, then SIGKILL. Runs cut off that way are marked CANCELED, never left STARTED;
-  queued runs stay queued for the next start. (Plain `dagster dev &` ignores both signals: a background job starts
+  their step processes) gets SIGTERM, then SIGKILL. Runs cut off that way (their workers gone) are marked CANCELED,
+  never left STARTED; queued runs stay queued for the next start, and runs of other processes (a CLI materialisation
+  in another terminal) are left alone. (Plain `dagster dev &` ignores both signals: a background job starts
   with SIGINT ignored and `dagster dev` handles SIGTERM with SIGINT's handler, and its code server and run workers
   outlive it.)
 """
@@ -75,15 +76,28 @@ def stop_group(proc: subprocess.Popen) -> None:
 
 
 def cancel_cut_off_runs(message: str) -> list[str]:
-    """Runs of this instance still STARTING, STARTED or CANCELING once the UI's processes are gone: marked CANCELED."""
+    """Runs of this (single-host) instance still STARTING, STARTED or CANCELING whose worker processes are gone once
+    the UI's processes are: marked CANCELED. A run whose recorded worker still lives (a `dagster asset materialize` in
+    another terminal) is left alone, and so is a STARTED run with no recorded worker (`make demo`'s in-process runs);
+    on a shared (Postgres) instance nothing is touched: other hosts' runs are not this UI's."""
     import dagster as dg
+    from dagster._core.storage.runs import SqliteRunStorage
+
+    from dexbev.io import pid_alive
+    from workflows.sensors import run_worker_pids
 
     stuck = [dg.DagsterRunStatus.STARTING, dg.DagsterRunStatus.STARTED, dg.DagsterRunStatus.CANCELING]
+    canceled = []
     with dg.DagsterInstance.get() as instance:
-        runs = instance.get_runs(dg.RunsFilter(statuses=stuck))
-        for run in runs:
-            instance.report_run_canceled(run, message=message)
-    return [run.run_id for run in runs]
+        if not isinstance(instance.run_storage, SqliteRunStorage):
+            return []
+        for run in instance.get_runs(dg.RunsFilter(statuses=stuck)):
+            pids = run_worker_pids(instance, run.run_id)
+            alive = any(pid_alive(p) for p in pids)
+            if not alive and (pids or run.status != dg.DagsterRunStatus.STARTED):
+                instance.report_run_canceled(run, message=message)
+                canceled.append(run.run_id)
+    return canceled
 
 
 def _install_home() -> Path:

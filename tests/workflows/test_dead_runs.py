@@ -1,4 +1,5 @@
-"""A run whose process is killed with SIGKILL does not stay STARTED for ever (a real kill, a real instance)."""
+"""A run whose process is killed with SIGKILL does not stay STARTED for ever (a real kill, a real instance); a run
+whose process lives is left alone, by the dead-run sensor and by a stopping UI."""
 
 import os
 import shutil
@@ -10,12 +11,13 @@ from pathlib import Path
 
 import dagster as dg
 
+from workflows.dev import cancel_cut_off_runs
 from workflows.sensors import mark_dead_runs_failed
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_a_killed_run_is_marked_failed(tmp_path):
+def test_a_killed_run_is_marked_failed(tmp_path, monkeypatch):
     home = tmp_path / "home"
     home.mkdir()
     shutil.copyfile(ROOT / "deploy" / "dagster.yaml", home / "dagster.yaml")  # the project's instance config
@@ -52,6 +54,8 @@ def test_a_killed_run_is_marked_failed(tmp_path):
         assert run_id, "the run never started its step"
         with dg.DagsterInstance.from_config(str(home)) as instance:
             assert mark_dead_runs_failed(instance, grace_s=0) == []  # its process is alive: left alone
+        monkeypatch.setenv("DAGSTER_HOME", str(home))
+        assert cancel_cut_off_runs("the UI stopped") == []  # stopping a UI leaves another process's run alone
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
