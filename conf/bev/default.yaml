@@ -1,4 +1,4 @@
-# The BEV raster (paper Appendix B; DESIGN.md §3): a 1.5 m square at 224 x 224 cells centred on the
+# The BEV raster (paper Appendix B; conventions in docs/geometry.md): a 1.5 m square at 224 x 224 cells centred on the
 # BEV origin, keeping the highest point per cell with heights in [z_min, z_max) metres.
 # frame: robot_base | roi_bottom_center
 frame: roi_bottom_center

@@ -1,4 +1,4 @@
-"""The BEV frame of an episode, and the table-top RoI (DESIGN.md §3: z up, origin at the robot base
+"""The BEV frame of an episode, and the table-top RoI (docs/geometry.md, Conventions: z up, origin at the robot base
 or at the bottom centre of the RoI cube).
 
 The world frame of a dataset must have z up (against gravity), as MuJoCo's and ROS's ``map`` /

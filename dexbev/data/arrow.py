@@ -1,7 +1,7 @@
 """The episode's Arrow encoding: the Parquet schema of a store's episodes, and the conversions both ways.
 
 One row per frame. Camera columns are prefixed with the camera's name and named after their frame
-(``agentview.T_world_cam`` in the raw stage, ``agentview.T_bev_cam`` in the aligned one; DESIGN.md §3).
+(``agentview.T_world_cam`` in the raw stage, ``agentview.T_bev_cam`` in the aligned one; docs/geometry.md, Conventions).
 ``docs/data.md`` documents the columns.
 """
 

@@ -374,7 +374,7 @@ def view_sample(
 
 
 def bev_vertex_map(height: np.ndarray, cell_centers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """The BEV vertex map ``(x_c, y_c, height)`` (R, R, 3) float16 of a height map, NaN where empty (DESIGN.md §3);
+    """The BEV vertex map ``(x_c, y_c, height)`` (R, R, 3) float16 of a height map, NaN where empty (docs/geometry.md);
     ``cell_centers`` is the grid's ``BevGrid.cell_centers()``."""
     xc, yc = cell_centers
     vertex = np.stack([xc, yc, np.asarray(height, np.float32)], axis=-1).astype(np.float16)
