@@ -28,6 +28,7 @@ from dexbev.data.store import EpisodeStore
 from dexbev.layout import STATE_NAMES, pack_state
 from dexbev.names import check_name
 from dexbev.progress import progress_bar
+from dexbev.sim.lerobot_writer import LeRobotWriter
 
 
 def _check_stores(stores: list[EpisodeStore]) -> None:
@@ -116,8 +117,6 @@ def export_lerobot(
     (robosuite's OSC deltas for sim data) the dataset's ``action``, with the pose target as ``action.pose``.
     With several stores, every episode keeps its instruction as its LeRobot task, and
     ``observation.environment_state`` is the task's one-hot vector."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     stores = [stores] if isinstance(stores, EpisodeStore) else list(stores)
     _check_stores(stores)
     info = stores[0].info
@@ -134,25 +133,14 @@ def export_lerobot(
     tmp = root.with_name(f".{root.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.parent.mkdir(parents=True, exist_ok=True)
-    dataset = LeRobotDataset.create(
-        repo_id,
-        fps=int(round(info.fps)),
-        features=features,
-        root=tmp,
-        robot_type=info.robot if len({s.info.robot for s in stores}) == 1 else "mixed",
-        use_videos=False,
-    )
+    robot_type = info.robot if len({s.info.robot for s in stores}) == 1 else "mixed"
+    writer = LeRobotWriter(repo_id, tmp, int(round(info.fps)), features, robot_type)
     episodes = []
     for store in stores:
         for ep in progress_bar(store, desc=f"export {store.info.name}", unit="episode", leave=False):
-            for frame in _episode_frames(ep, features, cameras, image_size, tasks):
-                dataset.add_frame(frame)
-            dataset.save_episode()
+            writer.save_episode(list(_episode_frames(ep, features, cameras, image_size, tasks)))
             episodes.append({"dataset": store.info.name, "source_episode": ep.index, **ep.meta})
-    dataset.finalize()
-    images = tmp / "images"  # lerobot's PNG staging folder, empty once the frames are in parquet
-    if images.exists() and not any(p.is_file() for p in images.rglob("*")):
-        shutil.rmtree(images)
+    writer.finalize()
     (tmp / "meta" / "dexbev_alignment.json").write_text(json.dumps(_alignment(stores, episodes), indent=2) + "\n")
     if root.exists():
         shutil.rmtree(root)

@@ -3,7 +3,8 @@
 The raw stage's hash covers the config *and* this fingerprint: appending an episode to a LeRobot
 dataset, replacing an MCAP log or editing a calibration file changes it, while reading nothing but
 file names, sizes and modification times (and LeRobot's small ``meta/info.json``). Sim sources are
-generated from their config alone, so their fingerprint is empty.
+generated from their config alone, so their fingerprint is the generator's identity: the defaults of
+``conf/generate.yaml`` the source does not set and the renderer's meshes (``dexbev.sim.generator_identity``).
 """
 
 from __future__ import annotations
@@ -36,6 +37,12 @@ def source_fingerprint(cfg: DictConfig) -> dict:
         out["lerobot"] = str(root)
         out["info_json"] = hashlib.sha256(info.read_bytes()).hexdigest() if info.is_file() else None
         out["files"] = _tree(root, ("meta", "data", "videos")) if root.is_dir() else None
+    elif kind == "sim":  # a `demos_of` dataset shares its owner's generator config, so gets the same identity
+        from dexbev.data.sources.sim import generator_config  # lazy: it composes conf/generate.yaml
+        from dexbev.sim.generator_identity import generator_identity
+
+        generator = generator_config(source, str(cfg.robot.name), Path("."), str(cfg.name))
+        out["generator"] = generator_identity(generator, placement=False)
     elif kind == "mcap":
         files = sorted(
             {Path(p) for pat in source.get("files") or [] for p in glob.glob(str(Path(str(pat)).expanduser()))}

@@ -32,6 +32,7 @@ from dexbev.io import KeptResults, file_sha256
 from dexbev.policy.checkpoint import flow_policy, read_checkpoint
 from dexbev.progress import progress_bar
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
+from dexbev.sim.render_mesh import RENDER_MESHES, render_identity
 
 
 @dataclass(frozen=True)
@@ -220,11 +221,12 @@ def evaluate(
 
 def kept_episodes(folder: str | Path, jobs: list[EvalJob]) -> KeptResults:
     """The folder keeping an evaluation's finished episodes, stamped with what its rows depend on: the
-    checkpoint's bytes and each job's settings (its cell, frame, control and noise), not how the seeds are split
-    over workers. Another checkpoint, condition or setting clears it."""
+    checkpoint's bytes, the renderer's meshes and each job's settings (its cell, frame, control and noise), not
+    how the seeds are split over workers. Another checkpoint, condition or setting clears it."""
     cells = {json.dumps({**asdict(j), "seeds": None, "checkpoint": None}, sort_keys=True, default=str) for j in jobs}
     identity = {
         "checkpoint_sha256": file_sha256(jobs[0].checkpoint) if jobs else None,
+        "render_meshes": render_identity(RENDER_MESHES),  # what the benchmark's cameras draw
         "cells": sorted(cells),
         "seeds": sorted({int(s) for j in jobs for s in j.seeds}),
     }

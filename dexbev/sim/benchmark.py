@@ -25,6 +25,7 @@ from dexbev.sim.cameras import RgbdRenderer
 from dexbev.sim.mutator import SceneMutator, from_mujoco_pose
 from dexbev.sim.osc_stepper import OscStepper
 from dexbev.sim.perturbation import Perturbation, check_condition
+from dexbev.sim.render_mesh import RENDER_MESHES, RenderMeshes
 
 
 def load_benchmark(task: str):
@@ -39,7 +40,14 @@ def load_benchmark(task: str):
 class BenchmarkEnv:
     """One task x robot of the benchmark; ``reset(seed, condition)`` samples and applies a perturbation."""
 
-    def __init__(self, task: str, robot: str, image_size: tuple[int, int] | None = None, osc_stepper: bool = True):
+    def __init__(
+        self,
+        task: str,
+        robot: str,
+        image_size: tuple[int, int] | None = None,
+        osc_stepper: bool = True,
+        render_meshes: RenderMeshes | None = RENDER_MESHES,
+    ):
         import robosuite
 
         import dexbev.sim.tasks  # noqa: F401  (registers our own tasks' environments with robosuite)
@@ -73,8 +81,9 @@ class BenchmarkEnv:
             for i in range(len(self.env.robots))
         ]
         self.cameras = [self.spec.third_person, *self.spec.wrist]
-        self._renderer = RgbdRenderer(self.model, self.image_size[1], self.image_size[0])
-        self.mutator = SceneMutator(self.env, self.spec, self.robot, task)
+        self.render_meshes = render_meshes
+        self._renderer = RgbdRenderer(self.model, self.image_size[1], self.image_size[0], render_meshes)
+        self.mutator = SceneMutator(self.env, self.spec, self.robot, task, render_meshes)
         self.perturbation: Perturbation | None = None
         # robosuite's own step where OscStepper cannot reproduce it (dexbev/sim/osc_stepper.py)
         self.use_osc_stepper = bool(osc_stepper) and OscStepper.unsupported(self.env) is None
@@ -138,6 +147,13 @@ class BenchmarkEnv:
             # timer rounds the wrong way, which made experts' runs differ by a step.
             "privileged": self.env._get_observations(force_update=True),
         }
+
+    def robot_geoms(self) -> np.ndarray:
+        """Per scene geom, and one more (False) for the background's -1: is it a body of the robot's own model?"""
+        m, rm = self.model, self.robot.model
+        bodies = {mujoco.mj_id2name(rm, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, rm.nbody)}
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g]) for g in range(m.ngeom)]
+        return np.array([n in bodies for n in names] + [False])
 
     def object_poses(self) -> dict[str, np.ndarray]:
         """``T_world_obj`` of each of the task's objects (``objects`` in its benchmark config), from the simulator."""

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from dexbev.geometry.camera import R_GL_CV
+from dexbev.sim.render_mesh import RENDER_MESHES, RenderMeshes, render_model
 
 
 def camera_id(model: mujoco.MjModel, camera_name: str) -> int:
@@ -65,22 +66,24 @@ class RgbdRenderer:
     """Offscreen RGB-D (and optional geom-segmentation) rendering of MuJoCo cameras.
 
     Tuned for headless CPU rendering: one render pass gives both colour and (reverse-Z, float32)
-    depth; shadows, reflections, the skybox and MSAA are off.
+    depth; shadows, reflections, the skybox and MSAA are off. The GL context draws ``meshes``' lighter
+    meshes (``dexbev.sim.render_mesh``; ``None`` draws the full ones); poses, colours and cameras come from
+    ``model`` and the data at each render, so mutating the scene needs no new context.
     """
 
-    def __init__(self, model: mujoco.MjModel, width: int, height: int):
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, meshes: RenderMeshes | None = RENDER_MESHES):
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
             raise ValueError(
                 f"render size {width}x{height} exceeds the model's offscreen buffer "
                 f"{model.vis.global_.offwidth}x{model.vis.global_.offheight} (set <visual><global offwidth/offheight>)"
             )
-        self.model, self.width, self.height = model, width, height
+        self.model, self.width, self.height, self.meshes = model, width, height, meshes
         self._gl = mujoco.GLContext(width, height)
         self._gl.make_current()
         samples = model.vis.quality.offsamples
         model.vis.quality.offsamples = 0  # no MSAA (read when the context is made)
         try:
-            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+            self._ctx = mujoco.MjrContext(render_model(model, meshes), mujoco.mjtFontScale.mjFONTSCALE_150)
         finally:
             model.vis.quality.offsamples = samples
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)

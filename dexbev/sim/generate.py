@@ -1,4 +1,4 @@
-"""Generate scripted-expert demonstrations as a LeRobot v3.0 dataset, with lerobot's own writer.
+"""Generate scripted-expert demonstrations as a LeRobot v3.0 dataset.
 
     python -m dexbev.sim.generate task=lift robot=ur5e condition=camera+layout n_episodes=20 seed=0
 
@@ -15,6 +15,10 @@ interrupted run never leaves a half-written dataset under the final name. Each s
 beside it (``.<name>.episodes/``, until the dataset is in place), so rerunning after a crash simulates only the
 seeds not yet done and writes the dataset again from the kept ones; a changed generator config starts over.
 
+Frames are drawn with the renderer's lighter meshes (``render_meshes: light``, ``dexbev.sim.render_mesh``) and
+written a whole episode at a time by ``dexbev.sim.lerobot_writer`` (``writer: lerobot`` uses lerobot's
+``add_frame``/``save_episode``, which read back the same values at three times the cost).
+
 ``workers`` > 1 runs episodes in that many processes (rendering dominates the cost): seeds go out in
 rounds of ``workers``, and episodes are written in seed order, so the dataset is the one a single
 process writes.
@@ -29,7 +33,6 @@ import shutil
 import sys
 import warnings
 from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
 from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -44,7 +47,10 @@ from dexbev.names import check_name  # noqa: E402
 from dexbev.progress import progress_bar  # noqa: E402
 from dexbev.sim.benchmark import BenchmarkEnv  # noqa: E402
 from dexbev.sim.experts import ScriptedExpert  # noqa: E402
+from dexbev.sim.generator_identity import generator_identity  # noqa: E402
+from dexbev.sim.lerobot_writer import open_writer  # noqa: E402
 from dexbev.sim.perturbation import check_condition  # noqa: E402
+from dexbev.sim.render_mesh import render_meshes_named  # noqa: E402
 
 
 def camera_key(camera: str) -> str:
@@ -134,9 +140,9 @@ def run_episode(env: BenchmarkEnv, expert: ScriptedExpert, seed: int, condition:
 _WORKER: dict = {}
 
 
-def _worker_init(task: str, robot: str, image_size):
+def _worker_init(task: str, robot: str, image_size, render_meshes):
     os.environ.setdefault("MUJOCO_GL", "egl")
-    env = BenchmarkEnv(task, robot, image_size=image_size)
+    env = BenchmarkEnv(task, robot, image_size=image_size, render_meshes=render_meshes)
     _WORKER.update(env=env, expert=ScriptedExpert(task, env.arm_order))
 
 
@@ -144,25 +150,8 @@ def _worker_episode(seed: int, condition: str) -> dict:
     return run_episode(_WORKER["env"], _WORKER["expert"], seed, condition)
 
 
-@contextmanager
-def _datasets_bars_off():
-    """lerobot's writer runs a `datasets` pass with a bar of its own per episode; the generator's bar says
-    enough. Their previous state is restored after."""
-    from datasets.utils import are_progress_bars_disabled, disable_progress_bars, enable_progress_bars
-
-    was = are_progress_bars_disabled()
-    disable_progress_bars()
-    try:
-        yield
-    finally:
-        if not was:
-            enable_progress_bars()
-
-
 def generate(cfg: DictConfig) -> Path:
     """Write the dataset for a composed ``conf/generate.yaml``; returns its root folder."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     check_condition(cfg.condition)
     robot = cfg.robot.name
     repo_id = cfg.repo_id or f"dexbev/{cfg.task}_{robot}_{cfg.condition.replace('+', '_')}"
@@ -176,21 +165,16 @@ def generate(cfg: DictConfig) -> Path:
     tmp.parent.mkdir(parents=True, exist_ok=True)
 
     image_size = tuple(cfg.image_size) if cfg.image_size else None
-    with BenchmarkEnv(cfg.task, robot, image_size=image_size) as env, warnings.catch_warnings():
+    meshes = render_meshes_named(cfg.get("render_meshes", "light"), "conf/generate.yaml: render_meshes")
+    with BenchmarkEnv(cfg.task, robot, image_size=image_size, render_meshes=meshes) as env, warnings.catch_warnings():
         # lerobot histograms the boolean success flag as uint8, and says so at every episode.
         warnings.filterwarnings("ignore", message="Converting input from bool to", category=RuntimeWarning)
-        dataset = LeRobotDataset.create(
-            repo_id,
-            fps=int(env.spec.control_freq),
-            features=dataset_features(env),
-            root=tmp,
-            robot_type=robot,
-            use_videos=False,
+        writer = open_writer(
+            cfg.get("writer", "dexbev"), repo_id, tmp, int(env.spec.control_freq), dataset_features(env), robot
         )
         finished = FinishedEpisodes(root.with_name(f".{root.name}.episodes"), cfg)
-        episodes = _record(cfg, env, dataset, repo_id, image_size, finished)
-        with _datasets_bars_off():
-            dataset.finalize()
+        episodes = _record(cfg, env, writer, repo_id, image_size, finished)
+        writer.finalize()
     root = _commit(cfg, repo_id, tmp, root, episodes)
     finished.remove()
     return root
@@ -202,10 +186,7 @@ class FinishedEpisodes(KeptResults):
 
     def __init__(self, folder: Path, cfg: DictConfig):
         self.keep_failed = bool(cfg.keep_failed)
-        identity = OmegaConf.to_container(cfg, resolve=True)
-        for how in ("overwrite", "workers"):  # how it is written, not what it holds
-            identity.pop(how, None)
-        super().__init__(folder, identity, what="episode")
+        super().__init__(folder, generator_identity(cfg), what="episode")
 
     def get(self, seed: int) -> dict | None:
         return super().get(f"seed-{seed:07d}")
@@ -217,10 +198,10 @@ class FinishedEpisodes(KeptResults):
 
 
 def _record(
-    cfg: DictConfig, env: BenchmarkEnv, dataset, repo_id: str, image_size, finished: FinishedEpisodes
+    cfg: DictConfig, env: BenchmarkEnv, writer, repo_id: str, image_size, finished: FinishedEpisodes
 ) -> list[dict]:
     """Run expert episodes (``workers`` at a time) until ``n_episodes`` are kept, reading those ``finished``
-    holds; each kept one is saved to ``dataset``. Returns one record per attempt."""
+    holds; each kept one is saved by ``writer``. Returns one record per attempt."""
     episodes = []
     workers = max(1, int(cfg.get("workers", 1) or 1))
     expert = ScriptedExpert(cfg.task, env.arm_order)
@@ -234,7 +215,7 @@ def _record(
             workers,
             mp_context=mp.get_context("spawn"),
             initializer=_worker_init,
-            initargs=(cfg.task, cfg.robot.name, image_size),
+            initargs=(cfg.task, cfg.robot.name, image_size, env.render_meshes),
         )
     try:
         while seeds and len([e for e in episodes if e["kept"]]) < cfg.n_episodes:
@@ -253,15 +234,11 @@ def _record(
                 if len([e for e in episodes if e["kept"]]) >= cfg.n_episodes:
                     break
                 kept = result["success"] or bool(cfg.keep_failed)
-                if kept:
-                    for frame in result["frames"]:
-                        dataset.add_frame(frame)
-                    with _datasets_bars_off():
-                        dataset.save_episode()
-                    bar.update(1)
+                episode_index = writer.save_episode(result["frames"]) if kept else None
+                bar.update(int(kept))
                 episodes.append(
                     {
-                        "episode_index": int(dataset.meta.total_episodes - 1) if kept else None,
+                        "episode_index": episode_index,
                         "seed": seed,
                         "kept": kept,
                         **{k: result[k] for k in ("success", "steps", "speed_factor", "perturbation")},

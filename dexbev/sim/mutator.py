@@ -24,16 +24,17 @@ from dexbev.sim.perturbation import (
     sample_camera_mutation,
     sample_rigid_mutation,
 )
+from dexbev.sim.render_mesh import RENDER_MESHES, RenderMeshes
 
 
 class SceneMutator:
     """Applies one sampled ``Perturbation`` to a robosuite environment's MuJoCo model and state."""
 
-    def __init__(self, env, spec, robot: Robot, task: str):
+    def __init__(self, env, spec, robot: Robot, task: str, render_meshes: RenderMeshes | None = RENDER_MESHES):
         self.env, self.spec, self.robot, self.task = env, spec, robot, task
         self.model, self.data = env.sim.model._model, env.sim.data._data
         vis_h, vis_w = spec.visibility.render_size
-        self._vis_renderer = RgbdRenderer(self.model, vis_w, vis_h)
+        self._vis_renderer = RgbdRenderer(self.model, vis_w, vis_h, render_meshes)
         self.canonical = self._read_canonical()
 
     def close(self):

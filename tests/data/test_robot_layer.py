@@ -2,7 +2,6 @@
 segmentation, its BEV layer against the simulator's depth of the robot, and the observed channel against the
 cameras' frusta; both robots, under `official` and moved cameras and layout."""
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -16,21 +15,13 @@ GRID = BevGrid(extent=0.6, resolution=128, z_min=-0.05, z_max=1.0, fill=1)
 ROI = {"center": [0.0, 0.0, 0.95], "size": [0.8, 0.8, 0.3]}
 
 
-def _robot_geoms(env) -> np.ndarray:
-    """Per scene geom (and -1 last): does it belong to a body of the robot's own model (not the world)?"""
-    m, rm = env.model, env.robot.model
-    bodies = {mujoco.mj_id2name(rm, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, rm.nbody)}
-    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g]) for g in range(m.ngeom)]
-    return np.array([n in bodies for n in names] + [False])
-
-
 @pytest.fixture(scope="module", params=["panda", "ur5e"])
 def frames(request):
     """Three states along a scripted reach-and-grasp of each robot: (robot, obs, {camera: segmented frame})."""
     from dexbev.sim.benchmark import BenchmarkEnv
 
     env = BenchmarkEnv("lift", request.param)
-    robot_geom = _robot_geoms(env)
+    robot_geom = env.robot_geoms()
     out = []
     for seed, condition, steps in [(5000, "official", 10), (5001, "camera+layout", 30), (5002, "camera", 45)]:
         obs = env.reset(seed, condition)

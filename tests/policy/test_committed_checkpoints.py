@@ -3,6 +3,8 @@ them (each one's `key` is the resume key today's experiment config and dataset c
 reuses it instead of training again, as checkpoints/README.md promises); every one, run 6's record included, loads
 into the policy its own config builds."""
 
+import json
+from functools import partial
 from pathlib import Path
 
 import pytest
@@ -10,6 +12,7 @@ import torch
 
 from dexbev.config import load_experiment_config
 from dexbev.data.checks import load_dataset_config
+from dexbev.data.fingerprint import source_fingerprint
 from dexbev.data.stages import aligned_hash, dataset_version, raw_hash
 from dexbev.policy.checkpoint import load_policy
 from dexbev.policy.lerobot_baselines import load_baseline
@@ -31,10 +34,22 @@ def _experiment(path: Path) -> str:
     return path.parent.name if path.name == "checkpoint.pt" else path.stem
 
 
-def _cache_index(dataset: str) -> dict:
-    """The hashes a cache's index records, from the configs alone (no cache is built)."""
+#: Checkpoints trained on data today's generator no longer writes (checkpoints/orphaned.json says why).
+ORPHANED = json.loads((CHECKPOINTS / "orphaned.json").read_text())["experiments"]
+
+
+def _cache_index(dataset: str, before_generator_identity: bool = False) -> dict:
+    """The hashes a cache's index records, from the configs alone (no cache is built); with
+    ``before_generator_identity``, as they were before a sim dataset's hash covered the generator (issue 35)."""
     cfg = load_dataset_config(dataset)
-    return {"config_hash": dataset_version(cfg), "aligned_hash": aligned_hash(cfg, raw_hash(cfg))}
+    files = source_fingerprint(cfg)
+    if before_generator_identity:
+        files.pop("generator", None)
+    return {"config_hash": dataset_version(cfg, files), "aligned_hash": aligned_hash(cfg, raw_hash(cfg, files))}
+
+
+def test_the_orphaned_list_names_committed_checkpoints():
+    assert set(ORPHANED) <= {_experiment(p) for p in CURRENT}
 
 
 def test_the_record_of_run_6_is_kept():
@@ -51,19 +66,23 @@ def test_a_current_checkpoint_has_the_key_of_its_experiment_today(path):
     experiment = _experiment(path)
     exp = load_experiment_config(experiment)
     saved = torch.load(path, map_location="cpu", weights_only=True)
+    # An orphaned checkpoint must still match today's configs in everything but the generator change.
+    index = partial(_cache_index, before_generator_identity=experiment in ORPHANED)
     if "lerobot" in saved:  # LeRobot's ACT or Diffusion Policy: keyed on its aligned stores
-        hashes = [_cache_index(d)["aligned_hash"] for d in exp.datasets]
+        hashes = [index(d)["aligned_hash"] for d in exp.datasets]
         assert saved["key"] == baseline_key(exp, hashes), (
             f"{path} was trained with another model, training or data config than conf/experiment/{experiment}.yaml"
         )
         assert [d["config_hash"] for d in saved["datasets"]] == hashes
         return
-    assert saved["key"] == resume_key(exp, [_cache_index(d) for d in exp.datasets]), (
+    assert saved["key"] == resume_key(exp, [index(d) for d in exp.datasets]), (
         f"{path} was trained with another model, training or data config than conf/experiment/{experiment}.yaml "
         "gives today: retrain it (checkpoints/README.md) or restore the config"
     )
     lineage = [{k: c[k] for k in ("config_hash", "aligned_hash")} for c in saved["caches"]]
-    assert lineage == [_cache_index(d) for d in exp.datasets]
+    assert lineage == [index(d) for d in exp.datasets]
+    if experiment in ORPHANED:  # and today's data is another
+        assert lineage != [_cache_index(d) for d in exp.datasets]
 
 
 RECORDS = [p for folder in sorted(CHECKPOINTS.glob("run*")) for p in _checkpoint_files(folder)]

@@ -23,6 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from dexbev.config import load_config
 from dexbev.data.sources.lerobot import LeRobotSource
 from dexbev.names import check_name
+from dexbev.sim.generator_identity import generator_identity
 
 
 def generator_config(source: DictConfig, robot: str, out_dir: Path, name: str) -> DictConfig:
@@ -60,11 +61,19 @@ def sim_dataset(source: DictConfig, robot: str, work_dir: Path, name: str) -> Pa
     cfg = generator_config(source, robot, Path(work_dir), name)
     root = Path(work_dir) / "dexbev" / name
     stamp = root / "meta" / "dexbev_generate.json"
-    wanted = OmegaConf.to_container(cfg, resolve=True)
-    execution = {k: wanted[k] for k in ("overwrite", "workers")}  # how it was written, not what it holds
-    if stamp.exists() and {**json.loads(stamp.read_text()), **execution} == wanted:
+    if stamp.exists() and _stamped_identity(stamp) == generator_identity(cfg):
         return root
     return generate(OmegaConf.merge(cfg, {"overwrite": True}))
+
+
+def _stamped_identity(stamp: Path) -> dict | None:
+    """The identity of the config a generated folder was written from (None where it cannot be read, or was
+    written before the renderer's meshes were recorded)."""
+    try:
+        written = json.loads(stamp.read_text())
+        return generator_identity(OmegaConf.create(written)) if "render_meshes" in written else None
+    except (OSError, ValueError):
+        return None
 
 
 def generated_mapping(root: Path, robot, name: str) -> DictConfig:
