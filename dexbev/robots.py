@@ -21,7 +21,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import conf_dir
-from dexbev.geometry.mesh import simplify_mesh
+from dexbev.geometry.mesh import decimate
 from dexbev.geometry.se3 import invert_transform, make_transform
 from dexbev.names import check_name
 
@@ -138,14 +138,15 @@ class Robot:
     def _surface_mesh(self) -> tuple[np.ndarray, np.ndarray, list[tuple[int, slice]]]:
         """The visual surface in the geoms' own frames: vertices (V, 3), faces (F, 3) and each geom's slice of
         the vertices. Every visible geom (alpha > 0) counts: robosuite's collision hulls are drawn as well as
-        its visual meshes, so a camera sees both. Meshes are simplified to ``SURFACE_RESOLUTION_M``."""
+        its visual meshes, so a camera sees both. Meshes are decimated to ``SURFACE_FACE_RATIO`` of their faces (at
+        least ``SURFACE_MIN_FACES``)."""
         m = self.model
         vertices, faces, parts, n = [], [], [], 0
         for g in range(m.ngeom):
             mesh = geom_mesh(m, g) if m.geom_rgba[g, 3] > 0 else None
             if mesh is None:
                 continue
-            v, f = simplify_mesh(*mesh, SURFACE_RESOLUTION_M)
+            v, f = decimate(*mesh, max(SURFACE_MIN_FACES, int(SURFACE_FACE_RATIO * len(mesh[1]))))
             vertices.append(v)
             faces.append(f + n)
             parts.append((g, slice(n, n + len(v))))
@@ -246,8 +247,12 @@ def site_pose(model, data, site: str) -> np.ndarray:
     return make_transform(data.site_xmat[i].reshape(3, 3), data.site_xpos[i])
 
 
-#: Vertex-clustering cell (m) of the robot's surface (``simplify_triangles``).
-SURFACE_RESOLUTION_M = 0.004
+#: How far the robot's surface is decimated (``decimate``): a tenth of each mesh's faces, never below 400 (a
+#: gripper's finger keeps its shape). Against the 4 mm vertex clustering before it (cache format 4), the robot's
+#: masks find the same share of MuJoCo's robot pixels and the robot layer's top stays within its 3x3 neighbours'
+#: range to 4.3 mm (p99), at a third of the faces (docs/performance.md).
+SURFACE_FACE_RATIO = 0.1
+SURFACE_MIN_FACES = 400
 
 
 def geom_mesh(model: mujoco.MjModel, geom: int, segments: int = 12) -> tuple[np.ndarray, np.ndarray] | None:

@@ -154,6 +154,7 @@ def replay_depth(ep: Episode, cameras: list[str], joint_tolerance: float = 1e-3)
     # Lazy: only sim datasets replay their scenes, and the benchmark imports robosuite.
     from dexbev.sim.benchmark import BenchmarkEnv
     from dexbev.sim.generate import camera_key
+    from dexbev.sim.render_mesh import recorded_render_meshes
 
     sim = ep.meta.get("sim")
     if not sim or "seed" not in ep.meta:
@@ -164,7 +165,9 @@ def replay_depth(ep: Episode, cameras: list[str], joint_tolerance: float = 1e-3)
         raise ValueError(f"episode {ep.index}: a replay needs the recorded actions and joint positions")
     depth = {cam: np.empty((ep.n_frames, *ep.cameras[cam].size), np.float32) for cam in cameras}
     drift = 0.0
-    with BenchmarkEnv(sim["task"], sim["robot"], image_size=tuple(sim["image_size"])) as env:
+    with BenchmarkEnv(
+        sim["task"], sim["robot"], image_size=tuple(sim["image_size"]), render_meshes=recorded_render_meshes(sim)
+    ) as env:
         by_key = {camera_key(c): c for c in env.cameras}
         missing = [c for c in cameras if c not in by_key]
         if missing:

@@ -32,6 +32,7 @@ from dexbev.policy.cache_inputs import policy_config, training_fields
 from dexbev.policy.checkpoint import load_policy
 from dexbev.policy.observation import PolicyChunks
 from dexbev.sim.benchmark import BenchmarkEnv
+from dexbev.sim.render_mesh import recorded_render_meshes
 
 
 def _difference(name: str, live: np.ndarray, cached: np.ndarray) -> dict:
@@ -87,7 +88,9 @@ def check_inputs(
     first_sample = {s["episode_index"]: int(starts[i]) for i, s in enumerate(index["shards"])}
     sim = entries[0]["meta"]["sim"]
     rows = []
-    with BenchmarkEnv(sim["task"], sim["robot"], image_size=tuple(sim["image_size"])) as env:
+    with BenchmarkEnv(
+        sim["task"], sim["robot"], image_size=tuple(sim["image_size"]), render_meshes=recorded_render_meshes(sim)
+    ) as env:
         chunks = PolicyChunks(model, tasks, grid, env.robot, state.get("objects", []) if checkpoint else [])
         for entry in progress_bar(entries, desc=f"inputs {aligned.info.name}", unit="demo", disable=not progress):
             meta = entry["meta"]

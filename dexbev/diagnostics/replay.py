@@ -25,6 +25,7 @@ from dexbev.data.store import EpisodeStore
 from dexbev.evaluation.control import ChunkController, ChunkTracker
 from dexbev.paths import default_storage
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
+from dexbev.sim.render_mesh import recorded_render_meshes
 
 
 class DemoChunks:
@@ -88,7 +89,9 @@ def replay_demos(
         )
     sim = entries[0]["meta"]["sim"]
     rows = []
-    with BenchmarkEnv(sim["task"], sim["robot"], image_size=tuple(sim["image_size"])) as env:
+    with BenchmarkEnv(
+        sim["task"], sim["robot"], image_size=tuple(sim["image_size"]), render_meshes=recorded_render_meshes(sim)
+    ) as env:
         for entry in progress_bar(entries, desc=f"replay {aligned.info.name}", unit="demo", disable=not progress):
             row = replay_episode(
                 env,

@@ -14,6 +14,10 @@ so thin parts (a gripper finger seen edge-on) do not vanish.
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
+
 import numba as nb
 import numpy as np
 
@@ -148,19 +152,57 @@ def mesh_bev(vertices, faces, grid) -> tuple[np.ndarray, np.ndarray]:
     return top, bottom
 
 
-def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex clustering: vertices in the same ``cell``-metre voxel merge into their mean, and faces that
-    collapse (two corners merged) or repeat are dropped. No vertex moves by more than a voxel's diagonal."""
-    if cell <= 0 or not len(faces):
+#: Bumped when ``decimate`` itself changes, so meshes cached on disk are decimated again.
+DECIMATION_VERSION = 1
+
+
+def decimate(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Quadric edge collapse (open3d) to about ``target_faces`` faces; a mesh with no more faces comes back as it
+    is. Coincident vertices (split at texture or normal seams) are merged first, so seams do not stop the collapse.
+    Results are kept on disk (``mesh_cache_dir()``), keyed by the mesh's bytes and the target, so a process pays
+    for open3d (1.5 s to import) once per mesh and machine."""
+    vertices = np.ascontiguousarray(vertices, np.float64)
+    faces = np.ascontiguousarray(faces, np.int64)
+    if len(faces) <= target_faces:
         return vertices, faces
-    _, cluster, counts = np.unique(
-        np.floor(vertices / cell).astype(np.int64), axis=0, return_inverse=True, return_counts=True
-    )
-    cluster = cluster.reshape(-1)
-    mean = np.zeros((len(counts), 3))
-    np.add.at(mean, cluster, vertices)
-    mean /= counts[:, None]
-    f = cluster[faces]
-    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
-    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
-    return mean, f[np.sort(first)]
+    key = hashlib.sha256(f"{DECIMATION_VERSION}:{int(target_faces)}".encode())
+    key.update(vertices.tobytes())
+    key.update(faces.tobytes())
+    path = mesh_cache_dir() / f"{key.hexdigest()[:32]}.npz"
+    try:
+        with np.load(path) as z:
+            return z["vertices"], z["faces"]
+    except (OSError, KeyError, ValueError):
+        pass
+    import open3d as o3d  # lazy: only for a mesh not decimated on this machine before
+
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(faces))
+    mesh = mesh.merge_close_vertices(1e-7).simplify_quadric_decimation(int(target_faces))
+    mesh.remove_degenerate_triangles()
+    mesh.remove_unreferenced_vertices()
+    out = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.triangles, np.int64)
+    try:  # a cache that cannot be written is only slower
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+        np.savez(tmp, vertices=out[0], faces=out[1])
+        os.replace(tmp, path)
+    except OSError:
+        pass
+    return out
+
+
+def mesh_cache_dir() -> Path:
+    """Where decimated meshes are kept: ``$DEXBEV_CACHE_DIR/meshes`` (default ``~/.cache/dexbev/meshes``)."""
+    user_cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return Path(os.environ.get("DEXBEV_CACHE_DIR") or user_cache / "dexbev") / "meshes"
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals (unit length; zero where a vertex has no area around it)."""
+    v = vertices[faces]
+    face_normals = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    normals = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(normals, faces[:, k], face_normals)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)

@@ -27,6 +27,7 @@ from dexbev.progress import progress_bar
 from dexbev.sim.benchmark import BenchmarkEnv, load_benchmark, rollout
 from dexbev.sim.experts import ScriptedExpert
 from dexbev.sim.perturbation import CONDITIONS
+from dexbev.sim.render_mesh import render_meshes_named
 
 DEFAULTS = {
     "tasks": ["lift", "stack", "two_arm_lift"],
@@ -38,15 +39,19 @@ DEFAULTS = {
     "report": None,
     "results": None,  # a results folder (<storage>/results): write the episodes as sim_evaluation rows too
     "experiment": "expert",
+    "render_meshes": "light",  # light | full: what the cameras draw (the expert reads none; perturbations do)
 }
 
 
-def evaluate(tasks, robots, conditions, n_episodes: int, seed: int, out: Path) -> list[dict]:
+def evaluate(
+    tasks, robots, conditions, n_episodes: int, seed: int, out: Path, render_meshes: str = "light"
+) -> list[dict]:
     results = []
+    meshes = render_meshes_named(render_meshes)
     cells = [(t, r) for t in tasks for r in load_benchmark(t).robots if robots is None or r in robots]
     with atomic_path(out) as tmp, open(tmp, "w") as log:
         for task, robot in cells:
-            with BenchmarkEnv(task, robot) as env:
+            with BenchmarkEnv(task, robot, render_meshes=meshes) as env:
                 expert = ScriptedExpert(task, env.arm_order)
                 for condition in conditions:
                     bar = progress_bar(range(seed, seed + n_episodes), desc=f"{task}/{robot}/{condition}", leave=False)
@@ -99,7 +104,9 @@ def main(argv=None) -> int:
         print(table(results))
         return 0
     start = time.perf_counter()
-    results = evaluate(cfg.tasks, cfg.robots, cfg.conditions, cfg.n_episodes, cfg.seed, Path(cfg.out))
+    results = evaluate(
+        cfg.tasks, cfg.robots, cfg.conditions, cfg.n_episodes, cfg.seed, Path(cfg.out), str(cfg.render_meshes)
+    )
     steps = sum(r["steps"] for r in results)
     print(table(results))
     if cfg.results:

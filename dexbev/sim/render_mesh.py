@@ -10,23 +10,20 @@ coordinates would not survive decimation).
 
 The default budget was chosen by ``render_agreement`` on every task and robot of the benchmark
 (``benchmarks/render.py``): against the full meshes, the depth of ≥ 99 % of the robot's pixels is within
-5 mm and the robot's segmentation IoU is ≥ 0.98. Decimated scenes are kept in ``~/.cache/dexbev/render_meshes``
-(``DEXBEV_CACHE_DIR`` moves it), keyed by the meshes' bytes and the budget, so a process pays for open3d once per scene.
+5 mm and the robot's segmentation IoU is ≥ 0.98. Decimated meshes are kept on disk by
+``dexbev.geometry.mesh.decimate`` (``~/.cache/dexbev/meshes``; ``DEXBEV_CACHE_DIR`` moves it).
 """
 
 from __future__ import annotations
 
 import copy
 import hashlib
-import os
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-#: Bumped when the decimation itself changes, so cached scenes are rebuilt.
-DECIMATION_VERSION = 1
+from dexbev.geometry.mesh import DECIMATION_VERSION, decimate, vertex_normals
 
 
 @dataclass(frozen=True)
@@ -61,6 +58,12 @@ def render_meshes_named(name: str, where: str = "render_meshes") -> RenderMeshes
     return choices[str(name)]
 
 
+def recorded_render_meshes(sim: dict) -> RenderMeshes | None:
+    """What a sim-born episode's cameras drew, from its record (``meta["sim"]``): its ``render_meshes``, or the
+    full meshes for an episode recorded before the renderer had lighter ones. A replay draws the same."""
+    return render_meshes_named(sim.get("render_meshes", "full"), "the episode's sim record: render_meshes")
+
+
 def _textured_meshes(model: mujoco.MjModel) -> set[int]:
     out = set()
     for g in range(model.ngeom):
@@ -74,36 +77,6 @@ def _mesh(model: mujoco.MjModel, i: int) -> tuple[np.ndarray, np.ndarray]:
     va, vn = model.mesh_vertadr[i], model.mesh_vertnum[i]
     fa, fn = model.mesh_faceadr[i], model.mesh_facenum[i]
     return model.mesh_vert[va : va + vn].astype(np.float64), model.mesh_face[fa : fa + fn].copy()
-
-
-def decimate(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
-    """Quadric edge collapse to about ``target_faces`` faces; coincident vertices (split at texture or normal
-    seams) are merged first, so seams do not stop the collapse."""
-    import open3d as o3d  # lazy: 1.5 s to import, and only needed when a scene is not cached
-
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(faces))
-    mesh = mesh.merge_close_vertices(1e-7).simplify_quadric_decimation(int(target_faces))
-    mesh.remove_degenerate_triangles()
-    mesh.remove_unreferenced_vertices()
-    return np.asarray(mesh.vertices), np.asarray(mesh.triangles, dtype=np.int32)
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (unit length; zero where a vertex has no area around it)."""
-    v = vertices[faces]
-    face_normals = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], face_normals)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-
-
-def _cache_dir() -> Path:
-    root = (
-        os.environ.get("DEXBEV_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "dexbev"
-    )
-    return Path(root) / "render_meshes"
 
 
 def _scene_key(model: mujoco.MjModel, meshes: RenderMeshes) -> str:
@@ -120,17 +93,11 @@ _SCENES: dict[str, dict[int, tuple[np.ndarray, np.ndarray]]] = {}
 
 
 def decimated_meshes(model: mujoco.MjModel, meshes: RenderMeshes) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """``{mesh id: (vertices, faces)}`` for each mesh the budget decimates, from the cache when it has them."""
+    """``{mesh id: (vertices, faces)}`` for each mesh the budget decimates (``dexbev.geometry.mesh.decimate``,
+    which keeps them on disk), once per process and scene."""
     key = _scene_key(model, meshes)
-    if key in _SCENES:
-        return _SCENES[key]
-    path = _cache_dir() / f"{key}.npz"
-    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    try:
-        with np.load(path) as z:
-            ids = z["ids"]
-            out = {int(i): (z[f"v{i}"], z[f"f{i}"]) for i in ids}
-    except (OSError, KeyError, ValueError):
+    if key not in _SCENES:
+        out = {}
         textured = _textured_meshes(model)
         for i in range(model.nmesh):
             target = max(meshes.min_faces, int(model.mesh_facenum[i] * meshes.face_ratio))
@@ -138,24 +105,9 @@ def decimated_meshes(model: mujoco.MjModel, meshes: RenderMeshes) -> dict[int, t
                 continue
             vertices, faces = decimate(*_mesh(model, i), target)
             if 4 <= len(faces) < model.mesh_facenum[i]:
-                out[i] = (vertices, faces)
-        _save(path, out)
-    _SCENES[key] = out
-    return out
-
-
-def _save(path: Path, out: dict) -> None:
-    """Written to a temporary name and renamed; a cache that cannot be written is only slower."""
-    arrays = {"ids": np.array(sorted(out), np.int64)}
-    for i, (v, f) in out.items():
-        arrays[f"v{i}"], arrays[f"f{i}"] = v, f
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    except OSError:
-        pass
+                out[i] = (vertices, faces.astype(np.int32))
+        _SCENES[key] = out
+    return _SCENES[key]
 
 
 def render_model(model: mujoco.MjModel, meshes: RenderMeshes | None = RENDER_MESHES) -> mujoco.MjModel:

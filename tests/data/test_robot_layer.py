@@ -20,7 +20,7 @@ def frames(request):
     """Three states along a scripted reach-and-grasp of each robot: (robot, obs, {camera: segmented frame})."""
     from dexbev.sim.benchmark import BenchmarkEnv
 
-    env = BenchmarkEnv("lift", request.param)
+    env = BenchmarkEnv("lift", request.param, render_meshes=None)  # MuJoCo's own meshes are the reference
     robot_geom = env.robot_geoms()
     out = []
     for seed, condition, steps in [(5000, "official", 10), (5001, "camera+layout", 30), (5002, "camera", 45)]:

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from dexbev.config import load_experiment_config
+from dexbev.data import stages
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.fingerprint import source_fingerprint
 from dexbev.data.stages import aligned_hash, dataset_version, raw_hash
@@ -34,18 +35,22 @@ def _experiment(path: Path) -> str:
     return path.parent.name if path.name == "checkpoint.pt" else path.stem
 
 
-#: Checkpoints trained on data today's generator no longer writes (checkpoints/orphaned.json says why).
-ORPHANED = json.loads((CHECKPOINTS / "orphaned.json").read_text())["experiments"]
+#: Checkpoints trained on data today's generator and cache no longer write (checkpoints/orphaned.json says why).
+ORPHANS = json.loads((CHECKPOINTS / "orphaned.json").read_text())
+ORPHANED = ORPHANS["experiments"]
 
 
-def _cache_index(dataset: str, before_generator_identity: bool = False) -> dict:
-    """The hashes a cache's index records, from the configs alone (no cache is built); with
-    ``before_generator_identity``, as they were before a sim dataset's hash covered the generator (issue 35)."""
+def _cache_index(dataset: str, before_issue_35: bool = False) -> dict:
+    """The hashes a cache's index records, from the configs alone (no cache is built); with ``before_issue_35``,
+    as they were before a sim dataset's hash covered the generator and the cache format was bumped."""
     cfg = load_dataset_config(dataset)
     files = source_fingerprint(cfg)
-    if before_generator_identity:
-        files.pop("generator", None)
-    return {"config_hash": dataset_version(cfg, files), "aligned_hash": aligned_hash(cfg, raw_hash(cfg, files))}
+    if not before_issue_35:
+        return {"config_hash": dataset_version(cfg, files), "aligned_hash": aligned_hash(cfg, raw_hash(cfg, files))}
+    files.pop("generator", None)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(stages, "CACHE_FORMAT", ORPHANS["cache_format_before"])
+        return {"config_hash": dataset_version(cfg, files), "aligned_hash": aligned_hash(cfg, raw_hash(cfg, files))}
 
 
 def test_the_orphaned_list_names_committed_checkpoints():
@@ -66,8 +71,8 @@ def test_a_current_checkpoint_has_the_key_of_its_experiment_today(path):
     experiment = _experiment(path)
     exp = load_experiment_config(experiment)
     saved = torch.load(path, map_location="cpu", weights_only=True)
-    # An orphaned checkpoint must still match today's configs in everything but the generator change.
-    index = partial(_cache_index, before_generator_identity=experiment in ORPHANED)
+    # An orphaned checkpoint must still match today's configs in everything but issue 35's changes.
+    index = partial(_cache_index, before_issue_35=experiment in ORPHANED)
     if "lerobot" in saved:  # LeRobot's ACT or Diffusion Policy: keyed on its aligned stores
         hashes = [index(d)["aligned_hash"] for d in exp.datasets]
         assert saved["key"] == baseline_key(exp, hashes), (

@@ -45,26 +45,26 @@ def test_the_simulated_model_is_untouched_and_textured_meshes_keep_their_faces()
         assert render_model(m, None) is m
 
 
-def test_decimated_scenes_are_cached_on_disk(tmp_path, monkeypatch):
+def test_decimated_meshes_are_cached_on_disk(tmp_path, monkeypatch):
+    import sys
+
     from dexbev.sim.benchmark import BenchmarkEnv
+    from dexbev.sim.cameras import RgbdRenderer
 
     monkeypatch.setenv("DEXBEV_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(render_mesh, "_SCENES", {})
     budget = RenderMeshes(face_ratio=0.3, min_faces=500)
     with BenchmarkEnv("lift", "ur5e", render_meshes=None) as env:
         first = render_mesh.decimated_meshes(env.model, budget)
-        files = list((tmp_path / "render_meshes").glob("*.npz"))
-        assert len(files) == 1 and first
+        assert first and len(list((tmp_path / "meshes").glob("*.npz"))) == len(first)
         monkeypatch.setattr(render_mesh, "_SCENES", {})
-        monkeypatch.setattr(render_mesh, "decimate", lambda *a: pytest.fail("the cached scene was decimated again"))
+        monkeypatch.setitem(sys.modules, "open3d", None)  # importing it now fails: every mesh must come from disk
         again = render_mesh.decimated_meshes(env.model, budget)
         assert again.keys() == first.keys()
         for i in first:
             np.testing.assert_array_equal(again[i][0], first[i][0])
             np.testing.assert_array_equal(again[i][1], first[i][1])
         # a renderer on the light meshes renders the same cameras at the same size
-        from dexbev.sim.cameras import RgbdRenderer
-
         with RgbdRenderer(env.model, 32, 24, budget) as renderer:
             env.reset(3)
             frame = renderer.render(env.data, "agentview")

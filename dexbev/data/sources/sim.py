@@ -123,6 +123,7 @@ def sim_source(source: DictConfig, robot, work_dir: Path, name: str) -> LeRobotS
             "condition": generated["condition"],
             "robot": robot.name,
             "image_size": generated["image_size"],
+            "render_meshes": generated["render_meshes"],  # a replay draws what the generator drew
         }
     return LeRobotSource(mapping, robot, episode_meta)
 
