@@ -17,7 +17,7 @@ seeds not yet done and writes the dataset again from the kept ones; a changed ge
 
 Frames are drawn with the renderer's lighter meshes (``render_meshes: light``, ``dexbev.sim.render_mesh``) and
 written a whole episode at a time by ``dexbev.sim.lerobot_writer`` (``writer: lerobot`` uses lerobot's
-``add_frame``/``save_episode``, which read back the same values at three times the cost).
+``add_frame``/``save_episode``, which read back the same values; docs/performance.md compares the two).
 
 ``workers`` > 1 runs episodes in that many processes (rendering dominates the cost): seeds go out in
 rounds of ``workers``, and episodes are written in seed order, so the dataset is the one a single
