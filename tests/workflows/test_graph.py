@@ -32,6 +32,7 @@ RESULT_EXPERIMENTS = (
     "result_lerobot_diffusion_long",
     "probe_lerobot_act_lr",
     "demo_dexbev",
+    "renderer_dexbev",
     *(
         f"suite_{m}"
         for m in (
