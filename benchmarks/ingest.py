@@ -8,6 +8,12 @@ RGB-D cameras, as the suite's datasets), then times `LeRobotSource.read` over ev
 `source.reader: arrow` (the episode's Arrow rows as whole columns, PNGs decoded by OpenCV), the two on the same
 opened dataset, alternating. Both give the same episodes (tests/data/test_lerobot_fast.py). A third row times the
 whole raw stage (`ingest`, reading + validation + the store's Parquet writer) with the Arrow reader.
+
+The MCAP table writes the same episodes as ROS 2 MCAP logs with the real mcap writer (`write_episode_mcap`: colour,
+32FC1 depth and CameraInfo per camera, `/joint_states`, `/tf`, zstd chunks) and times `McapSource.read` over every
+log (zstd, CRCs, `mcap_ros2`'s CDR decoding, the tf buffer, time matching) and the whole raw stage, in CPU time. A
+direct CDR read of `sensor_msgs/Image` was tried and dropped: `mcap_ros2` already takes an image's bytes in one
+slice, and the direct read changed the reading's time by 4%.
 """
 
 from __future__ import annotations
@@ -27,7 +33,10 @@ from dexbev.data.checks import load_dataset_config
 from dexbev.data.ingest import ingest
 from dexbev.data.sources.hf_scratch import scratch_hf_cache
 from dexbev.data.sources.lerobot import LeRobotSource
+from dexbev.data.sources.mcap import McapSource
+from dexbev.data.sources.mcap_writer import write_episode_mcap, written_source
 from dexbev.data.sources.sim import generated_mapping
+from dexbev.data.store import EpisodeStore
 from dexbev.pipeline import run
 from dexbev.robots import load_robot
 
@@ -91,6 +100,49 @@ def main() -> None:
                 f"{1e3 * whole / frames:.2f}",
                 f"{frames / whole:.0f}",
                 f"{old / whole:.1f}x",
+            ],
+        ],
+    )
+
+    mcap(args, overrides)
+
+
+def mcap(args, overrides: list[str]) -> None:
+    """Reading the same episodes from ROS 2 MCAP logs, and the whole raw stage (CPU time, one core)."""
+    raw = EpisodeStore(args.storage / "raw" / "sim_lift_panda")
+    robot = load_robot("panda")
+    logs = args.storage / "mcap"
+    logs.mkdir(exist_ok=True)
+    files = [write_episode_mcap(raw.read(i), logs / f"episode_{i}.mcap", robot) for i in range(len(raw))]
+    frames = sum(raw.read(i).n_frames for i in range(len(raw)))
+    cfg = replace_sections(
+        load_dataset_config("sim_lift_panda", overrides), source=written_source(files, raw.info.cameras)
+    )
+    source = McapSource(cfg.source, robot)
+    for i in source.episode_indices():  # warm: page cache, lazy imports, the robot model
+        source.read(i)
+    reading, stage = [], []
+    for _ in range(args.repeats):
+        start = time.process_time()
+        for i in source.episode_indices():
+            source.read(i)
+        reading.append(time.process_time() - start)
+        scratch = Path(tempfile.mkdtemp(prefix="bench-ingest-mcap-"))
+        start = time.process_time()
+        ingest(cfg, scratch / "raw", scratch / "work", progress=False)
+        stage.append(time.process_time() - start)
+        shutil.rmtree(scratch)
+    read, whole = statistics.median(reading), statistics.median(stage)
+    print(f"\nMCAP: {frames} frames ({len(files)} logs), one core, CPU time, median of {args.repeats}\n")
+    _common.print_table(
+        ["MCAP ingest", "ms per frame", "frames/s", "vs reading"],
+        [
+            ["reading: `McapSource.read` (reference)", f"{1e3 * read / frames:.2f}", f"{frames / read:.0f}", "1.00x"],
+            [
+                "the raw stage, `ingest` (read + validate + write)",
+                f"{1e3 * whole / frames:.2f}",
+                f"{frames / whole:.0f}",
+                f"{read / whole:.2f}x",
             ],
         ],
     )

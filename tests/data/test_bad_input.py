@@ -262,7 +262,7 @@ def test_an_unfinalised_lerobot_dataset_is_named(tmp_path):
 
 
 def test_a_bit_flipped_mcap_chunk_never_reaches_the_store(sim_storage, sim_cfg, tmp_path):
-    from dexbev.data.sources.mcap_writer import write_episode_mcap
+    from dexbev.data.sources.mcap_writer import write_episode_mcap, written_source
 
     _, out = sim_storage
     raw_sim = out["raw"]
@@ -275,18 +275,7 @@ def test_a_bit_flipped_mcap_chunk_never_reaches_the_store(sim_storage, sim_cfg, 
     assert at > 0
     data[at + 4 * 100 + 3] ^= 0x60  # the exponent of one float: ~1 m becomes ~8e19 m
     log.write_bytes(bytes(data))
-    source = {
-        "type": "mcap",
-        "files": [str(log)],
-        "world_frame": "world",
-        "base_frame": "base_link",
-        "tolerance_s": 0.01,
-        "topics": {"joint_states": "/joint_states", "task": "/task"},
-        "cameras": {
-            c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"}
-            for c in raw_sim.info.cameras
-        },
-    }
+    source = written_source([log], raw_sim.info.cameras)
     cfg = replace_sections(sim_cfg, name="flipped", source=source)
     with pytest.warns(UserWarning, match=r"corrupt log; .*CRC"):
         store = ingest(cfg, tmp_path / "raw", tmp_path / "work", progress=False)

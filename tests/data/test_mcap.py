@@ -12,22 +12,12 @@ from dexbev.data.checks import load_dataset_config
 from dexbev.data.ingest import ingest
 from dexbev.data.sources.mcap import McapSource
 from dexbev.data.sources.mcap_log import TruncatedLogWarning
-from dexbev.data.sources.mcap_writer import write_episode_mcap
+from dexbev.data.sources.mcap_writer import write_episode_mcap, written_source
 from dexbev.robots import load_robot
 
 
 def _mcap_source(files, cameras, tolerance=0.01):
-    return {
-        "type": "mcap",
-        "files": [str(f) for f in files],
-        "world_frame": "world",
-        "base_frame": "base_link",
-        "tolerance_s": tolerance,
-        "topics": {"joint_states": "/joint_states", "task": "/task"},
-        "cameras": {
-            c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"} for c in cameras
-        },
-    }
+    return written_source(files, cameras, tolerance_s=tolerance)
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import pytest
 
 from dexbev.config import replace_sections
 from dexbev.data.ingest import ingest
-from dexbev.data.sources.mcap_writer import write_episode_mcap
+from dexbev.data.sources.mcap_writer import write_episode_mcap, written_source
 from dexbev.data.store import DatasetInfo, StoreWriter
 from dexbev.robots import load_robot
 from tests.helpers import FRANKA_NAMES, lab_lerobot_source, through_every_stage, write_lab_lerobot
@@ -70,22 +70,13 @@ def test_mcap_without_ee_field_with_driver_names_and_a_gripper_topic(sim_storage
         for i in range(len(raw_sim))
     ]
     source = {
-        "type": "mcap",
-        "files": [str(f) for f in files],
-        "world_frame": "world",
-        "base_frame": "base_link",
-        "tolerance_s": 0.01,
-        "topics": {"joint_states": "/joint_states", "task": "/task"},
+        **written_source(files, raw_sim.info.cameras),
         "joint_map": {k: v for k, v in FRANKA_NAMES.items() if k.startswith("robot0_")},
         "gripper": {
             "topic": "/franka_gripper/joint_states",
             "joint": "panda_finger_joint1",
             "open": 0.04,
             "closed": 0.0,
-        },
-        "cameras": {
-            c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"}
-            for c in raw_sim.info.cameras
         },
     }
     cfg = replace_sections(

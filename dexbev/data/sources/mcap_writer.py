@@ -184,3 +184,21 @@ def write_episode_mcap(
                 _write_camera(w, schemas, cam, prefix, ep.cameras[cam], k, tc, depth_encoding)
         w.finish()
     return path
+
+
+def written_source(
+    files, cameras, world_frame: str = "world", base_frame: str = "base_link", tolerance_s: float = 0.01
+) -> dict:
+    """The dataset config's ``source`` section that reads logs ``write_episode_mcap`` wrote with its default
+    topics (``/<camera>/color``, ``/depth``, ``/camera_info``, ``/joint_states``, ``/task``)."""
+    return {
+        "type": "mcap",
+        "files": [str(f) for f in files],
+        "world_frame": world_frame,
+        "base_frame": base_frame,
+        "tolerance_s": tolerance_s,
+        "topics": {"joint_states": "/joint_states", "task": "/task"},
+        "cameras": {
+            c: {"image": f"/{c}/color", "depth": f"/{c}/depth", "camera_info": f"/{c}/camera_info"} for c in cameras
+        },
+    }
