@@ -11,11 +11,12 @@ on every image that sees the robot; times are the median per frame (all cameras,
 from __future__ import annotations
 
 import argparse
+from statistics import median
 
 import _common  # first: it sets the thread counts before numpy and torch load
 
 from dexbev.sim.benchmark import load_benchmark
-from dexbev.sim.render_check import compare_render_meshes, median
+from dexbev.sim.render_check import compare_render_meshes
 
 TASKS = ("lift", "stack", "pick_place", "two_arm_lift")
 

@@ -15,4 +15,4 @@ max_attempts_per_episode: 2    # give up after n_episodes * this many seeds
 overwrite: false
 workers: 1                     # episodes generated in this many processes (the dataset does not depend on it)
 render_meshes: light           # light: decimated meshes for drawing (docs/performance.md) | full: the model's own
-writer: dexbev                 # dexbev: whole episodes at once | lerobot: add_frame/save_episode (the same values, 5x the cost)
+writer: dexbev                 # dexbev: whole episodes at once | lerobot: add_frame/save_episode (the same values; benchmarks/generate.py times both)

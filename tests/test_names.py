@@ -1,6 +1,6 @@
 """No name becomes a path unchecked: each bad name, in each place a name enters (a dataset, robot or experiment
 config, a source's camera mapping, a store's manifest, a results partition), is a clear error naming the key and the
-file, and nothing is written outside the store (DESIGN.md's naming rule, `dexbev.names.check_name`)."""
+file, and nothing is written outside the store (the naming rule of `dexbev.names.check_name`)."""
 
 import json
 import shutil

@@ -13,7 +13,7 @@ Per sample (one per aligned frame, or every ``sample_spacing_s`` of normalised t
 * per camera ``<cam>.rgb`` (h, w, 3) uint8 resized to ``view_size``, and ``<cam>.vertex``
   (h, w, 3) float16 in the BEV frame when the view has depth; always ``<cam>.K`` (resized) and
   ``<cam>.T_bev_cam``, the inputs of the vertex spectrum for views without depth;
-* ``proprio`` (20,) float32 and ``arm_mask`` (2,) bool in the DESIGN layout (``dexbev.layout``), and
+* ``proprio`` (20,) float32 and ``arm_mask`` (2,) bool in ``dexbev.layout``'s layout (docs/geometry.md), and
   ``T_bev_base`` (4, 4), the robot base in the BEV frame (for policies that work in the base frame);
 * ``actions`` (M, 20) float32: the TCP spline at ``tau + m * chunk_spacing_s``, m = 1..M;
 * ``task_id`` int32, an index into ``cache.json``'s ``tasks``; ``episode_index``, ``frame_index``, ``tau``;

@@ -1,8 +1,9 @@
 """Executing action chunks: absolute BEV-frame TCP poses turned into robosuite OSC deltas at a pace the arm follows.
 
-A chunk is ``M`` poses (DESIGN.md §3 layout) at ``chunk_spacing`` seconds of *normalised* time apart
-(``cache.chunk_spacing_s``; 0.1 s is 1 cm at ``v_std``). Normalised time is not wall time, so a chunk
-step cannot simply be one control step (DESIGN.md §8: the old controller ran 3-4x ahead of the arm).
+A chunk is ``M`` poses (the layout of docs/geometry.md#conventions) at ``chunk_spacing`` seconds of
+*normalised* time apart (``cache.chunk_spacing_s``; 0.1 s is 1 cm at ``v_std``). Normalised time is not wall
+time, so a chunk step cannot simply be one control step (the controller before ``ChunkTracker`` did, and ran
+3-4x ahead of the arm: docs/policy.md).
 ``ChunkTracker`` is a time-parametrised tracker:
 
 * the reference is the chunk as a path, starting at the TCP pose the chunk was planned from, with

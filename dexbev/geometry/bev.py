@@ -1,4 +1,4 @@
-"""Top-down BEV images with a pixel-aligned height and vertex map (paper §3.3, Appendix B; DESIGN.md §3).
+"""Top-down BEV images with a pixel-aligned height and vertex map (paper §3.3, Appendix B; docs/geometry.md).
 
 Pixel mapping, for a grid of extent ``E`` metres and ``R x R`` cells of size ``s = E / R`` centred on
 the BEV origin: a point (x, y, z) falls in ``col = floor((x + E/2) R / E)``,

@@ -111,7 +111,7 @@ def tab2_mutated(cells: list[dict]) -> str:
         "# Tab. 2: mutated camera and scene layout\n\n"
         "Success % [Wilson 95%] per task (both robots pooled) under each condition, and the mean over tasks. "
         "`camera` moves the third-person camera, `layout` the robot and scene base poses, `mount` the wrist "
-        "camera's mount (DESIGN.md §3).\n\n" + (_table(header, rows, 2) if rows else "No evaluation yet.") + "\n"
+        "camera's mount (docs/benchmark.md).\n\n" + (_table(header, rows, 2) if rows else "No evaluation yet.") + "\n"
     )
 
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 from dexbev.sim.render_mesh import RENDER_MESHES, RenderAgreement, RenderMeshes, render_agreement, scene_faces
 
 
@@ -63,17 +61,13 @@ def compare_render_meshes(
                     if env.steps % every == 0:
                         for renderer, times in ((full, out.ms_full), (light, out.ms_light)):
                             start = time.perf_counter()
-                            frames = [renderer.render(env.data, cam) for cam in env.cameras]
+                            for cam in env.cameras:
+                                renderer.render(env.data, cam)
                             times.append(1e3 * (time.perf_counter() - start))
                         for cam in env.cameras:
                             a, b = (r.render(env.data, cam, segmentation=True) for r in (full, light))
                             out.agreements.append(render_agreement(a, b, robot_geoms))
-                        del frames
                     obs, success = env.step(expert.act(obs)[0], render=False)
         finally:
             light.close()
     return out
-
-
-def median(values) -> float:
-    return float(np.median(values)) if len(values) else float("nan")

@@ -32,8 +32,8 @@ def test_camera_from_mujoco_agrees_with_robosuite_camera_utils(lift_env, camera)
     T_rs = camera_utils.get_camera_extrinsic_matrix(sim, camera)
     np.testing.assert_allclose(T_world_cam, T_rs, atol=1e-9)
     np.testing.assert_allclose(K[[0, 1], [0, 1]], K_rs[[0, 1], [0, 1]])
-    # robosuite puts the principal point at W/2, H/2 (pixel corners at integers); DESIGN.md puts
-    # pixel centres at integers, so the same camera has its principal point half a pixel lower.
+    # robosuite puts the principal point at W/2, H/2 (pixel corners at integers); our convention
+    # (docs/geometry.md#conventions) puts pixel centres at integers, so the same camera's is half a pixel lower.
     np.testing.assert_allclose(K[:2, 2], K_rs[:2, 2] - 0.5)
 
 

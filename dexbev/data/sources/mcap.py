@@ -25,7 +25,8 @@ header's ``frame_id``, or ``frame``, is the OpenCV optical frame). Intrinsics an
 from ``CameraInfo`` (a calibration file in the dataset config overrides them).
 
 A truncated file (a crashed recorder) yields its readable prefix with a warning that says how much
-was lost; it is read with the non-seeking reader without time ordering (DESIGN.md §4). A file with
+was lost; it is read with the non-seeking reader without time ordering (an indexed reader needs the
+summary a crashed recorder never wrote). A file with
 nothing readable is an error.
 """
 

@@ -16,11 +16,12 @@ comes here: it reads that dataset's stores, ``dexbev.data.stages.stores_config``
 from __future__ import annotations
 
 import json
+from functools import lru_cache
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from dexbev.config import load_config
+from dexbev.config import conf_dir, load_config
 from dexbev.data.sources.lerobot import LeRobotSource
 from dexbev.names import check_name
 from dexbev.sim.generator_identity import generator_identity
@@ -31,7 +32,7 @@ def generator_config(source: DictConfig, robot: str, out_dir: Path, name: str) -
     Hydra override; every other value, the output folder above all, is merged as a plain value, so nothing in
     it is parsed or interpolated (a `${...}` in a path stays text)."""
 
-    cfg = load_config("generate", [f"robot={check_name(robot, 'robot')}"])
+    cfg = _generate_defaults(check_name(robot, "robot"), *_stamps(robot))
     values = {
         "task": str(source.task),
         "condition": str(source.get("condition", "official")),
@@ -47,6 +48,21 @@ def generator_config(source: DictConfig, robot: str, out_dir: Path, name: str) -
     merged = OmegaConf.merge(cfg, OmegaConf.create({k: _literal(v) for k, v in values.items()}))
     OmegaConf.set_readonly(merged, True)
     return merged
+
+
+def _stamps(robot: str) -> tuple[int, int]:
+    """When the generator's and the robot's config files last changed (a composition is reused until then)."""
+    conf = conf_dir()
+    return tuple(
+        (conf / f).stat().st_mtime_ns if (conf / f).exists() else 0 for f in ("generate.yaml", f"robot/{robot}.yaml")
+    )
+
+
+@lru_cache(maxsize=32)
+def _generate_defaults(robot: str, *_file_stamps: int) -> DictConfig:
+    """``conf/generate.yaml`` composed for ``robot``: 0.1 s of Hydra that every fingerprint of a sim dataset
+    would pay again (the graph's sensor takes them all on every tick); read-only, so callers merge onto it."""
+    return load_config("generate", [f"robot={robot}"])
 
 
 def _literal(value):
