@@ -1,28 +1,55 @@
-"""`bev_cache` (per dataset): training-ready samples, and the checks on them."""
+"""`bev_cache` (per dataset): training-ready samples, and the checks on them.
+
+A graph of steps, like the raw stage: the aligned episodes' shards built in shards of ``Sharding.episodes`` that
+Dagster's executor spreads over cores or machines, then the index committed (``dexbev.data.cache_build``).
+"""
 
 import dagster as dg
 import numpy as np
 
 from assets.aligned_episodes import aligned_episodes
-from assets.lib import data_stage, png_markdown
+from assets.lib import data_stage_graph, mapping_key, png_markdown
 from assets.partitions import dataset_partitions
-from assets.resources import Hydra, Storage
+from assets.resources import Hydra, Sharding, Storage
 from dexbev.results import write_rows
 
 
-@data_stage(
-    aligned_episodes, kinds={"numpy"}, code_version="4"
-)  # 2: T_bev_base, object_state; 3: the robot layer; 4: masks
-def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
-    """Training-ready, memory-mapped samples: BEV image + height, camera views, proprio, action chunks."""
-    from dexbev.data.cache import build_cache
+def _stage(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage):
     from dexbev.data.store import EpisodeStore
+
+    cfg = hydra.dataset(context.partition_key)
+    paths = storage.dataset(cfg)
+    return cfg, EpisodeStore(paths.aligned), paths
+
+
+@dg.op(ins={"upstream": dg.In(dg.Nothing)}, out=dg.DynamicOut(list))
+def cache_plan(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, sharding: Sharding):
+    """The aligned episodes whose shards are still to build, a step per shard of them."""
+    from dexbev.data.cache_build import cache_shards
+
+    cfg, aligned, paths = _stage(context, hydra, storage)
+    for positions in cache_shards(cfg, aligned, paths.cache, sharding.episodes):
+        yield dg.DynamicOutput(positions, mapping_key=mapping_key("episodes", positions))
+
+
+@dg.op
+def cache_build(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, positions: list) -> int:
+    """Build the cache shards of some aligned episodes."""
+    from dexbev.data.cache_build import build_cache_shard
+
+    cfg, aligned, paths = _stage(context, hydra, storage)
+    return build_cache_shard(cfg, aligned, paths.cache, positions)
+
+
+@dg.op(out=dg.Out(dg.Nothing))
+def cache_commit(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, built: list):
+    """Write the cache's index, its preview and its row of the `datasets` table."""
+    from dexbev.data.cache_build import commit_cache
     from dexbev.geometry.viz import save_png
 
+    cfg, aligned, paths = _stage(context, hydra, storage)
     name = context.partition_key
-    cfg = hydra.dataset(name)
-    paths = storage.dataset(cfg)
-    index = build_cache(cfg, EpisodeStore(paths.aligned), paths.cache)
+    index = commit_cache(cfg, aligned, paths.cache)
     shard = paths.cache / index["shards"][0]["dir"]
     preview = save_png(paths.inspect / "bev_sample.png", np.concatenate(_preview(shard, cfg), axis=1))
     write_rows(
@@ -40,11 +67,13 @@ def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage)
             }
         ],
     )
-    return dg.MaterializeResult(
+    return dg.Output(
+        None,
         data_version=dg.DataVersion(index["config_hash"]),
         metadata={
             "samples": index["samples"],
             "episodes": len(index["shards"]),
+            "steps": len(built),
             "tasks": dg.MetadataValue.json(index["tasks"]),
             "bev_preview": png_markdown(
                 preview, "the first sample's BEV (unobserved purple, the robot layer orange) and its height"
@@ -54,6 +83,13 @@ def bev_cache(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage)
             "path": dg.MetadataValue.path(str(paths.cache)),
         },
     )
+
+
+# 2: T_bev_base, object_state; 3: the robot layer; 4: masks
+@data_stage_graph(aligned_episodes, kinds={"numpy"}, code_version="4")
+def bev_cache(upstream):
+    """Training-ready, memory-mapped samples: BEV image + height, camera views, proprio, action chunks."""
+    return cache_commit(cache_plan(upstream).map(cache_build).collect())
 
 
 def _preview(shard, cfg) -> list[np.ndarray]:

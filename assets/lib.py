@@ -38,6 +38,24 @@ def data_stage(upstream, kinds: set[str], code_version: str = "1"):
     )
 
 
+def data_stage_graph(upstream, kinds: set[str], code_version: str = "1"):
+    """``data_stage`` for a stage that runs as a graph of steps (shards fanned out to the executor, then a commit):
+    the upstream stage is its ``upstream`` input (an ordering, no value)."""
+    return dg.graph_asset(
+        partitions_def=dataset_partitions,
+        ins={"upstream": dg.AssetIn(key=upstream.key, dagster_type=dg.Nothing)},
+        automation_condition=DATA_STAGE,
+        group_name="data",
+        code_version=code_version,
+        kinds=kinds,
+    )
+
+
+def mapping_key(kind: str, items: list[int]) -> str:
+    """A shard's name among the steps, e.g. ``episodes_0_9``."""
+    return f"{kind}_{items[0]}_{items[-1]}"
+
+
 def png_markdown(path: str | Path, alt: str) -> dg.MetadataValue:
     """An inline PNG for the Dagster UI's metadata panel."""
     data = base64.b64encode(Path(path).read_bytes()).decode()

@@ -1,33 +1,95 @@
-"""`raw_episodes` (per dataset): the source as a canonical episode store, and its calibration check."""
+"""`raw_episodes` (per dataset): the source as a canonical episode store, and its calibration check.
+
+The stage is a graph of steps that Dagster's executor spreads over cores (multiprocess) or machines (Celery): a sim
+source's seeds simulated in shards, the dataset written from them, the source's episodes ingested in shards, and the
+store committed (``dexbev.data.ingest``). However they are spread, the store is the same, byte for byte.
+"""
 
 import dagster as dg
 
 from assets.dataset_config import dataset_config
-from assets.lib import data_stage
+from assets.lib import data_stage_graph, mapping_key
 from assets.partitions import dataset_partitions
-from assets.resources import Hydra, Storage
+from assets.resources import Hydra, Sharding, Storage
 
 
-@data_stage(dataset_config, kinds={"parquet"})
-def raw_episodes(context: dg.AssetExecutionContext, hydra: Hydra, storage: Storage) -> dg.MaterializeResult:
-    """The source (LeRobot, MCAP or generated sim demos) as a canonical episode store."""
-    from dexbev.data.ingest import ingest
+def _stage(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage):
+    """The config the raw store is built from (``source.demos_of``: that dataset's), and the dataset's paths."""
     from dexbev.data.stages import stores_config
 
     cfg = hydra.dataset(context.partition_key)
-    paths = storage.dataset(cfg)
-    store = ingest(stores_config(cfg), paths.raw, paths.work)  # source.demos_of: that dataset's store
-    return dg.MaterializeResult(
+    return stores_config(cfg), storage.dataset(cfg)
+
+
+@dg.op(ins={"upstream": dg.In(dg.Nothing)}, out=dg.DynamicOut(list))
+def raw_generation_shards(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, sharding: Sharding):
+    """A sim source's seeds still to simulate, a step per shard (none for other sources)."""
+    from dexbev.data.ingest import generation_shards
+
+    cfg, paths = _stage(context, hydra, storage)
+    for seeds in generation_shards(cfg, paths.raw, paths.work, sharding.episodes):
+        yield dg.DynamicOutput(seeds, mapping_key=mapping_key("seeds", seeds))
+
+
+@dg.op
+def raw_simulate(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, seeds: list) -> int:
+    """Simulate the expert from a shard of seeds."""
+    from dexbev.data.ingest import simulate_shard
+
+    cfg, paths = _stage(context, hydra, storage)
+    return simulate_shard(cfg, paths.work, seeds)
+
+
+@dg.op(out=dg.DynamicOut(list))
+def raw_ingest_shards(
+    context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, sharding: Sharding, simulated: list
+):
+    """The source's episodes still to ingest, a step per shard (a sim source's dataset is written here)."""
+    from dexbev.data.ingest import raw_shards
+
+    cfg, paths = _stage(context, hydra, storage)
+    if simulated:
+        context.log.info(f"simulated {sum(simulated)} episodes in {len(simulated)} steps")
+    for episodes in raw_shards(cfg, paths.raw, paths.work, sharding.episodes):
+        yield dg.DynamicOutput(episodes, mapping_key=mapping_key("episodes", episodes))
+
+
+@dg.op
+def raw_ingest(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, episodes: list) -> int:
+    """Ingest a shard of the source's episodes into the partial store."""
+    from dexbev.data.ingest import ingest_shard
+
+    cfg, paths = _stage(context, hydra, storage)
+    return ingest_shard(cfg, paths.raw, paths.work, episodes)
+
+
+@dg.op(out=dg.Out(dg.Nothing))
+def raw_commit(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, ingested: list):
+    """Commit the store its shards wrote."""
+    from dexbev.data.ingest import commit_raw
+
+    cfg, paths = _stage(context, hydra, storage)
+    store = commit_raw(cfg, paths.raw, paths.work)
+    return dg.Output(
+        None,
         data_version=dg.DataVersion(store.info.config_hash),
         metadata={
             "episodes": len(store),
             "frames": store.info.n_frames,
             "robot": store.info.robot,
+            "steps": len(ingested),
             "warnings": dg.MetadataValue.json(store.info.provenance.get("warnings", [])),
             "cameras": dg.MetadataValue.json(store.info.cameras),
             "path": dg.MetadataValue.path(str(paths.raw)),
         },
     )
+
+
+@data_stage_graph(dataset_config, kinds={"parquet"})
+def raw_episodes(upstream):
+    """The source (LeRobot, MCAP or generated sim demos) as a canonical episode store."""
+    simulated = raw_generation_shards(upstream).map(raw_simulate).collect()
+    return raw_commit(raw_ingest_shards(simulated).map(raw_ingest).collect())
 
 
 @dg.asset_check(asset=raw_episodes, partitions_def=dataset_partitions, description="rigid extrinsics, plausible K")

@@ -45,6 +45,13 @@ class Storage(dg.ConfigurableResource):
         return self.path / "trials"
 
 
+class Sharding(dg.ConfigurableResource):
+    """How the data stages split a dataset into the executor's steps: ``episodes`` to a step (a sim source's seeds,
+    the source's episodes, the cache's shards). It changes how a stage runs, never what it writes."""
+
+    episodes: int = 10
+
+
 class Hydra(dg.ConfigurableResource):
     """Configs composed from `conf/` (or `conf_dir`) with Hydra, plus overrides applied to every dataset/experiment."""
 

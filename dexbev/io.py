@@ -101,13 +101,18 @@ class PartialDir:
 
     Readers only ever see a complete folder; a crash leaves the previous version intact, and a
     rerun with the same ``key`` (a config hash) finds the partial folder and resumes in it.
+
+    ``clean=False`` opens it for one of several writers running at once (a shard of a stage): the temporaries a
+    killed writer left are then removed once, by whoever opens it first (``clean=True``) and by ``commit``, never
+    while another shard may be writing.
     """
 
-    def __init__(self, final: str | os.PathLike, key: str):
+    def __init__(self, final: str | os.PathLike, key: str, clean: bool = True):
         self.final = Path(final)
         self.path = self.final.with_name(f".{self.final.name}.partial-{key}")
         self.path.mkdir(parents=True, exist_ok=True)
-        self.remove_temporaries()
+        if clean:
+            self.remove_temporaries()
 
     def remove_temporaries(self) -> list[Path]:
         """Delete temporary files and folders a killed writer left in the partial folder; returns them."""

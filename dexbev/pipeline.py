@@ -16,7 +16,7 @@ from pathlib import Path
 
 from dexbev.align.inspector import write_inspection
 from dexbev.align.stage import align
-from dexbev.data.cache import build_cache
+from dexbev.data.cache_build import build_cache
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.ingest import ingest
 from dexbev.data.stages import dataset_paths, stores_config

@@ -12,7 +12,8 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
 # --- 1. Debian packages -----------------------------------------------------------------------
-debs=(libusb-1.0-0 libegl1 libgl1-mesa-dri libosmesa6 ffmpeg)
+# redis-server: the Celery test's broker (tests/workflows/test_celery.py), started on loopback by the test.
+debs=(libusb-1.0-0 libegl1 libgl1-mesa-dri libosmesa6 ffmpeg redis-server)
 # `bootstrap.sh slow` adds what the slow tests use: Chromium for the UI test, PostgreSQL for the instance test.
 if [ "${1:-}" = slow ]; then debs+=(chromium postgresql); fi
 missing=()

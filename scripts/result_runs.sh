@@ -3,10 +3,13 @@
 #   scripts/result_runs.sh [storage] [experiment ...]      (default outputs/result and every experiment below)
 #   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, evaluate and build; do nothing)
 #   PACK=1 scripts/result_runs.sh ...                       (pack the episodes of unfinished cells for a commit; stop)
+#   DATA_ONLY=1 scripts/result_runs.sh ...                  (build every dataset the experiments read, trained or not;
+#                                                            print the stages' wall time and bytes; stop)
 #
-#  1. the datasets each experiment trains on, two at a time (dexbev.pipeline: every stage is reused by its config hash;
-#     a *_head dataset builds only its cache, on its demos' stores), then the generated demos are deleted (the raw
-#     stores hold them);
+#  1. the datasets each experiment trains on, through the graph (`dagster asset materialize`, the multiprocess
+#     executor: each dataset's shards on both cores), two datasets at a time (every stage is reused by its config
+#     hash; a *_head dataset builds only its cache, on its demos' stores), then the generated demos are deleted (the
+#     raw stores hold them);
 #  2. two experiments at a time (the next in line starts as soon as either finishes), each trained (one thread;
 #     dexbev.train: a finished run is reused by its resume key, an interrupted one resumes from its last resume
 #     state) and then evaluated through the graph, one
@@ -141,7 +144,9 @@ publish_training() {  # $1: a finished experiment
 # suite's demos, a BEV from the third-person camera alone), so it builds only its cache, after the others.
 declare -A STORES
 for e in $EXPERIMENTS; do
-  if [[ -n ${PENDING[$e]} ]] && ! trained "$e"; then for d in ${DATASETS[$e]}; do STORES[$d]=; done; fi
+  if [[ -n ${DATA_ONLY:-} ]] || { [[ -n ${PENDING[$e]} ]] && ! trained "$e"; }; then
+    for d in ${DATASETS[$e]}; do STORES[$d]=; done
+  fi
 done
 declare -A BUILT  # 1 where the dataset's cache is current (its hash is the config's): nothing to build
 while read -r d owner built; do STORES[$d]=$owner BUILT[$d]=$built; done < <(
@@ -178,8 +183,19 @@ if [[ -n ${PLAN:-} ]]; then  # PLAN=1: print what a run would do, and stop
   done
   exit 0
 fi
-# Two datasets at a time (generation runs on one core; it keeps each simulated episode, so a rerun after a
-# session's end simulates only the rest).
+# Two datasets at a time, each through the graph: its steps (shards of 10 episodes) run two at a time, and the two
+# datasets' serial steps (writing the generated dataset, alignment, the commits) overlap. Generation keeps each
+# simulated episode, so a rerun after a session's end simulates only the rest.
+DATA_START=$(date +%s)
+$PY - $DATA <<'EOF'
+import sys
+
+import dagster as dg
+
+with dg.DagsterInstance.get() as instance:  # the dataset partitions the graph's sensor would add
+    new = [d for d in sys.argv[1:] if not instance.has_dynamic_partition("dataset", d)]
+    instance.add_dynamic_partitions("dataset", new)
+EOF
 running=()
 reap() {  # wait until fewer than $1 datasets are being built; a failed one stops the queue
   while ((${#running[@]} >= $1)); do
@@ -197,7 +213,8 @@ reap() {  # wait until fewer than $1 datasets are being built; a failed one stop
 build() {
   reap 2
   echo "== dataset $1"
-  $PY -m dexbev.pipeline "$1" --storage "$STORAGE" --stages raw,aligned,cache >"$LOGS/data_$1.log" 2>&1 &
+  .venv/bin/dagster asset materialize -m workflows.definitions --select raw_episodes,aligned_episodes,bev_cache \
+    --partition "$1" >"$LOGS/data_$1.log" 2>&1 &
   running+=($!)
 }
 for d in $DATA; do if [[ ${STORES[$d]} == "$d" ]]; then build "$d"; fi; done
@@ -207,6 +224,11 @@ reap 1
 for d in "${!STORES[@]}"; do if [[ ${STORES[$d]} == "$d" ]]; then rm -rf "$STORAGE/work/sources/dexbev/$d"; fi; done
 for d in $DATA; do if [[ ${STORES[$d]} != "$d" ]]; then build "$d"; fi; done
 reap 1
+if [[ -n ${DATA_ONLY:-} ]]; then  # DATA_ONLY=1: the stages' cost, and stop
+  echo "== the data of $EXPERIMENTS: $(($(date +%s) - DATA_START)) s wall"
+  $PY scripts/stage_table.py --since "$DATA_START" --storage "$STORAGE"
+  exit 0
+fi
 
 # Two experiments at a time, the next in line starting as soon as either finishes: each trains (one thread: its
 # budget is CPU time of one core), is published, and then evaluates its cells through the graph, while its partner

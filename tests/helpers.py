@@ -146,7 +146,7 @@ def through_every_stage(cfg, raw, root, steps: int = 1) -> dict:
 
     from dexbev.align.stage import align
     from dexbev.config import load_experiment_config
-    from dexbev.data.cache import build_cache
+    from dexbev.data.cache_build import build_cache
     from dexbev.data.export import export_lerobot
     from dexbev.data.loader import BevCacheDataset, make_dataloader
     from dexbev.train import train

@@ -20,7 +20,7 @@ from assets import (
     results_db,
     tabletop_demo,
 )
-from assets.resources import ResultsDB
+from assets.resources import ResultsDB, Sharding
 from assets.sim_evaluation import evaluation_key, sim_evaluation_asset
 from assets.training_run import training_key, training_run_asset
 from workflows.resources import resources_for
@@ -32,6 +32,7 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
     """The whole graph; ``resources`` replaces the environment's (tests point Hydra at another conf dir)."""
     resources = {**resources_for(environment), **(resources or {})}
     resources.setdefault("results", ResultsDB(storage=resources["storage"]))
+    resources.setdefault("sharding", Sharding())
     hydra = resources["hydra"]
     from dexbev.config import experiment_names
 

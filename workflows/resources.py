@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from assets.resources import Hydra, Storage, Wandb
+from assets.resources import Hydra, Sharding, Storage, Wandb
 
 
 def resources_for(environment: str | None = None) -> dict:
@@ -14,7 +14,9 @@ def resources_for(environment: str | None = None) -> dict:
     `results` (the DuckDB file) is derived from `storage` by `build_definitions`."""
     environment = environment or os.environ.get("DEXBEV_ENV", "local")
     storage = os.environ.get("DEXBEV_STORAGE", "outputs/store")
-    common = {"storage": Storage(root=storage), "wandb": Wandb(dir=str(Path(storage) / "wandb"))}
+    # DEXBEV_SHARD_EPISODES: episodes per step of the sharded data stages (more workers: smaller steps).
+    sharding = Sharding(episodes=int(os.environ.get("DEXBEV_SHARD_EPISODES", "10")))
+    common = {"storage": Storage(root=storage), "wandb": Wandb(dir=str(Path(storage) / "wandb")), "sharding": sharding}
     environments = {
         "local": {**common, "hydra": Hydra()},
         # The smallest end-to-end run (the slow e2e test): 2 demos per dataset, 20 steps, 1 episode per cell.

@@ -20,9 +20,8 @@ Per sample (one per aligned frame, or every ``sample_spacing_s`` of normalised t
 * ``object_state`` (9K,) float32, ``[x, y, z, r6d]`` per object in the BEV frame, for sim-born data that
   records the simulator's object poses (the privileged-state policy's input; vision policies never read it).
 
-Shards are built in parallel over episodes (processes), each written to a temporary folder and
-renamed; the cache is built under a partial folder and swapped into place, so a crashed build
-resumes with the shards already done.
+Each episode is one shard, written to a temporary folder and renamed; ``dexbev.data.cache_build`` builds them (in
+processes, or as the graph's steps) under a partial folder and swaps the finished cache into place.
 """
 
 from __future__ import annotations
@@ -30,7 +29,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -38,15 +36,13 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from dexbev.data.checks import check_bev_cameras, check_dataset_config
+from dexbev.data.checks import check_bev_cameras
 from dexbev.data.robot_layer import RobotMasking, scene_bev
-from dexbev.data.stages import CACHE_FORMAT, cache_hash
+from dexbev.data.stages import CACHE_FORMAT
 from dexbev.data.store import EpisodeStore
 from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, scale_intrinsics
 from dexbev.geometry.se3 import matrix_to_rot6d, poses_to_transforms, quat_to_matrix
-from dexbev.io import PartialDir, write_json
 from dexbev.layout import STATE_DIM, pack_state
-from dexbev.progress import progress_bar
 from dexbev.robots import robot_from_config
 from dexbev.temporal import resample
 
@@ -148,90 +144,6 @@ def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
     )
 
 
-def build_cache(
-    cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, workers: int | None = None, progress: bool = True
-) -> dict:
-    """Build (or resume) the BEV cache of an aligned store; returns the cache index (``cache.json``)."""
-    check_dataset_config(cfg)
-    c = cfg.cache
-    spec = cache_spec(cfg, aligned)
-    tasks = spec.tasks
-    key = cache_hash(cfg, aligned.info.config_hash)
-    try:
-        existing = load_cache_index(out_root)
-        if existing["config_hash"] == key:
-            return existing
-    except (FileNotFoundError, ValueError):
-        pass
-    partial = PartialDir(out_root, key)
-    partial.abandon_others()
-    shards_dir = partial.path / "shards"
-    shards_dir.mkdir(exist_ok=True)
-    todo, shards = [], {}
-    for i, entry in enumerate(aligned.info.episodes):
-        done = shards_dir / f"episode_{entry['index']:06d}" / "shard.json"
-        if done.exists():
-            shards[entry["index"]] = json.loads(done.read_text())
-        else:
-            todo.append(i)
-    workers = int(c.workers if workers is None else workers)
-    bar = progress_bar(
-        total=len(aligned.info.episodes),
-        initial=len(shards),
-        desc=f"bev cache {cfg.name}",
-        unit="episode",
-        disable=not progress,
-    )
-    if workers <= 1 or len(todo) <= 1:
-        for i in todo:
-            meta = build_shard(spec, i, str(shards_dir))
-            shards[meta["episode_index"]] = meta
-            bar.update(1)
-    else:
-        import multiprocessing as mp
-
-        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=mp.get_context("spawn")) as pool:
-            futures = [pool.submit(build_shard, spec, i, str(shards_dir)) for i in todo]
-            for fut in as_completed(futures):
-                meta = fut.result()
-                shards[meta["episode_index"]] = meta
-                bar.update(1)
-    bar.close()
-    index = {
-        "format": CACHE_FORMAT,
-        "name": cfg.name,
-        "config_hash": key,
-        "aligned_hash": aligned.info.config_hash,
-        "robot": aligned.info.robot,
-        "arms": aligned.info.arms,
-        "tasks": list(tasks),
-        "objects": list(aligned.info.objects),
-        "grid": spec.grid_record(),
-        "chunk": {"steps": spec.chunk_steps, "spacing_s": spec.chunk_spacing},
-        "cameras": _camera_records(spec, shards.values()),
-        "fields": {k: {"dtype": d, "shape": list(s)} for k, (d, s) in spec.fields().items()},
-        "shards": [shards[k] for k in sorted(shards)],
-        "samples": int(sum(s["samples"] for s in shards.values())),
-        "observed": _coverage(shards.values()),
-    }
-    write_json(partial.path / "cache.json", index)
-    partial.commit()
-    return index
-
-
-def _camera_records(spec: CacheSpec, shards) -> dict:
-    shards = list(shards)
-    return {
-        cam: {
-            "depth": cam in spec.depth_cameras,
-            "size": list(spec.view_size),
-            # Fixed to the first arm's TCP in every episode (a wrist camera), for a TCP-frame embedding.
-            "on_tcp": all(cam in s.get("on_tcp", ()) for s in shards),
-        }
-        for cam in spec.cameras
-    }
-
-
 def fixed_to_tcp(T_ref_cam: np.ndarray, tcp_pose: np.ndarray, tol_m: float = 0.002, tol_deg: float = 0.5) -> bool:
     """Whether a camera rides on the TCP through an episode: ``T_tcp_cam`` stays within ``tol_m`` and ``tol_deg``
     of its first value (T_ref_cam (T, 4, 4), tcp_pose (T, 7) in the same reference frame)."""
@@ -240,16 +152,6 @@ def fixed_to_tcp(T_ref_cam: np.ndarray, tcp_pose: np.ndarray, tol_m: float = 0.0
     dt = np.linalg.norm(T_tcp_cam[:, :3, 3] - T_tcp_cam[:1, :3, 3], axis=-1).max()
     cos = (np.trace(T_tcp_cam[:1, :3, :3].transpose(0, 2, 1) @ T_tcp_cam[:, :3, :3], axis1=1, axis2=2) - 1) / 2
     return bool(dt <= tol_m and np.degrees(np.arccos(np.clip(cos, -1, 1))).max() <= tol_deg)
-
-
-def _coverage(shards) -> dict:
-    """Observed coverage over the shards: the mean share of cells seen per sample, and the least-seen sample."""
-    shards = [s for s in shards if s["samples"]]
-    total = sum(s["samples"] for s in shards)
-    return {
-        "mean": sum(s["observed_mean"] * s["samples"] for s in shards) / total if total else 0.0,
-        "min": min((s["observed_min"] for s in shards), default=0.0),
-    }
 
 
 def sample_frames(tau: np.ndarray, spacing: float | None) -> np.ndarray:

@@ -39,7 +39,7 @@ def make_source(cfg: DictConfig, robot: Robot, work_dir: Path):
     if kind == "sim":
         from dexbev.data.sources.sim import sim_source
 
-        return sim_source(cfg.source, robot, Path(work_dir) / "sources", cfg.name)
+        return sim_source(cfg.source, robot, _sources_dir(work_dir), cfg.name)
     if kind == "mcap":
         from dexbev.data.sources.mcap import McapSource
 
@@ -49,6 +49,86 @@ def make_source(cfg: DictConfig, robot: Robot, work_dir: Path):
 
 def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress: bool = True) -> EpisodeStore:
     """Read the dataset's source into a raw store at ``out_root``; returns the committed store."""
+    key = _raw_key(cfg)
+    done = committed_store(out_root, key)
+    if done is not None:
+        return done
+    with scratch_hf_cache(Path(work_dir)):  # LeRobot sources' Arrow copies go when the store is written
+        raw = _RawWrite(cfg, key, out_root, work_dir)
+        raw.write(raw.pending(), progress)
+        return raw.writer.commit(summarise_warnings)
+
+
+# The raw stage in shards (the graph's steps, run by Dagster's executor: assets/raw_episodes.py): generation's seeds,
+# then the source's episodes, each shard a process of its own writing into the same partial store; a shard already
+# done is skipped, so a rerun after a crash does only what is left.
+
+
+def generation_shards(
+    cfg: DictConfig, out_root: str | Path, work_dir: str | Path, shard_episodes: int
+) -> list[list[int]]:
+    """The seeds a sim source's generator still has to simulate, ``shard_episodes`` to a shard (none for other
+    sources, or when the raw store or the generated dataset is current)."""
+    if cfg.source.get("type") != "sim" or committed_store(out_root, _raw_key(cfg)) is not None:
+        return []
+    from dexbev.data.sources.sim import pending_seeds
+
+    return split_shards(pending_seeds(cfg.source, _robot_name(cfg), _sources_dir(work_dir), cfg.name), shard_episodes)
+
+
+def simulate_shard(cfg: DictConfig, work_dir: str | Path, seeds: list[int], progress: bool = True) -> int:
+    """Simulate ``seeds`` of a sim source (one shard of ``generation_shards``); returns how many were simulated."""
+    from dexbev.data.sources.sim import simulate_seeds
+
+    return simulate_seeds(cfg.source, _robot_name(cfg), _sources_dir(work_dir), cfg.name, seeds, progress)
+
+
+def raw_shards(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, shard_episodes: int) -> list[list[int]]:
+    """The source episodes still to ingest, ``shard_episodes`` to a shard (none when the store is committed). It opens
+    the source (a sim source's dataset is written here from its simulated seeds) and the partial store the shards
+    write into, clearing what a killed run left."""
+    key = _raw_key(cfg)
+    if committed_store(out_root, key) is not None:
+        return []
+    with scratch_hf_cache(Path(work_dir)):
+        return split_shards(_RawWrite(cfg, key, out_root, work_dir).pending(), shard_episodes)
+
+
+def ingest_shard(
+    cfg: DictConfig, out_root: str | Path, work_dir: str | Path, indices: list[int], progress: bool = True
+) -> int:
+    """Ingest the source's episodes ``indices`` (one shard of ``raw_shards``) into the partial store; returns how many
+    were written (those a previous run wrote are skipped)."""
+    with scratch_hf_cache(Path(work_dir)):
+        return _RawWrite(cfg, _raw_key(cfg), out_root, work_dir, shard=True).write(indices, progress)
+
+
+def commit_raw(cfg: DictConfig, out_root: str | Path, work_dir: str | Path) -> EpisodeStore:
+    """Commit the raw store its shards wrote; an episode no shard wrote is an error naming it."""
+    key = _raw_key(cfg)
+    done = committed_store(out_root, key)
+    if done is not None:
+        return done
+    with scratch_hf_cache(Path(work_dir)):
+        raw = _RawWrite(cfg, key, out_root, work_dir, shard=True)
+        missing = raw.pending()
+        if missing:
+            raise RuntimeError(
+                f"dataset '{cfg.name}': source episodes {missing[:10]}{' ...' if len(missing) > 10 else ''} were not "
+                f"ingested into {raw.writer.partial} (run their shards, or the raw stage again)"
+            )
+        return raw.writer.commit(summarise_warnings)
+
+
+def split_shards(items: list[int], size: int) -> list[list[int]]:
+    """``items`` in order, ``size`` to a shard."""
+    size = int(size)
+    if size < 1:
+        raise ValueError(f"shard_episodes must be a whole number >= 1, got {size!r}")
+    return [list(items[i : i + size]) for i in range(0, len(items), size)]
+
+
+def _raw_key(cfg: DictConfig) -> str:
     check_name(cfg.name, "dataset")
     check_dataset_config(cfg)
     owner = cfg.source.get("demos_of")
@@ -57,70 +137,89 @@ def ingest(cfg: DictConfig, out_root: str | Path, work_dir: str | Path, progress
             f"dataset '{cfg.name}' reads {owner}'s raw and aligned stores (source.demos_of): ingest "
             f"dexbev.data.stages.stores_config(cfg), which writes {owner}'s"
         )
-    key = raw_hash(cfg)
-    done = committed_store(out_root, key)
-    if done is not None:
-        return done
-    with scratch_hf_cache(Path(work_dir)):  # LeRobot sources' Arrow copies go when the store is written
-        return _ingest(cfg, key, out_root, work_dir, progress)
+    return raw_hash(cfg)
 
 
-def _ingest(cfg: DictConfig, key: str, out_root: str | Path, work_dir: str | Path, progress: bool) -> EpisodeStore:
-    robot = robot_from_config(cfg.robot, f"dataset '{cfg.name}' robot")
-    robot.model  # noqa: B018  a robot config naming joints its model lacks is reported as such, not blamed on the data
-    source = make_source(cfg, robot, Path(work_dir))
-    specs = source.camera_specs()
-    calibrations = {**(source.calibrations() if hasattr(source, "calibrations") else {}), **_calibrations(cfg, specs)}
-    depth_scale = {cam: float(camera_settings(cfg, cam).get("depth_scale", 1.0)) for cam in specs}
-    mounts = {cam: _mount(cfg, cam, robot) for cam in specs}
-    cameras = {}
-    for cam, spec in specs.items():
-        calib = calibrations.get(cam)
-        cameras[cam] = {
-            **spec,
-            "depth_source": "sensor" if spec["depth"] else "none",
-            "depth_scale": depth_scale[cam],
-            "calibration": calib.provenance
-            if calib
-            else {"format": "per-frame dataset fields", "source": source.location},
-            "undistorted": bool(calib and calib.distorted),
-            "mount": mounts[cam],
+def _robot_name(cfg: DictConfig) -> str:
+    return str(cfg.robot.name)
+
+
+def _sources_dir(work_dir: str | Path) -> Path:
+    return Path(work_dir) / "sources"
+
+
+class _RawWrite:
+    """The source opened, and the raw store's writer: what every episode of the stage is read with and written to."""
+
+    def __init__(self, cfg: DictConfig, key: str, out_root: str | Path, work_dir: str | Path, shard: bool = False):
+        self.cfg = cfg
+        self.robot = robot = robot_from_config(cfg.robot, f"dataset '{cfg.name}' robot")
+        robot.model  # noqa: B018  a robot config naming joints its model lacks is reported as such, not blamed on the data
+        self.source = source = make_source(cfg, robot, Path(work_dir))
+        specs = source.camera_specs()
+        self.calibrations = {
+            **(source.calibrations() if hasattr(source, "calibrations") else {}),
+            **_calibrations(cfg, specs),
         }
-    facts = source.describe()
-    info = DatasetInfo(
-        name=cfg.name,
-        stage="raw",
-        robot=robot.name,
-        arms=robot.arm_names,
-        fps=source.fps,
-        cameras=cameras,
-        source={"type": cfg.source.type, "location": source.location},
-        config_hash=key,
-        joint_names=facts["joint_names"],
-        action_dim=facts["action_dim"],
-        has_tcp_pose=facts["has_tcp_pose"],
-        has_base=facts["has_base"],
-        objects=facts.get("objects", []),
-        depth_scale=depth_scale,
-    )
-    checks = check_settings(cfg)
-    if hasattr(source, "grippers"):
-        check_gripper_direction(source.grippers, robot, source.joint_map, source.location, checks)
-    writer = StoreWriter(out_root, info)
-    plausible = tuple(cfg.alignment.depth.plausible_m) if cfg.get("alignment") else (0.01, 20.0)
-    for index in progress_bar(
-        source.episode_indices(), desc=f"ingest {cfg.name}", unit="episode", disable=not progress
-    ):
-        if writer.done(index):
-            continue
-        ep = source.read(index)
-        check_fps(ep.timestamps, source.fps, f"{source.location} episode {index}", checks)
-        _to_metres(ep, depth_scale, source.location)
-        _apply_calibration(ep, calibrations, mounts, robot, source.location)
-        ep.meta["warnings"] = _mask_invalid_depth(ep, source.location) + _log_warnings(ep, source.location)
-        ep.validate(source.location, plausible)
-        writer.write(ep)
-    return writer.commit(summarise_warnings)
+        self.depth_scale = {cam: float(camera_settings(cfg, cam).get("depth_scale", 1.0)) for cam in specs}
+        self.mounts = {cam: _mount(cfg, cam, robot) for cam in specs}
+        self.checks = check_settings(cfg)
+        if hasattr(source, "grippers"):
+            check_gripper_direction(source.grippers, robot, source.joint_map, source.location, self.checks)
+        self.plausible = tuple(cfg.alignment.depth.plausible_m) if cfg.get("alignment") else (0.01, 20.0)
+        self.writer = StoreWriter(out_root, self._info(key, robot, specs), shard=shard)
+
+    def _info(self, key: str, robot: Robot, specs: dict) -> DatasetInfo:
+        cfg, source = self.cfg, self.source
+        cameras = {}
+        for cam, spec in specs.items():
+            calib = self.calibrations.get(cam)
+            cameras[cam] = {
+                **spec,
+                "depth_source": "sensor" if spec["depth"] else "none",
+                "depth_scale": self.depth_scale[cam],
+                "calibration": calib.provenance
+                if calib
+                else {"format": "per-frame dataset fields", "source": source.location},
+                "undistorted": bool(calib and calib.distorted),
+                "mount": self.mounts[cam],
+            }
+        facts = source.describe()
+        return DatasetInfo(
+            name=cfg.name,
+            stage="raw",
+            robot=robot.name,
+            arms=robot.arm_names,
+            fps=source.fps,
+            cameras=cameras,
+            source={"type": cfg.source.type, "location": source.location},
+            config_hash=key,
+            joint_names=facts["joint_names"],
+            action_dim=facts["action_dim"],
+            has_tcp_pose=facts["has_tcp_pose"],
+            has_base=facts["has_base"],
+            objects=facts.get("objects", []),
+            depth_scale=self.depth_scale,
+        )
+
+    def pending(self) -> list[int]:
+        """The source's episodes not yet in the partial store."""
+        return [i for i in self.source.episode_indices() if not self.writer.done(i)]
+
+    def write(self, indices: list[int], progress: bool) -> int:
+        source, written = self.source, 0
+        for index in progress_bar(indices, desc=f"ingest {self.cfg.name}", unit="episode", disable=not progress):
+            if self.writer.done(index):
+                continue
+            ep = source.read(index)
+            check_fps(ep.timestamps, source.fps, f"{source.location} episode {index}", self.checks)
+            _to_metres(ep, self.depth_scale, source.location)
+            _apply_calibration(ep, self.calibrations, self.mounts, self.robot, source.location)
+            ep.meta["warnings"] = _mask_invalid_depth(ep, source.location) + _log_warnings(ep, source.location)
+            ep.validate(source.location, self.plausible)
+            self.writer.write(ep)
+            written += 1
+        return written
 
 
 def summarise_warnings(entries: list[dict]) -> dict:

@@ -156,14 +156,18 @@ def read_parquet(path: Path, columns: list[str] | None = None) -> pa.Table:
 
 
 class StoreWriter:
-    """Writes a store under a partial folder and commits it atomically; resumable by config hash."""
+    """Writes a store under a partial folder and commits it atomically; resumable by config hash.
 
-    def __init__(self, root: str | os.PathLike, info: DatasetInfo):
+    ``shard=True`` opens the partial folder as one of several writers of the same store running at once (each
+    writes its own episodes; ``dexbev.data.ingest.ingest_shard``): it leaves other writers' files alone."""
+
+    def __init__(self, root: str | os.PathLike, info: DatasetInfo, shard: bool = False):
         self.final = Path(root)
         self.info = info
         info.check_names(f"{self.final} (dataset.json, from {info.source.get('location', 'its source')})")
-        self._dir = PartialDir(self.final, info.config_hash)
-        self._dir.abandon_others()
+        self._dir = PartialDir(self.final, info.config_hash, clean=not shard)
+        if not shard:
+            self._dir.abandon_others()
         self.partial = self._dir.path
         (self.partial / "episodes").mkdir(parents=True, exist_ok=True)
         self.schema = info.schema()

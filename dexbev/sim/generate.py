@@ -150,14 +150,55 @@ def _worker_episode(seed: int, condition: str) -> dict:
     return run_episode(_WORKER["env"], _WORKER["expert"], seed, condition)
 
 
-def generate(cfg: DictConfig) -> Path:
-    """Write the dataset for a composed ``conf/generate.yaml``; returns its root folder."""
+def _dataset_root(cfg: DictConfig) -> tuple[str, Path]:
+    """The dataset's repo id and folder."""
     check_condition(cfg.condition)
-    robot = cfg.robot.name
-    repo_id = cfg.repo_id or f"dexbev/{cfg.task}_{robot}_{cfg.condition.replace('+', '_')}"
+    repo_id = cfg.repo_id or f"dexbev/{cfg.task}_{cfg.robot.name}_{cfg.condition.replace('+', '_')}"
     for part in repo_id.split("/"):
         check_name(part, "dataset")
-    root = Path(cfg.out_dir) / repo_id
+    return repo_id, Path(cfg.out_dir) / repo_id
+
+
+def _finished(cfg: DictConfig, root: Path) -> FinishedEpisodes:
+    return FinishedEpisodes(root.with_name(f".{root.name}.episodes"), cfg)
+
+
+# Generation in shards (the raw stage's steps, dexbev.data.ingest.generation_shards): each shard simulates a range of
+# the first pass's seeds into the folder of simulated episodes; `generate` then writes the dataset from them in seed
+# order (simulating the few seeds that replace failed attempts), so the dataset is the one a single process writes.
+
+
+def first_pass_seeds(cfg: DictConfig) -> list[int]:
+    """The first ``n_episodes`` seeds not simulated yet (those every run needs; a failed attempt adds the next).
+    Opens, or clears when another config left it, the folder the shards put their episodes in."""
+    _, root = _dataset_root(cfg)
+    finished = _finished(cfg, root)
+    return [s for s in range(cfg.seed, cfg.seed + cfg.n_episodes) if not finished.has(s)]
+
+
+def simulate(cfg: DictConfig, seeds: list[int], progress: bool = True) -> int:
+    """Simulate the expert from each of ``seeds`` not simulated yet and keep the episodes for ``generate``; returns
+    how many were simulated."""
+    repo_id, root = _dataset_root(cfg)
+    finished = _finished(cfg, root)
+    todo = [s for s in seeds if not finished.has(s)]
+    if not todo:
+        return 0
+    image_size = tuple(cfg.image_size) if cfg.image_size else None
+    meshes = render_meshes_named(cfg.get("render_meshes", "light"), "conf/generate.yaml: render_meshes")
+    with BenchmarkEnv(cfg.task, cfg.robot.name, image_size=image_size, render_meshes=meshes) as env:
+        expert = ScriptedExpert(cfg.task, env.arm_order)
+        for seed in progress_bar(
+            todo, desc=f"{repo_id} seeds {todo[0]}-{todo[-1]}", unit="episode", disable=not progress
+        ):
+            finished.put(seed, run_episode(env, expert, seed, cfg.condition))
+    return len(todo)
+
+
+def generate(cfg: DictConfig) -> Path:
+    """Write the dataset for a composed ``conf/generate.yaml``; returns its root folder."""
+    repo_id, root = _dataset_root(cfg)
+    robot = cfg.robot.name
     if root.exists() and not cfg.overwrite:
         raise FileExistsError(f"{root} exists; pass overwrite=true to regenerate it")
     tmp = root.with_name(f".{root.name}.tmp")
@@ -172,7 +213,7 @@ def generate(cfg: DictConfig) -> Path:
         writer = open_writer(
             cfg.get("writer", "dexbev"), repo_id, tmp, int(env.spec.control_freq), dataset_features(env), robot
         )
-        finished = FinishedEpisodes(root.with_name(f".{root.name}.episodes"), cfg)
+        finished = _finished(cfg, root)
         episodes = _record(cfg, env, writer, repo_id, image_size, finished)
         writer.finalize()
     root = _commit(cfg, repo_id, tmp, root, episodes)
@@ -190,6 +231,9 @@ class FinishedEpisodes(KeptResults):
 
     def get(self, seed: int) -> dict | None:
         return super().get(f"seed-{seed:07d}")
+
+    def has(self, seed: int) -> bool:
+        return self.path(f"seed-{seed:07d}").exists()
 
     def put(self, seed: int, result: dict) -> None:
         if not (result["success"] or self.keep_failed):

@@ -143,6 +143,7 @@ class LeRobotWriter:
             self._writer.close()
             self._writer = None
         self.meta._close_writer()  # lerobot's own finalize() does the same for its metadata
+        stats_in_feature_order(self.meta)
 
 
 class LeRobotFrameWriter:
@@ -165,6 +166,19 @@ class LeRobotFrameWriter:
     def finalize(self) -> None:
         with _datasets_bars_off():
             self.dataset.finalize()
+        stats_in_feature_order(self.dataset.meta)
+
+
+def stats_in_feature_order(meta) -> None:
+    """Rewrite ``meta/stats.json`` with its features in the dataset's order. lerobot aggregates the statistics over
+    a set of feature names, so their order in the file follows the process's string hashing: two runs that write
+    the same values would write different files."""
+    from lerobot.datasets.utils import write_stats
+
+    if meta.stats:
+        order = [k for k in meta.features if k in meta.stats] + sorted(set(meta.stats) - set(meta.features))
+        meta.stats = {k: meta.stats[k] for k in order}
+        write_stats(meta.stats, meta.root)
 
 
 WRITERS = {"dexbev": LeRobotWriter, "lerobot": LeRobotFrameWriter}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dexbev.config import replace_sections
-from dexbev.data.cache import build_cache
+from dexbev.data.cache_build import build_cache
 from dexbev.data.ingest import ingest
 from dexbev.data.stages import cache_hash, raw_hash
 from dexbev.data.store import EpisodeStore

@@ -12,7 +12,8 @@ import torch
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
-from dexbev.data.cache import build_cache, build_shard, load_cache_index
+from dexbev.data.cache import build_shard, load_cache_index
+from dexbev.data.cache_build import build_cache
 from dexbev.data.loader import BevCacheDataset, make_dataloader, prefetched
 from dexbev.data.robot_layer import robot_mask
 from dexbev.geometry import BevGrid, aligned_vertex_map, invert_transform

@@ -115,7 +115,8 @@ def test_evaluation_builds_the_inputs_the_policy_trained_on(sim_storage):
 def test_a_bev_from_the_head_camera_alone_is_built_the_same_live(sim_storage, tmp_path):
     """`bev.cameras: [agentview]` (the head-camera-only rows): the cache's BEV leaves the wrist camera out, its grid
     says so, and the evaluation builds the same BEV live from the same camera."""
-    from dexbev.data.cache import build_cache, load_cache_index
+    from dexbev.data.cache import load_cache_index
+    from dexbev.data.cache_build import build_cache
     from dexbev.data.checks import load_dataset_config
     from dexbev.data.store import EpisodeStore
     from dexbev.diagnostics.input_check import check_inputs

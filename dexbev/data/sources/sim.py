@@ -75,11 +75,32 @@ def sim_dataset(source: DictConfig, robot: str, work_dir: Path, name: str) -> Pa
     from dexbev.sim.generate import generate  # lazy: robosuite and lerobot, only when generating
 
     cfg = generator_config(source, robot, Path(work_dir), name)
+    return _current(cfg, Path(work_dir), name) or generate(OmegaConf.merge(cfg, {"overwrite": True}))
+
+
+def pending_seeds(source: DictConfig, robot: str, work_dir: Path, name: str) -> list[int]:
+    """The seeds of the generator's first pass (one per episode asked for) not yet simulated; none when the generated
+    folder is current. Opens the folder of simulated episodes the shards put theirs in (``simulate_seeds``)."""
+    from dexbev.sim.generate import first_pass_seeds
+
+    cfg = generator_config(source, robot, Path(work_dir), name)
+    if _current(cfg, Path(work_dir), name):
+        return []
+    return first_pass_seeds(cfg)
+
+
+def simulate_seeds(source: DictConfig, robot: str, work_dir: Path, name: str, seeds: list[int], progress: bool) -> int:
+    """Simulate ``seeds`` into the folder of simulated episodes that ``sim_dataset`` then writes the dataset from."""
+    from dexbev.sim.generate import simulate
+
+    return simulate(generator_config(source, robot, Path(work_dir), name), seeds, progress)
+
+
+def _current(cfg: DictConfig, work_dir: Path, name: str) -> Path | None:
+    """The generated folder when it was written from this generator config."""
     root = Path(work_dir) / "dexbev" / name
     stamp = root / "meta" / "dexbev_generate.json"
-    if stamp.exists() and _stamped_identity(stamp) == generator_identity(cfg):
-        return root
-    return generate(OmegaConf.merge(cfg, {"overwrite": True}))
+    return root if stamp.exists() and _stamped_identity(stamp) == generator_identity(cfg) else None
 
 
 def _stamped_identity(stamp: Path) -> dict | None:
