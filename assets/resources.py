@@ -49,7 +49,7 @@ class Sharding(dg.ConfigurableResource):
     """How the data stages split a dataset into the executor's steps: ``episodes`` to a step (a sim source's seeds,
     the source's episodes, the cache's shards). It changes how a stage runs, never what it writes."""
 
-    episodes: int = 10
+    episodes: int = 25
 
 
 class Hydra(dg.ConfigurableResource):

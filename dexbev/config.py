@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,22 +25,79 @@ def conf_dir() -> Path:
 def load_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
     """Compose ``conf/<name>.yaml`` with Hydra overrides such as ``["width=320", "bev.extent=2.0"]``.
 
-    ``conf`` is the config directory (default: ``conf_dir()``).
+    ``conf`` is the config directory (default: ``conf_dir()``). A composition is kept on disk
+    (``composed_cache``) until a file of the config directory changes: every process that loads the graph composes
+    every experiment (0.15 s each), and the executor starts one such process per step.
     """
     import yaml
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
+    root = Path(conf or conf_dir()).resolve()
     where = Path(conf or conf_dir()) / f"{name}.yaml"
+    kept = composed_cache(root, name, overrides)
+    cfg = kept.read()
+    if cfg is not None:
+        return cfg
     try:
-        with initialize_config_dir(config_dir=str(Path(conf or conf_dir()).resolve()), job_name="dexbev"):
+        with initialize_config_dir(config_dir=str(root), job_name="dexbev"):
             cfg = compose(config_name=name, overrides=list(overrides))
     except yaml.YAMLError as err:  # the mark in the message names the file that is broken (this one or one it includes)
         raise ValueError(f"{where}: invalid YAML: {' '.join(str(err).split())}") from err
     except (HydraException, OmegaConfBaseException) as err:
         raise ValueError(f"{where}: the config does not compose: {' '.join(str(err).split())}") from err
+    kept.write(cfg)
     OmegaConf.set_readonly(cfg, True)
     return cfg
+
+
+class ComposedConfig:
+    """One composition kept as YAML (interpolations unresolved, as Hydra returns it) under the user cache
+    (``dexbev.io.user_cache_dir``), named by a hash of the config's name, the overrides, Hydra's and OmegaConf's
+    versions and every file of the config directory (path, size, modification time): any edit composes afresh."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def read(self) -> DictConfig | None:
+        try:
+            data = json.loads(self.path.read_text())
+            cfg = OmegaConf.create(data["yaml"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None  # missing, or damaged: composed again
+        OmegaConf.set_struct(cfg, bool(data.get("struct")))
+        OmegaConf.set_readonly(cfg, True)
+        return cfg
+
+    def write(self, cfg: DictConfig) -> None:
+        from dexbev.io import atomic_path
+
+        text = json.dumps({"yaml": OmegaConf.to_yaml(cfg), "struct": bool(OmegaConf.is_struct(cfg))})
+        try:
+            with atomic_path(self.path) as tmp:
+                tmp.write_text(text)
+        except OSError:
+            pass  # a read-only cache: compose every time
+
+
+def conf_files(root: Path | None = None) -> list[tuple[str, str]]:
+    """Every config file of a config directory (default ``conf_dir()``) with a hash of its bytes: what changes when
+    any config is edited, added or removed (contents, not times: two edits within a clock tick differ too)."""
+    import hashlib
+
+    root = Path(root or conf_dir())
+    return sorted((str(p.relative_to(root)), hashlib.sha1(p.read_bytes()).hexdigest()) for p in root.rglob("*.yaml"))
+
+
+def composed_cache(root: Path, name: str, overrides: Sequence[str]) -> ComposedConfig:
+    import hashlib
+    from importlib.metadata import version
+
+    from dexbev.io import user_cache_dir
+
+    stamp = [name, list(overrides), str(root), version("hydra-core"), version("omegaconf"), conf_files(root)]
+    key = hashlib.sha256(json.dumps(stamp).encode()).hexdigest()[:24]
+    return ComposedConfig(user_cache_dir("configs") / f"{key}.json")
 
 
 def config_names(group: str, conf: Path | None = None) -> list[str]:

@@ -28,6 +28,13 @@ def _file_mode() -> int:
     return 0o666 & ~mask
 
 
+def user_cache_dir(kind: str) -> Path:
+    """``$DEXBEV_CACHE_DIR/<kind>`` (default ``~/.cache/dexbev/<kind>``): what is derived once per machine and reused
+    (decimated meshes, composed configs); safe to delete."""
+    user_cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return Path(os.environ.get("DEXBEV_CACHE_DIR") or user_cache / "dexbev") / kind
+
+
 def is_temporary(path: Path) -> bool:
     return path.name.startswith(".") and TEMP_MARK in path.name
 

@@ -183,7 +183,7 @@ if [[ -n ${PLAN:-} ]]; then  # PLAN=1: print what a run would do, and stop
   done
   exit 0
 fi
-# Two datasets at a time, each through the graph: its steps (shards of 10 episodes) run two at a time, and the two
+# Two datasets at a time, each through the graph: its steps (shards of 25 episodes) run two at a time, and the two
 # datasets' serial steps (writing the generated dataset, alignment, the commits) overlap. Generation keeps each
 # simulated episode, so a rerun after a session's end simulates only the rest.
 DATA_START=$(date +%s)

@@ -6,6 +6,7 @@ The executor and the automation sensor are declared here, once. Experiments are 
 datasets are dynamic partitions kept in sync with `conf/dataset/` by the `dataset_configs` sensor.
 """
 
+import functools
 import os
 
 import dagster as dg
@@ -79,7 +80,10 @@ def executor_for(name: str) -> dg.ExecutorDefinition:
     """`multiprocess` (default: 2 steps at a time, forkserver), `in_process`, or a scale-out executor
     (`celery`, `k8s`; their run config templates are in deploy/)."""
     if name == "multiprocess":
-        return dg.multiprocess_executor.configured({"max_concurrent": 2, "start_method": {"forkserver": {}}})
+        # The forkserver imports workflows.preload (the graph built), so a step's process starts with it: 1-2 s
+        # less for every step of a sharded stage.
+        forkserver = {"forkserver": {"preload_modules": ["workflows.preload"]}}
+        return dg.multiprocess_executor.configured({"max_concurrent": 2, "start_method": forkserver})
     if name == "in_process":
         return dg.in_process_executor
     packages = {"celery": ("dagster_celery", "celery_executor"), "k8s": ("dagster_k8s", "k8s_job_executor")}
@@ -95,6 +99,26 @@ def executor_for(name: str) -> dg.ExecutorDefinition:
         ) from err
 
 
+#: The environment variables the graph is built from (besides the config files).
+GRAPH_ENV = (
+    "DEXBEV_ENV",
+    "DEXBEV_STORAGE",
+    "DEXBEV_EXECUTOR",
+    "DEXBEV_SENSORS",
+    "DEXBEV_SHARD_EPISODES",
+    "DEXBEV_CONF_DIR",
+)
+
+
 @dg.definitions
 def defs() -> dg.Definitions:
+    """The graph, built once per process for its environment and config files: every step's process loads it, and
+    the multiprocess executor forks them from one that has (`workflows.preload`)."""
+    from dexbev.config import conf_files
+
+    return _built(tuple(os.environ.get(k) for k in GRAPH_ENV), tuple(conf_files()))
+
+
+@functools.lru_cache(maxsize=4)
+def _built(_environment: tuple, _conf_files: tuple) -> dg.Definitions:
     return build_definitions()

@@ -26,9 +26,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: How long `dagster dev` gets to shut down on its own, then its leftovers after SIGTERM; the sum bounds a stop.
-GRACE_S, TERM_S = 15.0, 5.0
-STOP_S = GRACE_S + TERM_S + 5.0
+#: How long `dagster dev` gets to shut down on its own, its leftovers after SIGTERM, and after SIGKILL.
+GRACE_S, TERM_S, KILL_S = 15.0, 5.0, 5.0
+#: The bound of a stop: the three, plus the wrapper's own bookkeeping (marking the cut-off runs CANCELED). A run
+#: whose step is mid-way when the UI stops takes all three: the multiprocess executor forwards the termination to a
+#: step's process, which finishes its step first.
+STOP_S = GRACE_S + TERM_S + KILL_S + 3.0
 
 
 def dev_command(argv: list[str]) -> list[str]:
@@ -63,7 +66,7 @@ def _wait_group(proc: subprocess.Popen, seconds: float) -> bool:
 
 def stop_group(proc: subprocess.Popen) -> None:
     """SIGINT to `dagster dev`, then SIGTERM and SIGKILL to what is left of its group."""
-    for sig, wait in ((signal.SIGINT, GRACE_S), (signal.SIGTERM, TERM_S), (signal.SIGKILL, 5.0)):
+    for sig, wait in ((signal.SIGINT, GRACE_S), (signal.SIGTERM, TERM_S), (signal.SIGKILL, KILL_S)):
         if not _group_alive(proc.pid):
             break
         try:

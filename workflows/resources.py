@@ -15,7 +15,7 @@ def resources_for(environment: str | None = None) -> dict:
     environment = environment or os.environ.get("DEXBEV_ENV", "local")
     storage = os.environ.get("DEXBEV_STORAGE", "outputs/store")
     # DEXBEV_SHARD_EPISODES: episodes per step of the sharded data stages (more workers: smaller steps).
-    sharding = Sharding(episodes=int(os.environ.get("DEXBEV_SHARD_EPISODES", "10")))
+    sharding = Sharding(episodes=int(os.environ.get("DEXBEV_SHARD_EPISODES", "25")))
     common = {"storage": Storage(root=storage), "wandb": Wandb(dir=str(Path(storage) / "wandb")), "sharding": sharding}
     environments = {
         "local": {**common, "hydra": Hydra()},

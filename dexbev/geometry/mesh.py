@@ -193,8 +193,9 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tupl
 
 def mesh_cache_dir() -> Path:
     """Where decimated meshes are kept: ``$DEXBEV_CACHE_DIR/meshes`` (default ``~/.cache/dexbev/meshes``)."""
-    user_cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return Path(os.environ.get("DEXBEV_CACHE_DIR") or user_cache / "dexbev") / "meshes"
+    from dexbev.io import user_cache_dir
+
+    return user_cache_dir("meshes")
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
