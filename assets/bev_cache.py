@@ -51,7 +51,7 @@ def cache_commit(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage,
     name = context.partition_key
     index = commit_cache(cfg, aligned, paths.cache)
     shard = paths.cache / index["shards"][0]["dir"]
-    preview = save_png(paths.inspect / "bev_sample.png", np.concatenate(_preview(shard, cfg), axis=1))
+    preview = save_png(paths.inspect / "bev_sample.png", np.concatenate(_preview(shard, cfg, index["storage"]), axis=1))
     write_rows(
         storage.results,
         "datasets",
@@ -92,15 +92,19 @@ def bev_cache(upstream):
     return cache_commit(cache_plan(upstream).map(cache_build).collect())
 
 
-def _preview(shard, cfg) -> list[np.ndarray]:
+def _preview(shard, cfg, storage: dict) -> list[np.ndarray]:
     """The first sample's BEV (unobserved cells and the robot layer marked) and its colour-mapped height map."""
     from dexbev.geometry import BevGrid, BevImage
     from dexbev.geometry.viz import bev_picture, height_image
 
-    h = np.load(shard / "bev_height.npy", mmap_mode="r")[0].astype(np.float32)
-    bev = BevImage(np.array(np.load(shard / "bev_rgb.npy", mmap_mode="r")[0]), h, BevGrid.from_config(cfg.bev))
-    robot = shard / "bev_robot.npy"
-    top = np.load(robot, mmap_mode="r")[0, ..., 0].astype(np.float32) if robot.exists() else None
+    from dexbev.data.cache_rows import open_field
+
+    def first(field: str) -> np.ndarray:
+        return open_field(shard, field, storage.get(field, "npy"))[0]
+
+    h = first("bev_height").astype(np.float32)
+    bev = BevImage(first("bev_rgb"), h, BevGrid.from_config(cfg.bev))
+    top = first("bev_robot")[..., 0].astype(np.float32) if "bev_robot" in storage else None
     return [(bev_picture(bev, top) * 255).astype(np.uint8), height_image(bev)]
 
 

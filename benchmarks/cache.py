@@ -78,7 +78,7 @@ def main(argv=None) -> int:
                     times[name].append((time.process_time() - start) / samples)
         shard = Path(out) / "episode_000000"
         n = json.loads((shard / "shard.json").read_text())["samples"]
-        fields = {p.stem: p.stat().st_size / n for p in shard.glob("*.npy")}
+        fields = {p.name: p.stat().st_size / n for p in shard.iterdir() if p.suffix in (".npy", ".rows")}
     before = statistics.median(times[next(iter(times))])
     print(f"sim_lift_panda, {args.episodes} episodes ({samples} samples), one core, median of {args.repeats}\n")
     rows = [

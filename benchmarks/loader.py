@@ -91,7 +91,11 @@ def disk_bytes_read() -> int:
 def with_reader(ds, reader: str):
     """``ds`` reading its rows with ``NpyRows`` (the loader) or ``MemmapRows`` (the reference)."""
     if reader == "mmap":
-        ds._shards = [{k: MemmapRows(v) for k, v in shard.items()} for shard in ds._shards]
+        from dexbev.data.cache_rows import NpyRows  # encoded fields have one reader: only .npy rows are compared
+
+        ds._shards = [
+            {k: MemmapRows(v) if isinstance(v, NpyRows) else v for k, v in shard.items()} for shard in ds._shards
+        ]
     return ds
 
 

@@ -20,7 +20,10 @@ Per sample (one per aligned frame, or every ``sample_spacing_s`` of normalised t
 * ``object_state`` (9K,) float32, ``[x, y, z, r6d]`` per object in the BEV frame, for sim-born data that
   records the simulator's object poses (the privileged-state policy's input; vision policies never read it).
 
-Each episode is one shard, written to a temporary folder and renamed; ``dexbev.data.cache_build`` builds them (in
+How each field's rows are stored (``.npy`` for the small ones; PNG for images, zstd for float16 maps, a camera's
+vertex map as its quantised depth, lifted again on read) is ``dexbev.data.cache_rows``; the index's ``storage``
+names each field's codec, and ``BevCacheDataset`` reads them all alike. Each episode is one shard, written to a
+temporary folder and renamed; ``dexbev.data.cache_build`` builds them (in
 processes, or as the graph's steps) under a partial folder and swaps the finished cache into place.
 """
 
@@ -36,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from dexbev.data.cache_rows import codec_of, write_field
 from dexbev.data.checks import check_bev_cameras
 from dexbev.data.robot_layer import RobotMasking, scene_bev
 from dexbev.data.stages import CACHE_FORMAT
@@ -115,6 +119,10 @@ class CacheSpec:
                 out[f"{cam}.T_bev_cam"] = ("float32", (4, 4))
         return out
 
+    def storage(self) -> dict[str, str]:
+        """field -> how its rows are stored (``dexbev.data.cache_rows.codec_of``)."""
+        return {k: codec_of(k, d, s) for k, (d, s) in self.fields().items()}
+
 
 def cache_spec(cfg: DictConfig, aligned: EpisodeStore) -> CacheSpec:
     """What every shard of this dataset's cache holds."""
@@ -169,8 +177,10 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     ep = store.read(i)
     frames = sample_frames(ep.tau, spec.sample_spacing)
     n = len(frames)
-    fields = spec.fields()
-    out = {k: np.zeros((n, *shape), dtype=dtype) for k, (dtype, shape) in fields.items()}
+    fields, storage = spec.fields(), spec.storage()
+    out = {k: np.zeros((n, *shape), dtype=dtype) for k, (dtype, shape) in fields.items() if storage[k] != "depth_png"}
+    for k in [k for k, codec in storage.items() if codec == "depth_png"]:  # a vertex map is stored as its depth
+        out[_depth_key(k)] = np.zeros((n, *fields[k][1][:2]), np.float32)
     _image_fields(spec, ep, frames, out)
     p, q, g = ep.tcp_pose[..., :3], ep.tcp_pose[..., 3:], ep.gripper
     out["proprio"][:], mask = pack_state(p[frames], q[frames], g[frames])
@@ -188,19 +198,18 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     out["tau"][:] = ep.tau[frames]
     if not np.all(np.isfinite(out["actions"])):
         raise ValueError(f"{spec.aligned_root} episode {ep.index}: the action chunks contain NaN or inf")
-    for key in [k for k in out if k.endswith(".vertex")] + ["bev_height"]:
-        if np.isinf(out[key]).any():  # float16 overflows past 65504 m
-            f = int(frames[np.flatnonzero(np.isinf(out[key]).reshape(n, -1).any(axis=1))[0]])
-            raise ValueError(
-                f"{spec.aligned_root} episode {ep.index} frame {f}: {key} overflows float16 (a point over "
-                "65 km from the BEV origin); check the camera extrinsics' units"
-            )
+    if np.isinf(out["bev_height"]).any():  # float16 overflows past 65504 m
+        f = int(frames[np.flatnonzero(np.isinf(out["bev_height"]).reshape(n, -1).any(axis=1))[0]])
+        raise ValueError(
+            f"{spec.aligned_root} episode {ep.index} frame {f}: bev_height overflows float16 (a point over "
+            "65 km from the BEV origin); check the camera extrinsics' units"
+        )
     final = Path(shards_dir) / f"episode_{ep.index:06d}"
     tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    for k, arr in out.items():
-        np.save(tmp / f"{k}.npy", arr)
+    for k, codec in storage.items():
+        write_field(tmp, k, codec, out[_depth_key(k)] if codec == "depth_png" else out[k])
     observed = (~np.isnan(out["bev_height"])).reshape(n, -1).mean(axis=1)
     meta = {
         "episode_index": int(ep.index),
@@ -246,7 +255,12 @@ def _image_fields(spec: CacheSpec, ep, frames: np.ndarray, out: dict) -> None:
         if spec.views:
             for name, cam in ep.cameras.items():
                 view = view_sample(
-                    cam.rgb[f], None if cam.depth is None else cam.depth[f], cam.K[f], cam.T_ref_cam[f], (h, w)
+                    cam.rgb[f],
+                    None if cam.depth is None else cam.depth[f],
+                    cam.K[f],
+                    cam.T_ref_cam[f],
+                    (h, w),
+                    lift=False,  # stored as the depth, lifted again on read (dexbev.data.cache_rows)
                 )
                 for key, value in view.items():
                     out[f"{name}.{key}"][j] = value
@@ -259,20 +273,32 @@ def _robot(config_json: str):
 
 
 def view_sample(
-    rgb: np.ndarray, depth: np.ndarray | None, K: np.ndarray, T_bev_cam: np.ndarray, size: tuple[int, int]
+    rgb: np.ndarray,
+    depth: np.ndarray | None,
+    K: np.ndarray,
+    T_bev_cam: np.ndarray,
+    size: tuple[int, int],
+    lift: bool = True,
 ) -> dict:
     """One camera frame as the cache (and the policy) sees it at ``size`` (h, w): ``rgb`` (area-resized),
-    ``K`` (scaled), ``T_bev_cam``, and ``vertex`` (BEV frame, from nearest-resized depth) when it has depth."""
+    ``K`` (scaled), ``T_bev_cam``, and ``vertex`` (BEV frame, from nearest-resized depth) when it has depth;
+    ``lift=False`` gives that ``depth`` instead of the vertex map (the cache stores it so)."""
     import cv2
 
     h, w = size
     K_small = scale_intrinsics(K, rgb.shape[:2], (h, w))
     out = {"rgb": cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA), "K": K_small, "T_bev_cam": T_bev_cam}
     if depth is not None:
-        out["vertex"] = aligned_vertex_map(
-            cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST), K_small, T_bev_cam
-        )
+        small = cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
+        if lift:
+            out["vertex"] = aligned_vertex_map(small, K_small, T_bev_cam)
+        else:
+            out["depth"] = small
     return out
+
+
+def _depth_key(vertex_field: str) -> str:
+    return f"{vertex_field.removesuffix('.vertex')}.depth"
 
 
 def bev_vertex_map(height: np.ndarray, cell_centers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:

@@ -91,6 +91,7 @@ def commit_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path) -
         "chunk": {"steps": spec.chunk_steps, "spacing_s": spec.chunk_spacing},
         "cameras": _camera_records(spec, shards.values()),
         "fields": {k: {"dtype": d, "shape": list(s)} for k, (d, s) in spec.fields().items()},
+        "storage": spec.storage(),
         "shards": [shards[k] for k in sorted(shards)],
         "samples": int(sum(s["samples"] for s in shards.values())),
         "observed": _coverage(shards.values()),

@@ -21,6 +21,7 @@ Every decoder is independent of the process that wrote the file, so a shard read
 from __future__ import annotations
 
 import json
+import mmap
 import os
 from pathlib import Path
 
@@ -107,6 +108,63 @@ _ENCODERS = {"png": _png, "f16_zstd": _f16_zstd, "depth_png": _depth_png}
 # -- reading --------------------------------------------------------------------------------------------------------
 
 
+class NpyRows:
+    """The rows of a C-order ``.npy`` file, memory-mapped with the kernel's read-around off (``MADV_RANDOM``), each
+    row's pages asked for just before the row is copied out (``MADV_WILLNEED``): from a cold page cache a row costs
+    one read of its own bytes, from a warm one a copy.
+
+    Why not a plain map: each page fault on it reads the device's read-ahead window around the page (8 MB on this
+    project's CI disk), so random rows over caches larger than RAM read ~15x the bytes they use and evict the page
+    cache as they go (``benchmarks/loader.py``). The map is opened on the first read in each process (loader workers
+    open their own).
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = str(path)
+        with open(self.path, "rb") as f:
+            version = np.lib.format.read_magic(f)
+            read_header = (
+                np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            )
+            self.shape, fortran, self.dtype = read_header(f)
+            self.offset = f.tell()
+        if fortran and len(self.shape) > 1:
+            raise ValueError(f"{self.path}: a Fortran-order array; the cache writes C order")
+        self.row_bytes = int(np.prod(self.shape[1:], dtype=np.int64)) * self.dtype.itemsize
+        expected, size = self.offset + self.row_bytes * int(self.shape[0]), os.path.getsize(self.path)
+        if size < expected:
+            raise OSError(
+                f"{self.path}: cut short ({size} of {expected} bytes for {self.shape} {self.dtype}): a truncated file"
+            )
+        self._map = self._rows = self._pid = None
+
+    def _open(self) -> None:
+        with open(self.path, "rb") as f:
+            self._map = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+        if hasattr(mmap, "MADV_RANDOM"):
+            self._map.madvise(mmap.MADV_RANDOM)
+        count = int(np.prod(self.shape, dtype=np.int64))
+        self._rows = np.frombuffer(self._map, self.dtype, count=count, offset=self.offset).reshape(self.shape)
+        self._pid = os.getpid()
+
+    def __len__(self) -> int:
+        return int(self.shape[0])
+
+    def __getitem__(self, row: int) -> np.ndarray:
+        if not 0 <= row < self.shape[0]:
+            raise IndexError(f"{self.path}: row {row} out of range (0..{self.shape[0] - 1})")
+        if self._pid != os.getpid():
+            self._open()
+        if self.row_bytes and hasattr(mmap, "MADV_WILLNEED"):
+            start = self.offset + row * self.row_bytes
+            page = start - start % mmap.PAGESIZE
+            self._map.madvise(mmap.MADV_WILLNEED, page, start + self.row_bytes - page)
+        return np.array(self._rows[row])
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_map": None, "_rows": None, "_pid": None}
+
+
 class EncodedRows:
     """The rows of a ``.rows`` file, one ``pread`` and one decode each (the file is opened once per process)."""
 
@@ -160,14 +218,14 @@ def _decode_png(data: bytes, path: str, row: int) -> np.ndarray:
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise OSError(f"{path}: row {row} is not a readable PNG (a damaged file)")
-    return image[..., ::-1] if image.ndim == 3 else image
+    return np.ascontiguousarray(image[..., ::-1]) if image.ndim == 3 else image
 
 
 class VertexRows:
     """``<cam>.vertex`` rows lifted from the stored depth with the shard's ``<cam>.K`` and ``<cam>.T_bev_cam``."""
 
     def __init__(self, depth: EncodedRows, K, T_bev_cam):
-        self.depth, self.K, self.T = depth, K, T_bev_cam
+        self.depth, self.K, self.T, self.path = depth, K, T_bev_cam, depth.path
         self.shape, self.dtype = (len(depth), *depth.shape[1:], 3), np.dtype(np.float16)
 
     def __len__(self) -> int:
@@ -182,8 +240,6 @@ class VertexRows:
 def open_field(folder: str | Path, field: str, codec: str):
     """A row reader of a shard's field (``rows[i]`` -> ndarray, ``len(rows)``): ``NpyRows``, ``EncodedRows`` or
     ``VertexRows``."""
-    from dexbev.data.loader import NpyRows
-
     folder = Path(folder)
     path = folder / stored_name(field, codec)
     if codec == "npy":

@@ -4,15 +4,14 @@
     ds = BevCacheDataset(["outputs/store/cache/sim_lift_panda"], views=False)
     loader = make_dataloader(ds, batch_size=64, shuffle=True, num_workers=2)
 
-Each shard's ``.npy`` files are read a row at a time (``NpyRows``, memory maps without the kernel's read-around):
-``__getitem__`` copies exactly one sample's bytes into fresh arrays. Task ids are re-indexed over the union of the
+Each shard's fields are read a row at a time (``dexbev.data.cache_rows``: ``.npy`` rows through memory maps without
+the kernel's read-around, encoded images and maps one ``pread`` and one decode each): ``__getitem__`` reads exactly
+one sample's bytes into fresh arrays. Task ids are re-indexed over the union of the
 caches' task lists (``tasks``).
 """
 
 from __future__ import annotations
 
-import mmap
-import os
 import queue
 import threading
 from collections.abc import Iterable, Iterator, Sequence
@@ -22,67 +21,11 @@ import numpy as np
 import torch
 
 from dexbev.data.cache import bev_vertex_map, load_cache_index
+from dexbev.data.cache_rows import open_field
 from dexbev.geometry.bev import BevGrid
 
 #: The fields of a BEV-only sample.
 BEV_FIELDS = ("bev_rgb", "bev_height", "proprio", "arm_mask", "actions", "task_id")
-
-
-class NpyRows:
-    """The rows of a C-order ``.npy`` file, memory-mapped with the kernel's read-around off (``MADV_RANDOM``), each
-    row's pages asked for just before the row is copied out (``MADV_WILLNEED``): from a cold page cache a row costs
-    one read of its own bytes, from a warm one a copy.
-
-    Why not a plain map: each page fault on it reads the device's read-ahead window around the page (8 MB on this
-    project's CI disk), so random rows over caches larger than RAM read ~15x the bytes they use and evict the page
-    cache as they go (``benchmarks/loader.py``). The map is opened on the first read in each process (loader workers
-    open their own).
-    """
-
-    def __init__(self, path: str | Path):
-        self.path = str(path)
-        with open(self.path, "rb") as f:
-            version = np.lib.format.read_magic(f)
-            read_header = (
-                np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-            )
-            self.shape, fortran, self.dtype = read_header(f)
-            self.offset = f.tell()
-        if fortran and len(self.shape) > 1:
-            raise ValueError(f"{self.path}: a Fortran-order array; the cache writes C order")
-        self.row_bytes = int(np.prod(self.shape[1:], dtype=np.int64)) * self.dtype.itemsize
-        expected, size = self.offset + self.row_bytes * int(self.shape[0]), os.path.getsize(self.path)
-        if size < expected:
-            raise OSError(
-                f"{self.path}: cut short ({size} of {expected} bytes for {self.shape} {self.dtype}): a truncated file"
-            )
-        self._map = self._rows = self._pid = None
-
-    def _open(self) -> None:
-        with open(self.path, "rb") as f:
-            self._map = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
-        if hasattr(mmap, "MADV_RANDOM"):
-            self._map.madvise(mmap.MADV_RANDOM)
-        count = int(np.prod(self.shape, dtype=np.int64))
-        self._rows = np.frombuffer(self._map, self.dtype, count=count, offset=self.offset).reshape(self.shape)
-        self._pid = os.getpid()
-
-    def __len__(self) -> int:
-        return int(self.shape[0])
-
-    def __getitem__(self, row: int) -> np.ndarray:
-        if not 0 <= row < self.shape[0]:
-            raise IndexError(f"{self.path}: row {row} out of range (0..{self.shape[0] - 1})")
-        if self._pid != os.getpid():
-            self._open()
-        if self.row_bytes and hasattr(mmap, "MADV_WILLNEED"):
-            start = self.offset + row * self.row_bytes
-            page = start - start % mmap.PAGESIZE
-            self._map.madvise(mmap.MADV_WILLNEED, page, start + self.row_bytes - page)
-        return np.array(self._rows[row])
-
-    def __getstate__(self) -> dict:
-        return {**self.__dict__, "_map": None, "_rows": None, "_pid": None}
 
 
 class BevCacheDataset(torch.utils.data.Dataset):
@@ -106,7 +49,7 @@ class BevCacheDataset(torch.utils.data.Dataset):
         self.robots = sorted({idx["robot"] for idx in self.indexes})
         self._embodiment = bool(embodiment)
         self._robot_id: list[int] = []
-        self._shards: list[dict[str, NpyRows]] = []
+        self._shards: list[dict] = []
         self._task_map: list[np.ndarray] = []
         counts = []
         for root, idx in zip(roots, self.indexes):
@@ -119,7 +62,8 @@ class BevCacheDataset(torch.utils.data.Dataset):
             remap = np.array([self.tasks.index(t) for t in idx["tasks"]], np.int32)
             for shard in idx["shards"]:
                 folder = Path(root) / shard["dir"]
-                self._shards.append({k: NpyRows(folder / f"{k}.npy") for k in wanted})
+                storage = idx.get("storage", {})
+                self._shards.append({k: open_field(folder, k, storage.get(k, "npy")) for k in wanted})
                 self._task_map.append(remap)
                 self._robot_id.append(self.robots.index(idx["robot"]))
                 counts.append(shard["samples"])

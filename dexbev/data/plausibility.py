@@ -5,7 +5,7 @@ stage's hash reads (a check refuses data; it never changes what is written):
 
     checks:
       tcp_reach: true              # the FK TCP stays within the arm's reach of its base (two joints swapped?)
-      tcp_below_base_m: 0.25       # ... and no lower than this below the base: under the table (null: off)
+      tcp_below_base_m: 0.35       # ... and no lower than this below the base: under the table (null: off)
       ee_within_m: 0.05            # the dataset's EE field within this of the FK TCP (null: off)
       gripper_direction: true      # a gripper mapping on the model's own joint closes the way the model does
       fps_tolerance: 0.05          # |fps x median timestamp spacing - 1| at most this (null: off)
@@ -17,7 +17,10 @@ import numpy as np
 
 DEFAULTS = {
     "tcp_reach": True,
-    "tcp_below_base_m": 0.25,
+    # Between good and bad data: the suite's Lift experts reach 0.28 m below the base under camera+layout+mount
+    # (sim_lift_panda_100 episode 78; the layout lowers the table by up to 10 cm), which 0.25 m rejected; a Panda
+    # log with joints 2 and 4 swapped puts its TCP 0.43 m below (tests/data/test_plausibility.py).
+    "tcp_below_base_m": 0.35,
     "ee_within_m": 0.05,
     "gripper_direction": True,
     "fps_tolerance": 0.05,

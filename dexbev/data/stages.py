@@ -22,9 +22,10 @@ SOURCE_EXECUTION_KEYS = ("workers", "reader")
 #: The parts of a dataset config the aligned stage depends on (plus the raw store's hash and ``aligned_bev``).
 ALIGNED_KEYS = ("robot", "alignment", "temporal", "cameras")
 #: Bumped whenever what a cache shard holds changes (2: T_bev_base, object_state; 3: the robot layer; 4: robot masks
-#: that keep the scene seen past the model's silhouette; 5: the robot's surface decimated, not vertex-clustered), so
-#: old caches are rebuilt.
-CACHE_FORMAT = "dexbev-bev-cache/5"
+#: that keep the scene seen past the model's silhouette; 5: the robot's surface decimated, not vertex-clustered;
+#: 6: images and maps encoded row by row, vertex maps stored as depth: dexbev.data.cache_rows), so old caches are
+#: rebuilt.
+CACHE_FORMAT = "dexbev-bev-cache/6"
 #: The parts of a dataset config the BEV cache depends on (plus the aligned store's hash).
 CACHE_KEYS = ("cache", "bev")
 #: Cache settings that change how a cache is built, not what it holds.

@@ -6,7 +6,7 @@ import pickle
 import numpy as np
 import pytest
 
-from dexbev.data.loader import NpyRows
+from dexbev.data.cache_rows import NpyRows
 
 
 @pytest.mark.parametrize(

@@ -228,11 +228,11 @@ def test_cache_build_resumes_after_a_crash(sim_storage, sim_cfg, tmp_path):
     partial.mkdir(parents=True)
     spec = cache_spec(sim_cfg, aligned)
     meta = build_shard(spec, 0, str(partial))
-    done = partial / "episode_000000" / "bev_rgb.npy"
+    done = partial / "episode_000000" / "bev_rgb.rows"
     stamp = done.stat().st_mtime_ns
     index = build_cache(sim_cfg, aligned, target, workers=1, progress=False)
     assert index["samples"] == aligned.info.n_frames
-    assert (target / meta["dir"] / "bev_rgb.npy").stat().st_mtime_ns == stamp  # resumed, not rebuilt
+    assert (target / meta["dir"] / "bev_rgb.rows").stat().st_mtime_ns == stamp  # resumed, not rebuilt
     assert load_cache_index(target)["shards"][0]["samples"] == meta["samples"]
     assert not partial.exists()
 
@@ -287,10 +287,12 @@ def test_a_dataset_with_demos_of_reads_that_datasets_stores_and_builds_only_its_
     assert head["cache"]["config_hash"] == dataset_version(cfg) != out["cache"]["config_hash"]
     assert head["cache"]["samples"] == out["cache"]["samples"]
     # The BEV is agentview's alone: the cells only the wrist camera saw are gone, the rest are the same data.
-    both = np.load(owner.cache / out["cache"]["shards"][0]["dir"] / "bev_height.npy")
-    alone = np.load(paths.cache / head["cache"]["shards"][0]["dir"] / "bev_height.npy")
+    from dexbev.data.cache_rows import read_field
+
+    both = read_field(owner.cache / out["cache"]["shards"][0]["dir"], "bev_height", "f16_zstd")
+    alone = read_field(paths.cache / head["cache"]["shards"][0]["dir"], "bev_height", "f16_zstd")
     assert np.isfinite(alone).sum() < np.isfinite(both).sum()
-    assert not any(paths.cache.rglob("agentview.rgb.npy"))  # cache.views: false
+    assert not any(paths.cache.rglob("agentview.*"))  # cache.views: false
 
 
 def test_demos_of_refuses_settings_the_shared_stores_do_not_have(tmp_path):

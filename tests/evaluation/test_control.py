@@ -130,10 +130,11 @@ def test_a_bev_from_the_head_camera_alone_is_built_the_same_live(sim_storage, tm
         index["grid"]["cameras"] == ["agentview"]
         and "cameras" not in load_cache_index(storage / "cache" / "sim_lift_panda")["grid"]
     )
-    head = np.load(tmp_path / "cache" / "shards" / "episode_000000" / "bev_height.npy").astype(np.float32)
-    both = np.load(storage / "cache" / "sim_lift_panda" / "shards" / "episode_000000" / "bev_height.npy").astype(
-        np.float32
-    )
+    from dexbev.data.cache_rows import read_field
+
+    head = read_field(tmp_path / "cache" / "shards" / "episode_000000", "bev_height", "f16_zstd").astype(np.float32)
+    both = read_field(storage / "cache" / "sim_lift_panda" / "shards" / "episode_000000", "bev_height", "f16_zstd")
+    both = both.astype(np.float32)
     seen_head, seen_both = np.isfinite(head).mean(), np.isfinite(both).mean()
     assert seen_head < seen_both  # the wrist camera's cells are gone
     rows = check_inputs(aligned.root, tmp_path / "cache", episodes=1, progress=False)

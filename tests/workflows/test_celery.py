@@ -98,7 +98,7 @@ def test_celery_workers_build_the_single_process_stores(tmp_path, redis_url):
     # The reference: one process, no Dagster (the cache's own process pool off).
     run(DATASET, storage, [*SIM_OVERRIDES, "cache.workers=1"], stages=("raw", "aligned", "cache"), progress=False)
     reference = _files(storage)
-    assert any(k.startswith("cache/") and k.endswith("bev_rgb.npy") for k in reference)
+    assert any(k.startswith("cache/") and k.endswith("bev_rgb.rows") for k in reference)
     storage.rename(tmp_path / "reference")
 
     home = tmp_path / "home"
