@@ -94,10 +94,9 @@ def bev_cache(upstream):
 
 def _preview(shard, cfg, storage: dict) -> list[np.ndarray]:
     """The first sample's BEV (unobserved cells and the robot layer marked) and its colour-mapped height map."""
+    from dexbev.data.cache_rows import open_field
     from dexbev.geometry import BevGrid, BevImage
     from dexbev.geometry.viz import bev_picture, height_image
-
-    from dexbev.data.cache_rows import open_field
 
     def first(field: str) -> np.ndarray:
         return open_field(shard, field, storage.get(field, "npy"))[0]

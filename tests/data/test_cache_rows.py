@@ -5,15 +5,7 @@ the cache stored before), and a damaged file is named."""
 import numpy as np
 import pytest
 
-from dexbev.data.cache_rows import (
-    DEPTH_STEP_M,
-    EncodedRows,
-    codec_of,
-    open_field,
-    read_field,
-    stored_name,
-    write_field,
-)
+from dexbev.data.cache_rows import DEPTH_STEP_M, EncodedRows, codec_of, open_field, read_field, stored_name, write_field
 from dexbev.geometry import aligned_vertex_map, look_at
 
 
