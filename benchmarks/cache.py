@@ -6,7 +6,9 @@ The aligned store of ``sim_lift_panda`` (``--episodes`` Lift episodes on the Pan
 BEV at 224², 1.5 m) is built once under ``--storage`` (a temporary folder by default) by the real stages. Then
 ``build_shard`` writes every episode's shard, one process, with the robot's surface as cache format 4 drew it (4 mm
 vertex clustering, the reference defined here) and as today's does (quadric decimation, ``dexbev.robots``),
-alternating; the median of ``--repeats`` rounds. Bytes are per sample, as written.
+alternating; the median of ``--repeats`` rounds. Then the same shards are written as cache format 5 stored them
+(every field ``.npy``) and as format 6 does (``dexbev.data.cache_rows``: PNG, zstd, vertex maps as depth), and read
+back: bytes per sample, and the CPU time to write and to read them.
 """
 
 from __future__ import annotations
@@ -45,6 +47,39 @@ def vertex_clustering(vertices: np.ndarray, faces: np.ndarray, cell: float = 0.0
     return mean, f[np.sort(first)]
 
 
+def compare_storage(spec, aligned, repeats: int) -> dict:
+    """Format 5's storage (every field ``.npy``; vertex maps lifted at build time) against format 6's (encoded rows):
+    bytes per sample, and CPU time per sample to write and to read every field back; medians of ``repeats``."""
+    from dexbev.data import cache_rows
+
+    layouts = {"format 5: every field .npy": lambda *_: "npy", "format 6: encoded rows": cache_rows.codec_of}
+    times = {name: {"write": [], "read": []} for name in layouts}
+    out = {}
+    with tempfile.TemporaryDirectory() as root:
+        for _ in range(repeats):
+            for name, codec in layouts.items():
+                folder = Path(root) / name.split(":")[0].replace(" ", "_")
+                folder.mkdir(exist_ok=True)
+                with mock.patch.object(cache, "codec_of", codec):
+                    storage = spec.storage()
+                    start, samples = time.process_time(), 0
+                    for i in range(len(aligned)):
+                        samples += cache.build_shard(spec, i, str(folder))["samples"]
+                    times[name]["write"].append((time.process_time() - start) / samples)
+                start = time.process_time()
+                for shard in sorted(folder.glob("episode_*")):
+                    readers = [cache_rows.open_field(shard, k, c) for k, c in storage.items()]
+                    for row in range(len(readers[0])):
+                        for rows in readers:
+                            rows[row]
+                times[name]["read"].append((time.process_time() - start) / samples)
+                files = [p for p in folder.rglob("*") if p.suffix in (".npy", ".rows")]
+                out[name] = {"bytes": sum(p.stat().st_size for p in files) / samples}
+    for name, t in times.items():
+        out[name].update({k: statistics.median(v) for k, v in t.items()})
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=3)
@@ -79,6 +114,7 @@ def main(argv=None) -> int:
         shard = Path(out) / "episode_000000"
         n = json.loads((shard / "shard.json").read_text())["samples"]
         fields = {p.name: p.stat().st_size / n for p in shard.iterdir() if p.suffix in (".npy", ".rows")}
+    storages = compare_storage(spec, aligned, args.repeats)
     before = statistics.median(times[next(iter(times))])
     print(f"sim_lift_panda, {args.episodes} episodes ({samples} samples), one core, median of {args.repeats}\n")
     rows = [
@@ -92,6 +128,22 @@ def main(argv=None) -> int:
         for name, t in times.items()
     ]
     _common.print_table(["robot surface", "faces", "CPU ms per sample", "samples/s", "vs before"], rows)
+    print("\nHow the fields are stored (today's robot surface; writing: build_shard, reading: every field of every")
+    print("sample through dexbev.data.cache_rows.open_field, as the loader reads them):\n")
+    base = storages[next(iter(storages))]
+    _common.print_table(
+        ["storage", "KB per sample", "vs format 5", "CPU ms per sample, writing", "CPU ms per sample, reading"],
+        [
+            (
+                name,
+                f"{r['bytes'] / 1024:.0f}",
+                f"{r['bytes'] / base['bytes']:.1%}",
+                f"{1e3 * r['write']:.1f}",
+                f"{1e3 * r['read']:.2f}",
+            )
+            for name, r in storages.items()
+        ],
+    )
     print(f"\nbytes per sample: {sum(fields.values()) / 1024:.0f} KB")
     big = sorted(fields.items(), key=lambda kv: -kv[1])[:6]
     _common.print_table(["field", "KB per sample"], [(k, f"{v / 1024:.1f}") for k, v in big])

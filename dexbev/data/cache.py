@@ -237,6 +237,7 @@ def _image_fields(spec: CacheSpec, ep, frames: np.ndarray, out: dict) -> None:
             "and this episode records none; set bev.robot_layer: false for a dataset without joint positions"
         )
     masking = RobotMasking(margin_px=spec.robot_margin_px)
+    storage = spec.storage()
     for j, f in enumerate(frames):
         views = [
             CameraView(cam.rgb[f], cam.depth[f], cam.K[f], cam.T_ref_cam[f], name)
@@ -260,7 +261,8 @@ def _image_fields(spec: CacheSpec, ep, frames: np.ndarray, out: dict) -> None:
                     cam.K[f],
                     cam.T_ref_cam[f],
                     (h, w),
-                    lift=False,  # stored as the depth, lifted again on read (dexbev.data.cache_rows)
+                    # stored as the depth, lifted again on read (dexbev.data.cache_rows)
+                    lift=storage.get(f"{name}.vertex") != "depth_png",
                 )
                 for key, value in view.items():
                     out[f"{name}.{key}"][j] = value

@@ -79,7 +79,8 @@ def write_field(folder: Path, field: str, codec: str, rows: np.ndarray) -> None:
 def _png(image: np.ndarray) -> bytes:
     import cv2
 
-    ok, data = cv2.imencode(".png", image[..., ::-1] if image.ndim == 3 else image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image
+    ok, data = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
     if not ok:
         raise ValueError(f"PNG encoding failed for a {image.shape} {image.dtype} row")
     return data.tobytes()
@@ -200,7 +201,8 @@ class EncodedRows:
             import zstandard
 
             halves = np.frombuffer(zstandard.ZstdDecompressor().decompress(data), np.uint8).reshape(2, -1)
-            return np.ascontiguousarray(halves.T).view(np.float16).reshape(self.shape[1:])
+            bits = halves[0].astype(np.uint16) | (halves[1].astype(np.uint16) << 8)  # low, high byte planes
+            return bits.view(np.float16).reshape(self.shape[1:])
         image = _decode_png(data, self.path, row)
         if self.codec == "depth_png":
             depth = image.astype(np.float32) * np.float32(DEPTH_STEP_M)
@@ -218,7 +220,7 @@ def _decode_png(data: bytes, path: str, row: int) -> np.ndarray:
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise OSError(f"{path}: row {row} is not a readable PNG (a damaged file)")
-    return np.ascontiguousarray(image[..., ::-1]) if image.ndim == 3 else image
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if image.ndim == 3 else image
 
 
 class VertexRows:
@@ -227,14 +229,23 @@ class VertexRows:
     def __init__(self, depth: EncodedRows, K, T_bev_cam):
         self.depth, self.K, self.T, self.path = depth, K, T_bev_cam, depth.path
         self.shape, self.dtype = (len(depth), *depth.shape[1:], 3), np.dtype(np.float16)
+        self._rays: dict[bytes, np.ndarray] = {}
 
     def __len__(self) -> int:
         return len(self.depth)
 
     def __getitem__(self, row: int) -> np.ndarray:
-        from dexbev.geometry import aligned_vertex_map
+        """``aligned_vertex_map(depth, K, T_bev_cam)`` as float16, with each ``K``'s pixel rays built once."""
+        from dexbev.geometry.camera import pixel_rays
+        from dexbev.geometry.se3 import check_transform
 
-        return aligned_vertex_map(self.depth[row], self.K[row], self.T[row]).astype(np.float16)
+        depth, K = self.depth[row], self.K[row]
+        T = check_transform(self.T[row].astype(np.float64), f"{self.path} row {row}: T_bev_cam")
+        key = K.tobytes()
+        if key not in self._rays:
+            self._rays = {key: pixel_rays(K.astype(np.float64), *depth.shape)}  # one camera: one K, mostly
+        rays = self._rays[key] @ T[:3, :3].T
+        return (rays * depth[..., None] + T[:3, 3]).astype(np.float16)  # NaN depth: NaN vertex
 
 
 def open_field(folder: str | Path, field: str, codec: str):
