@@ -8,7 +8,7 @@ import dagster as dg
 import numpy as np
 
 from assets.aligned_episodes import aligned_episodes
-from assets.lib import data_stage_graph, mapping_key, png_markdown
+from assets.lib import data_stage_graph, mapping_key, png_markdown, stage_output
 from assets.partitions import dataset_partitions
 from assets.resources import Hydra, Sharding, Storage
 from dexbev.results import write_rows
@@ -67,10 +67,9 @@ def cache_commit(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage,
             }
         ],
     )
-    return dg.Output(
-        None,
-        data_version=dg.DataVersion(index["config_hash"]),
-        metadata={
+    return stage_output(
+        index["config_hash"],
+        {
             "samples": index["samples"],
             "episodes": len(index["shards"]),
             "steps": len(built),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import warnings
 from pathlib import Path
 
 import dagster as dg
@@ -49,6 +50,15 @@ def data_stage_graph(upstream, kinds: set[str], code_version: str = "1"):
         code_version=code_version,
         kinds=kinds,
     )
+
+
+def stage_output(data_version: str, metadata: dict) -> dg.Output:
+    """The commit step's output of a graph-backed stage: no value (its files are the product), the stage's hash as
+    its data version, and its metadata. (``Output(data_version=...)`` is a Dagster beta parameter; its warning would
+    print on every materialisation.)"""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=dg.BetaWarning)
+        return dg.Output(None, data_version=dg.DataVersion(data_version), metadata=metadata)
 
 
 def mapping_key(kind: str, items: list[int]) -> str:

@@ -8,7 +8,7 @@ store committed (``dexbev.data.ingest``). However they are spread, the store is 
 import dagster as dg
 
 from assets.dataset_config import dataset_config
-from assets.lib import data_stage_graph, mapping_key
+from assets.lib import data_stage_graph, mapping_key, stage_output
 from assets.partitions import dataset_partitions
 from assets.resources import Hydra, Sharding, Storage
 
@@ -70,10 +70,9 @@ def raw_commit(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, i
 
     cfg, paths = _stage(context, hydra, storage)
     store = commit_raw(cfg, paths.raw, paths.work)
-    return dg.Output(
-        None,
-        data_version=dg.DataVersion(store.info.config_hash),
-        metadata={
+    return stage_output(
+        store.info.config_hash,
+        {
             "episodes": len(store),
             "frames": store.info.n_frames,
             "robot": store.info.robot,
