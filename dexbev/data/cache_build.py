@@ -17,7 +17,7 @@ from omegaconf import DictConfig
 
 from dexbev.data.cache import CacheSpec, build_shard, cache_spec, load_cache_index
 from dexbev.data.checks import check_dataset_config
-from dexbev.data.stages import CACHE_FORMAT, cache_hash
+from dexbev.data.stages import CACHE_FORMAT, cache_hash, split_shards
 from dexbev.data.store import EpisodeStore
 from dexbev.io import PartialDir, write_json
 from dexbev.progress import progress_bar
@@ -48,10 +48,7 @@ def cache_shards(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path, s
     shards_dir = partial.path / "shards"
     shards_dir.mkdir(exist_ok=True)
     todo = [i for i, e in enumerate(aligned.info.episodes) if not _shard_record(shards_dir, e["index"]).exists()]
-    size = int(shard_episodes)
-    if size < 1:
-        raise ValueError(f"cache: shard_episodes must be a whole number >= 1, got {shard_episodes!r}")
-    return [todo[i : i + size] for i in range(0, len(todo), size)]
+    return split_shards(todo, shard_episodes)
 
 
 def build_cache_shard(

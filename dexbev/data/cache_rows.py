@@ -263,7 +263,7 @@ def open_field(folder: str | Path, field: str, codec: str):
 
 def read_field(folder: str | Path, field: str, codec: str) -> np.ndarray:
     """All rows of a shard's field, as one array."""
-    rows = open_field(folder, field, codec)
     if codec == "npy":
         return np.load(Path(folder) / stored_name(field, codec))
+    rows = open_field(folder, field, codec)
     return np.stack([rows[i] for i in range(len(rows))]) if len(rows) else np.zeros(rows.shape, rows.dtype)

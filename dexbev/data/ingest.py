@@ -18,7 +18,7 @@ from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import Episode, depth_warnings
 from dexbev.data.plausibility import check_fps, check_gripper_direction, check_settings
 from dexbev.data.sources.hf_scratch import scratch_hf_cache
-from dexbev.data.stages import camera_settings, raw_hash
+from dexbev.data.stages import camera_settings, raw_hash, split_shards
 from dexbev.data.store import DatasetInfo, EpisodeStore, StoreWriter, committed_store
 from dexbev.geometry.se3 import poses_to_transforms
 from dexbev.names import check_name
@@ -118,14 +118,6 @@ def commit_raw(cfg: DictConfig, out_root: str | Path, work_dir: str | Path) -> E
                 f"ingested into {raw.writer.partial} (run their shards, or the raw stage again)"
             )
         return raw.writer.commit(summarise_warnings)
-
-
-def split_shards(items: list[int], size: int) -> list[list[int]]:
-    """``items`` in order, ``size`` to a shard."""
-    size = int(size)
-    if size < 1:
-        raise ValueError(f"shard_episodes must be a whole number >= 1, got {size!r}")
-    return [list(items[i : i + size]) for i in range(0, len(items), size)]
 
 
 def _raw_key(cfg: DictConfig) -> str:

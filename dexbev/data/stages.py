@@ -104,3 +104,11 @@ def dataset_version(cfg: DictConfig, fingerprint: dict | None = None) -> str:
 def camera_settings(cfg: DictConfig, camera: str) -> DictConfig:
     """A camera's section of the dataset config (``cameras.<name>``), empty when it has none."""
     return (cfg.get("cameras") or {}).get(camera) or OmegaConf.create({})
+
+
+def split_shards(items: list[int], size: int) -> list[list[int]]:
+    """``items`` in order, ``size`` to a shard."""
+    size = int(size)
+    if size < 1:
+        raise ValueError(f"shard_episodes must be a whole number >= 1, got {size!r}")
+    return [list(items[i : i + size]) for i in range(0, len(items), size)]
