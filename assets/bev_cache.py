@@ -24,11 +24,18 @@ def _stage(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage):
 
 @dg.op(ins={"upstream": dg.In(dg.Nothing)}, out=dg.DynamicOut(list))
 def cache_plan(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, sharding: Sharding):
-    """The aligned episodes whose shards are still to build, a step per shard of them."""
+    """The aligned episodes whose shards are still to build, a step per shard of them (a single shard is built in
+    this step)."""
     from dexbev.data.cache_build import cache_shards
 
     cfg, aligned, paths = _stage(context, hydra, storage)
-    for positions in cache_shards(cfg, aligned, paths.cache, sharding.episodes):
+    shards = cache_shards(cfg, aligned, paths.cache, sharding.episodes)
+    if len(shards) == 1:  # one shard: built here, without a step's start-up
+        from dexbev.data.cache_build import build_cache_shard
+
+        context.log.info(f"built {build_cache_shard(cfg, aligned, paths.cache, shards[0])} episodes in this step")
+        return
+    for positions in shards:
         yield dg.DynamicOutput(positions, mapping_key=mapping_key("episodes", positions))
 
 
@@ -72,7 +79,7 @@ def cache_commit(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage,
         {
             "samples": index["samples"],
             "episodes": len(index["shards"]),
-            "steps": len(built),
+            "shard steps": len(built),
             "tasks": dg.MetadataValue.json(index["tasks"]),
             "bev_preview": png_markdown(
                 preview, "the first sample's BEV (unobserved purple, the robot layer orange) and its height"

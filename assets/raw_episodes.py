@@ -23,11 +23,18 @@ def _stage(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage):
 
 @dg.op(ins={"upstream": dg.In(dg.Nothing)}, out=dg.DynamicOut(list))
 def raw_generation_shards(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, sharding: Sharding):
-    """A sim source's seeds still to simulate, a step per shard (none for other sources)."""
+    """A sim source's seeds still to simulate, a step per shard (none for other sources; a single shard is simulated
+    in this step)."""
     from dexbev.data.ingest import generation_shards
 
     cfg, paths = _stage(context, hydra, storage)
-    for seeds in generation_shards(cfg, paths.raw, paths.work, sharding.episodes):
+    shards = generation_shards(cfg, paths.raw, paths.work, sharding.episodes)
+    if len(shards) == 1:  # one shard: simulated here, without a step's start-up (`make demo`'s small datasets)
+        from dexbev.data.ingest import simulate_shard
+
+        context.log.info(f"simulated {simulate_shard(cfg, paths.work, shards[0])} episodes in this step")
+        return
+    for seeds in shards:
         yield dg.DynamicOutput(seeds, mapping_key=mapping_key("seeds", seeds))
 
 
@@ -44,13 +51,20 @@ def raw_simulate(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage,
 def raw_ingest_shards(
     context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, sharding: Sharding, simulated: list
 ):
-    """The source's episodes still to ingest, a step per shard (a sim source's dataset is written here)."""
+    """The source's episodes still to ingest, a step per shard (a sim source's dataset is written here; a single
+    shard is ingested in this step)."""
     from dexbev.data.ingest import raw_shards
 
     cfg, paths = _stage(context, hydra, storage)
     if simulated:
         context.log.info(f"simulated {sum(simulated)} episodes in {len(simulated)} steps")
-    for episodes in raw_shards(cfg, paths.raw, paths.work, sharding.episodes):
+    shards = raw_shards(cfg, paths.raw, paths.work, sharding.episodes)
+    if len(shards) == 1:  # one shard: ingested here
+        from dexbev.data.ingest import ingest_shard
+
+        context.log.info(f"ingested {ingest_shard(cfg, paths.raw, paths.work, shards[0])} episodes in this step")
+        return
+    for episodes in shards:
         yield dg.DynamicOutput(episodes, mapping_key=mapping_key("episodes", episodes))
 
 
@@ -76,7 +90,7 @@ def raw_commit(context: dg.OpExecutionContext, hydra: Hydra, storage: Storage, i
             "episodes": len(store),
             "frames": store.info.n_frames,
             "robot": store.info.robot,
-            "steps": len(ingested),
+            "shard steps": len(ingested),
             "warnings": dg.MetadataValue.json(store.info.provenance.get("warnings", [])),
             "cameras": dg.MetadataValue.json(store.info.cameras),
             "path": dg.MetadataValue.path(str(paths.raw)),

@@ -7,8 +7,9 @@ BEV at 224², 1.5 m) is built once under ``--storage`` (a temporary folder by de
 ``build_shard`` writes every episode's shard, one process, with the robot's surface as cache format 4 drew it (4 mm
 vertex clustering, the reference defined here) and as today's does (quadric decimation, ``dexbev.robots``),
 alternating; the median of ``--repeats`` rounds. Then the same shards are written as cache format 5 stored them
-(every field ``.npy``) and as format 6 does (``dexbev.data.cache_rows``: PNG, zstd, vertex maps as depth), and read
-back: bytes per sample, and the CPU time to write and to read them.
+(every field ``.npy``) and as format 7 does (``dexbev.data.cache_rows``: zstd rows, vertex maps as depth), and read
+back: bytes per sample, and the CPU time to write and to read them. (Format 6 stored the images as PNG:
+``benchmarks/training.py`` reads a format 6 cache against a format 7 one through each commit's own loader.)
 """
 
 from __future__ import annotations
@@ -48,11 +49,11 @@ def vertex_clustering(vertices: np.ndarray, faces: np.ndarray, cell: float = 0.0
 
 
 def compare_storage(spec, aligned, repeats: int) -> dict:
-    """Format 5's storage (every field ``.npy``; vertex maps lifted at build time) against format 6's (encoded rows):
+    """Format 5's storage (every field ``.npy``; vertex maps lifted at build time) against format 7's (encoded rows):
     bytes per sample, and CPU time per sample to write and to read every field back; medians of ``repeats``."""
     from dexbev.data import cache_rows
 
-    layouts = {"format 5: every field .npy": lambda *_: "npy", "format 6: encoded rows": cache_rows.codec_of}
+    layouts = {"format 5: every field .npy": lambda *_: "npy", "format 7: encoded rows": cache_rows.codec_of}
     times = {name: {"write": [], "read": []} for name in layouts}
     out = {}
     with tempfile.TemporaryDirectory() as root:

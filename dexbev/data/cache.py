@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from dexbev.data.cache_rows import codec_of, write_field
+from dexbev.data.cache_rows import codec_of, to_float16, write_field
 from dexbev.data.checks import check_bev_cameras
 from dexbev.data.robot_layer import RobotMasking, scene_bev
 from dexbev.data.stages import CACHE_FORMAT
@@ -178,8 +178,8 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     frames = sample_frames(ep.tau, spec.sample_spacing)
     n = len(frames)
     fields, storage = spec.fields(), spec.storage()
-    out = {k: np.zeros((n, *shape), dtype=dtype) for k, (dtype, shape) in fields.items() if storage[k] != "depth_png"}
-    for k in [k for k, codec in storage.items() if codec == "depth_png"]:  # a vertex map is stored as its depth
+    out = {k: np.zeros((n, *shape), dtype=dtype) for k, (dtype, shape) in fields.items() if storage[k] != "depth_zstd"}
+    for k in [k for k, codec in storage.items() if codec == "depth_zstd"]:  # a vertex map is stored as its depth
         out[_depth_key(k)] = np.zeros((n, *fields[k][1][:2]), np.float32)
     _image_fields(spec, ep, frames, out)
     p, q, g = ep.tcp_pose[..., :3], ep.tcp_pose[..., 3:], ep.gripper
@@ -209,7 +209,7 @@ def build_shard(spec: CacheSpec, i: int, shards_dir: str) -> dict:
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     for k, codec in storage.items():
-        write_field(tmp, k, codec, out[_depth_key(k)] if codec == "depth_png" else out[k])
+        write_field(tmp, k, codec, out[_depth_key(k)] if codec == "depth_zstd" else out[k])
     observed = (~np.isnan(out["bev_height"])).reshape(n, -1).mean(axis=1)
     meta = {
         "episode_index": int(ep.index),
@@ -262,7 +262,7 @@ def _image_fields(spec: CacheSpec, ep, frames: np.ndarray, out: dict) -> None:
                     cam.T_ref_cam[f],
                     (h, w),
                     # stored as the depth, lifted again on read (dexbev.data.cache_rows)
-                    lift=storage.get(f"{name}.vertex") != "depth_png",
+                    lift=storage.get(f"{name}.vertex") != "depth_zstd",
                 )
                 for key, value in view.items():
                     out[f"{name}.{key}"][j] = value
@@ -303,12 +303,19 @@ def _depth_key(vertex_field: str) -> str:
     return f"{vertex_field.removesuffix('.vertex')}.depth"
 
 
-def bev_vertex_map(height: np.ndarray, cell_centers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """The BEV vertex map ``(x_c, y_c, height)`` (R, R, 3) float16 of a height map, NaN where empty (docs/geometry.md);
-    ``cell_centers`` is the grid's ``BevGrid.cell_centers()``."""
+def bev_cell_template(cell_centers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(R, R, 3) float16 ``(x_c, y_c, 0)`` of a grid's ``BevGrid.cell_centers()``: ``bev_vertex_map``'s start, made
+    once per grid (converting the centres to float16 was most of a sample's BEV vertex map)."""
     xc, yc = cell_centers
-    vertex = np.stack([xc, yc, np.asarray(height, np.float32)], axis=-1).astype(np.float16)
-    vertex[np.isnan(height)] = np.nan
+    return np.stack([xc, yc, np.zeros_like(xc)], axis=-1).astype(np.float16)
+
+
+def bev_vertex_map(height: np.ndarray, template: np.ndarray) -> np.ndarray:
+    """The BEV vertex map ``(x_c, y_c, height)`` (R, R, 3) float16 of a height map, NaN where empty (docs/geometry.md);
+    ``template`` is the grid's ``bev_cell_template``."""
+    vertex = template.copy()
+    vertex[..., 2] = height if height.dtype == np.float16 else to_float16(height)  # a live BEV's is float32
+    vertex[np.isnan(vertex[..., 2])] = np.nan
     return vertex
 
 

@@ -6,14 +6,16 @@
 
 The codecs (``codec_of`` picks one from the field's name, dtype and size):
 
-* ``png``: uint8 images, PNG at zlib level 1 (lossless);
+* ``u8_zstd``: uint8 images, zstd (level 3) of the raw bytes (lossless). On the cache's 128² renders it is 3-15%
+  smaller than PNG at zlib level 1 and decodes 5x faster (0.08 against 0.5 ms), which training pays every sample;
 * ``f16_zstd``: float16 maps (BEV height, the robot layer), zstd of the bytes split into their high and low halves,
   which turns NaN holes and smooth surfaces into long runs (lossless);
-* ``depth_png``: a camera's vertex map ``<cam>.vertex``, stored as the depth it was lifted from
-  (``<cam>.depth.rows``: uint16 PNG in steps of ``DEPTH_STEP_M``, 0 where there is none) and lifted again on read
-  with the shard's ``<cam>.K`` and ``<cam>.T_bev_cam``, as ``dexbev.data.cache.view_sample`` lifts a live frame.
-  The depth's quantum (0.25 mm: at most 0.125 mm along the ray) is finer than the float16 vertex map it replaces
-  (0.5-2 mm spacing at 0.5-4 m), and the vertex map comes back as float16 as before.
+* ``depth_zstd``: a camera's vertex map ``<cam>.vertex``, stored as the depth it was lifted from
+  (``<cam>.depth.rows``: uint16 steps of ``DEPTH_STEP_M``, 0 where there is none, differenced along each row and
+  split into byte planes, then zstd: 27-35% smaller than a 16-bit PNG and 2-3x faster to decode) and lifted again
+  on read with the shard's ``<cam>.K`` and ``<cam>.T_bev_cam``, as ``dexbev.data.cache.view_sample`` lifts a live
+  frame. The depth's quantum (0.25 mm: at most 0.125 mm along the ray) is finer than the float16 vertex map it
+  replaces (0.5-2 mm spacing at 0.5-4 m), and the vertex map comes back as float16 as before.
 
 Every decoder is independent of the process that wrote the file, so a shard reads the same on any machine.
 """
@@ -28,21 +30,21 @@ from pathlib import Path
 import numpy as np
 
 ROWS_MAGIC = b"DEXBEV-ROWS/1\n"
-#: The depth quantum of ``depth_png`` (uint16: depths up to 16.38 m; farther ones are stored as holes).
+#: The depth quantum of ``depth_zstd`` (uint16: depths up to 16.38 m; farther ones are stored as holes).
 DEPTH_STEP_M = 0.00025
 #: Rows smaller than this stay ``.npy`` (encoding them saves nothing worth a decode).
 MIN_ENCODED_BYTES = 4096
 
 
 def codec_of(field: str, dtype: str, shape: tuple[int, ...]) -> str:
-    """How a cache field is stored: ``npy``, ``png``, ``f16_zstd`` or ``depth_png``."""
+    """How a cache field is stored: ``npy``, ``u8_zstd``, ``f16_zstd`` or ``depth_zstd``."""
     size = int(np.prod(shape)) * np.dtype(dtype).itemsize
     if field.endswith(".vertex"):
-        return "depth_png"
+        return "depth_zstd"
     if size < MIN_ENCODED_BYTES:
         return "npy"
-    if dtype == "uint8" and len(shape) in (2, 3) and (len(shape) == 2 or shape[-1] in (1, 3, 4)):
-        return "png"
+    if dtype == "uint8":
+        return "u8_zstd"
     if dtype == "float16":
         return "f16_zstd"
     return "npy"
@@ -52,7 +54,7 @@ def stored_name(field: str, codec: str) -> str:
     """The file a field's rows are in."""
     if codec == "npy":
         return f"{field}.npy"
-    if codec == "depth_png":
+    if codec == "depth_zstd":
         return f"{field.removesuffix('.vertex')}.depth.rows"
     return f"{field}.rows"
 
@@ -61,7 +63,7 @@ def stored_name(field: str, codec: str) -> str:
 
 
 def write_field(folder: Path, field: str, codec: str, rows: np.ndarray) -> None:
-    """Write a field's rows (for ``depth_png``, the (n, h, w) depth in metres) to its file in ``folder``."""
+    """Write a field's rows (for ``depth_zstd``, the (n, h, w) depth in metres) to its file in ``folder``."""
     path = Path(folder) / stored_name(field, codec)
     if codec == "npy":
         np.save(path, rows)
@@ -76,34 +78,37 @@ def write_field(folder: Path, field: str, codec: str, rows: np.ndarray) -> None:
             f.write(b)
 
 
-def _png(image: np.ndarray) -> bytes:
-    import cv2
+def _zstd(data: bytes) -> bytes:
+    import zstandard
 
-    bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image
-    ok, data = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
-    if not ok:
-        raise ValueError(f"PNG encoding failed for a {image.shape} {image.dtype} row")
-    return data.tobytes()
+    return zstandard.ZstdCompressor(level=3).compress(data)
+
+
+def _byte_planes(row: np.ndarray) -> bytes:
+    """A 2-byte array's bytes as two planes, low bytes then high bytes: runs a byte stream compressor finds."""
+    return np.ascontiguousarray(np.ascontiguousarray(row).view(np.uint8).reshape(-1, 2).T).tobytes()
+
+
+def _u8_zstd(image: np.ndarray) -> bytes:
+    return _zstd(np.ascontiguousarray(image, np.uint8).tobytes())
 
 
 def _f16_zstd(row: np.ndarray) -> bytes:
-    import zstandard
-
-    halves = np.ascontiguousarray(row, np.float16).view(np.uint8).reshape(-1, 2).T
-    return zstandard.ZstdCompressor(level=3).compress(np.ascontiguousarray(halves).tobytes())
+    return _zstd(_byte_planes(np.asarray(row, np.float16)))
 
 
 def quantise_depth(depth: np.ndarray) -> np.ndarray:
-    """Depth in metres as ``depth_png``'s uint16 steps (0: no depth, or beyond the range)."""
+    """Depth in metres as ``depth_zstd``'s uint16 steps (0: no depth, or beyond the range)."""
     steps = np.round(np.nan_to_num(np.asarray(depth, np.float64), nan=0.0) / DEPTH_STEP_M)
     return np.where((steps >= 1) & (steps <= 65535), steps, 0).astype(np.uint16)
 
 
-def _depth_png(depth: np.ndarray) -> bytes:
-    return _png(quantise_depth(depth))
+def _depth_zstd(depth: np.ndarray) -> bytes:
+    steps = quantise_depth(depth)
+    return _zstd(_byte_planes(np.diff(steps, axis=-1, prepend=np.uint16(0))))  # uint16 wraps: exact
 
 
-_ENCODERS = {"png": _png, "f16_zstd": _f16_zstd, "depth_png": _depth_png}
+_ENCODERS = {"u8_zstd": _u8_zstd, "f16_zstd": _f16_zstd, "depth_zstd": _depth_zstd}
 
 
 # -- reading --------------------------------------------------------------------------------------------------------
@@ -196,31 +201,33 @@ class EncodedRows:
         return os.pread(self._fd, int(self.ends[row]) - begin, self.start + begin)
 
     def __getitem__(self, row: int) -> np.ndarray:
-        data = self.blob(row)
-        if self.codec == "f16_zstd":
-            import zstandard
+        import zstandard
 
-            halves = np.frombuffer(zstandard.ZstdDecompressor().decompress(data), np.uint8).reshape(2, -1)
-            bits = halves[0].astype(np.uint16) | (halves[1].astype(np.uint16) << 8)  # low, high byte planes
+        try:
+            data = zstandard.ZstdDecompressor().decompress(self.blob(row))
+        except zstandard.ZstdError as err:
+            raise OSError(f"{self.path}: row {row} does not decode ({err}): a damaged file") from err
+        if self.codec == "u8_zstd":
+            return _rows_of(data, np.uint8, self.shape[1:], self.path, row).copy()  # writable, as a .npy row is
+        planes = _rows_of(data, np.uint8, (2, int(np.prod(self.shape[1:]))), self.path, row)
+        bits = np.empty((planes.shape[1], 2), np.uint8)
+        bits[:, 0], bits[:, 1] = planes[0], planes[1]  # low, high byte planes
+        if self.codec == "f16_zstd":
             return bits.view(np.float16).reshape(self.shape[1:])
-        image = _decode_png(data, self.path, row)
-        if self.codec == "depth_png":
-            depth = image.astype(np.float32) * np.float32(DEPTH_STEP_M)
-            depth[image == 0] = np.nan
-            return depth
-        return image.reshape(self.shape[1:])
+        steps = np.cumsum(bits.view(np.uint16).reshape(self.shape[1:]), axis=-1, dtype=np.uint16)
+        depth = steps.astype(np.float32) * np.float32(DEPTH_STEP_M)
+        depth[steps == 0] = np.nan
+        return depth
 
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_fd": None, "_pid": None}
 
 
-def _decode_png(data: bytes, path: str, row: int) -> np.ndarray:
-    import cv2
-
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    if image is None:
-        raise OSError(f"{path}: row {row} is not a readable PNG (a damaged file)")
-    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if image.ndim == 3 else image
+def _rows_of(data: bytes, dtype, shape, path: str, row: int) -> np.ndarray:
+    size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    if len(data) != size:
+        raise OSError(f"{path}: row {row} decodes to {len(data)} bytes, not a {shape} {np.dtype(dtype)} row")
+    return np.frombuffer(data, dtype).reshape(shape)
 
 
 class VertexRows:
@@ -242,10 +249,20 @@ class VertexRows:
         depth, K = self.depth[row], self.K[row]
         T = check_transform(self.T[row].astype(np.float64), f"{self.path} row {row}: T_bev_cam")
         key = K.tobytes()
-        if key not in self._rays:
-            self._rays = {key: pixel_rays(K.astype(np.float64), *depth.shape)}  # one camera: one K, mostly
-        rays = self._rays[key] @ T[:3, :3].T
-        return (rays * depth[..., None] + T[:3, 3]).astype(np.float16)  # NaN depth: NaN vertex
+        if key not in self._rays:  # one camera: one K, mostly
+            self._rays = {key: pixel_rays(K.astype(np.float64), *depth.shape).astype(np.float32)}
+        # float32 arithmetic, rounded to float16: within a float16 step of the float64 lift (its finest is 0.06 mm)
+        rays = self._rays[key] @ T[:3, :3].T.astype(np.float32)
+        rays *= depth[..., None]
+        rays += T[:3, 3].astype(np.float32)
+        return to_float16(rays)  # NaN depth: NaN vertex
+
+
+def to_float16(array: np.ndarray) -> np.ndarray:
+    """``array.astype(np.float16)``, by torch's vectorised conversion (the same rounding, 20x faster than numpy's)."""
+    import torch
+
+    return torch.from_numpy(np.ascontiguousarray(array, np.float32)).half().numpy()
 
 
 def open_field(folder: str | Path, field: str, codec: str):
@@ -255,7 +272,7 @@ def open_field(folder: str | Path, field: str, codec: str):
     path = folder / stored_name(field, codec)
     if codec == "npy":
         return NpyRows(path)
-    if codec == "depth_png":
+    if codec == "depth_zstd":
         cam = field.removesuffix(".vertex")
         return VertexRows(EncodedRows(path), NpyRows(folder / f"{cam}.K.npy"), NpyRows(folder / f"{cam}.T_bev_cam.npy"))
     return EncodedRows(path)

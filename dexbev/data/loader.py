@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dexbev.data.cache import bev_vertex_map, load_cache_index
+from dexbev.data.cache import bev_cell_template, bev_vertex_map, load_cache_index
 from dexbev.data.cache_rows import open_field
 from dexbev.geometry.bev import BevGrid
 
@@ -76,10 +76,10 @@ class BevCacheDataset(torch.utils.data.Dataset):
             for own, idx in zip(slots, self.indexes)
             for _ in idx["shards"]
         ]
-        self._cell_centers = None
+        self._cell_template = None
         if bev_vertex:
             g = self.indexes[0]["grid"]
-            self._cell_centers = BevGrid.from_config(g).cell_centers()
+            self._cell_template = bev_cell_template(BevGrid.from_config(g).cell_centers())
 
     def __len__(self) -> int:
         return int(self._offsets[-1])
@@ -104,8 +104,8 @@ class BevCacheDataset(torch.utils.data.Dataset):
             out["task_id"] = torch.tensor(int(self._task_map[s][int(out["task_id"])]), dtype=torch.int32)
         if self._embodiment:
             out["embodiment_id"] = torch.tensor(self._robot_id[s], dtype=torch.int32)
-        if self._cell_centers is not None:
-            out["bev_vertex"] = torch.from_numpy(bev_vertex_map(shard["bev_height"][row], self._cell_centers))
+        if self._cell_template is not None:
+            out["bev_vertex"] = torch.from_numpy(bev_vertex_map(shard["bev_height"][row], self._cell_template))
         return out
 
 

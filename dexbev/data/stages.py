@@ -25,7 +25,7 @@ ALIGNED_KEYS = ("robot", "alignment", "temporal", "cameras")
 #: that keep the scene seen past the model's silhouette; 5: the robot's surface decimated, not vertex-clustered;
 #: 6: images and maps encoded row by row, vertex maps stored as depth: dexbev.data.cache_rows), so old caches are
 #: rebuilt.
-CACHE_FORMAT = "dexbev-bev-cache/6"
+CACHE_FORMAT = "dexbev-bev-cache/7"
 #: The parts of a dataset config the BEV cache depends on (plus the aligned store's hash).
 CACHE_KEYS = ("cache", "bev")
 #: Cache settings that change how a cache is built, not what it holds.

@@ -21,6 +21,9 @@ RIGID_TOL = 1e-4
 QUAT_NORM_TOL = 1e-3
 
 
+_EYE3 = np.eye(3)
+
+
 def check_transform(T, name: str = "T", tol: float = RIGID_TOL) -> np.ndarray:
     """Validate a rigid 4x4 transform and return it as float64.
 
@@ -35,10 +38,11 @@ def check_transform(T, name: str = "T", tol: float = RIGID_TOL) -> np.ndarray:
     if np.abs(T[3] - (0.0, 0.0, 0.0, 1.0)).max() > tol:
         raise ValueError(f"{name}: bottom row must be [0, 0, 0, 1], got {T[3].tolist()}")
     R = T[:3, :3]
-    ortho_err = np.abs(R.T @ R - np.eye(3)).max()
+    ortho_err = np.abs(R.T @ R - _EYE3).max()
     if ortho_err > tol:
         raise ValueError(f"{name}: rotation block is not orthonormal (max |R^T R - I| = {ortho_err:.3g} > {tol:g})")
-    det = np.linalg.det(R)
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()  # the 3x3 determinant in closed form: called per frame and request
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
     if abs(det - 1.0) > tol:
         raise ValueError(f"{name}: rotation block has det {det:.6f}, expected +1 (a reflection?)")
     return T

@@ -39,54 +39,76 @@ def cell_centres(bounds: torch.Tensor, R: int) -> tuple[torch.Tensor, torch.Tens
 def ground_height(z: torch.Tensor, floor: float) -> torch.Tensor:
     """(B,) each sample's ground height: the median of its observed heights ``z`` (B, R, R; NaN unseen), or
     ``floor`` where it saw nothing."""
-    return torch.nan_to_num(z.flatten(1).nanmedian(dim=1).values, nan=floor)
+    return torch.nan_to_num(z.float().flatten(1).nanmedian(dim=1).values, nan=floor)
 
 
-def fill_ground(obs: dict, observed: torch.Tensor, bounds: torch.Tensor, tolerance_m: float = 0.01) -> dict:
+def median_colour(rgb: torch.Tensor, where: torch.Tensor) -> torch.Tensor:
+    """(B, 3) float: each channel's median over the cells ``where`` (B, R, R) of ``rgb`` (B, R, R, 3), the lower of
+    the two middle values as ``nanmedian`` takes it, and 0 where no cell is chosen. uint8 colours are counted in a
+    256-bin histogram per sample and channel (exact, and a tenth of ``nanmedian``'s time); others use ``nanmedian``."""
+    B = rgb.shape[0]
+    if rgb.dtype != torch.uint8:
+        masked = rgb.float().masked_fill(~where[..., None], float("nan"))
+        return torch.nan_to_num(masked.reshape(B, -1, 3).nanmedian(dim=1).values, nan=0.0)
+    offsets = 256 * torch.arange(3, dtype=torch.int32) + 768 * torch.arange(B, dtype=torch.int32)[:, None, None]
+    bins = (rgb.reshape(B, -1, 3).to(torch.int32) + offsets).masked_fill_(~where.reshape(B, -1, 1), 768 * B)
+    counts = torch.bincount(bins.flatten(), minlength=768 * B + 1)[:-1].view(B, 3, 256)  # the last bin: not chosen
+    cumulative = counts.cumsum(-1)
+    middle = (cumulative[..., -1:] - 1).clamp_min(0) // 2  # the lower median's 0-based rank
+    return (cumulative <= middle).sum(-1).float() * (cumulative[..., -1] > 0)
+
+
+def fill_ground(
+    obs: dict, observed: torch.Tensor, bounds: torch.Tensor, tolerance_m: float = 0.01, ground=None
+) -> dict:
     """``obs`` with the cells no camera saw (``observed`` (B, R, R) False) filled as the ground: in ``bev_vertex``
-    the cell centre at the ground height (each sample's median observed height; the RoI's floor if it saw nothing),
-    in ``bev_rgb`` the median colour of the observed cells within ``tolerance_m`` of that height."""
-    vertex = obs["bev_vertex"].float()
-    z = vertex[..., 2]
+    the cell centre at the ground height (each sample's median observed height; the RoI's floor if it saw nothing;
+    ``ground`` (B,) when the caller has it), in ``bev_rgb`` the median colour of the observed cells within
+    ``tolerance_m`` of that height."""
+    vertex = obs["bev_vertex"]
+    z = vertex[..., 2].float()
     B, R = z.shape[0], z.shape[-1]
-    ground = ground_height(z, float(bounds[2, 0]))
+    ground = ground_height(z, float(bounds[2, 0])) if ground is None else ground
     on_ground = observed & ((z - ground[:, None, None]).abs() <= tolerance_m)
-    rgb = obs["bev_rgb"].float().masked_fill(~on_ground[..., None], float("nan"))
-    colour = torch.nan_to_num(rgb.reshape(B, R * R, 3).nanmedian(dim=1).values, nan=0.0)  # (B, 3)
+    colour = median_colour(obs["bev_rgb"], on_ground)  # (B, 3)
     xc, yc = cell_centres(bounds, R)
     guess = torch.stack([xc.expand(B, R, R), yc.expand(B, R, R), ground[:, None, None].expand(B, R, R)], dim=-1)
     hidden = ~observed
     out = dict(obs)
-    out["bev_vertex"] = torch.where(hidden[..., None], guess, vertex).to(obs["bev_vertex"].dtype)
-    filled_rgb = torch.where(hidden[..., None], colour[:, None, None].round(), obs["bev_rgb"].float())
-    out["bev_rgb"] = filled_rgb.to(obs["bev_rgb"].dtype)
+    # Filled in each map's own dtype (the same values as in float32, then rounded: every kept value is exact).
+    out["bev_vertex"] = torch.where(hidden[..., None], guess.to(vertex.dtype), vertex)
+    out["bev_rgb"] = torch.where(
+        hidden[..., None], colour.round().to(obs["bev_rgb"].dtype)[:, None, None], obs["bev_rgb"]
+    )
     if "bev_height" in obs:
-        h = obs["bev_height"].float()
-        out["bev_height"] = torch.where(hidden, ground[:, None, None].expand_as(h), h).to(obs["bev_height"].dtype)
+        h = obs["bev_height"]
+        out["bev_height"] = torch.where(hidden, ground.to(h.dtype)[:, None, None], h)
     return out
 
 
-def draw_robot(obs: dict, bounds: torch.Tensor, under: bool = False, tolerance_m: float = 0.01) -> dict:
+def draw_robot(obs: dict, bounds: torch.Tensor, under: bool = False, tolerance_m: float = 0.01, ground=None) -> dict:
     """``obs`` with the robot layer painted into ``bev_rgb`` and ``bev_vertex`` (and ``bev_height``) where the
     robot's top, within the RoI's height range ``bounds[2]``, is above what the cameras saw; ``bounds`` (3, 2) is
     the RoI, whose x and y span the BEV square (the cell centres of painted cells come from it). ``under``: only
-    where the cameras saw the ground (within ``tolerance_m`` of the median observed height) or nothing, so a thing
-    the cameras saw (the cube under the hand) stays in the BEV."""
-    top = obs["bev_robot"][..., 0].float()
-    vertex = obs["bev_vertex"].float()
-    scene = vertex[..., 2]
+    where the cameras saw the ground (within ``tolerance_m`` of the median observed height, or ``ground`` (B,)
+    when the caller has it) or nothing, so a thing the cameras saw (the cube under the hand) stays in the BEV."""
+    top_stored = obs["bev_robot"][..., 0]
+    top = top_stored.float()
+    vertex = obs["bev_vertex"]
+    scene = vertex[..., 2].float()
     lo, hi = float(bounds[2, 0]), float(bounds[2, 1])
     drawn = ~torch.isnan(top) & (top >= lo) & (top < hi) & ~(scene > top)  # NaN scene: nothing seen there
     if under:
-        ground = ground_height(scene, lo)[:, None, None]
+        ground = (ground_height(scene, lo) if ground is None else ground)[:, None, None]
         drawn &= ~((scene - ground) > tolerance_m)  # NaN (unseen) compares False: drawn
     xc, yc = cell_centres(bounds, top.shape[-1])
     painted = torch.stack([xc.expand_as(top), yc.expand_as(top), top], dim=-1)
     out = dict(obs)
-    out["bev_vertex"] = torch.where(drawn[..., None], painted, vertex).to(obs["bev_vertex"].dtype)
+    out["bev_vertex"] = torch.where(drawn[..., None], painted.to(vertex.dtype), vertex)
     out["bev_rgb"] = obs["bev_rgb"].masked_fill(drawn[..., None], ROBOT_RGB)
     if "bev_height" in obs:
-        out["bev_height"] = torch.where(drawn, top, obs["bev_height"].float()).to(obs["bev_height"].dtype)
+        h = obs["bev_height"]
+        out["bev_height"] = torch.where(drawn, top_stored.to(h.dtype), h)
     return out
 
 
@@ -94,11 +116,56 @@ def as_read(obs: dict, cfg, bounds: torch.Tensor) -> tuple[dict, torch.Tensor]:
     """``obs`` with its BEV as a policy of config ``cfg`` reads it (filled by ``cfg.bev_fill``, the robot drawn by
     ``cfg.draw_robot``), and (B, R, R) bool the cells the cameras saw, before either."""
     observed = torch.isfinite(obs["bev_vertex"][..., 2])
+    ground = None
     if cfg.bev_fill == "ground":
-        obs = fill_ground(obs, observed, bounds)
+        ground = ground_height(obs["bev_vertex"][..., 2], float(bounds[2, 0]))
+        if cfg.draw_robot:
+            return fill_and_draw(obs, observed, bounds, ground, under=cfg.draw_robot == "under"), observed
+        obs = fill_ground(obs, observed, bounds, ground=ground)
     if cfg.draw_robot:
         obs = draw_robot(obs, bounds, under=cfg.draw_robot == "under")
     return obs, observed
+
+
+def fill_and_draw(
+    obs: dict,
+    observed: torch.Tensor,
+    bounds: torch.Tensor,
+    ground: torch.Tensor,
+    under: bool,
+    tolerance_m: float = 0.01,
+) -> dict:
+    """``draw_robot(fill_ground(obs, ...), ...)`` in one pass over the maps, bit for bit (``tests/policy``): each map
+    written once, where the two steps wrote it twice. (After the fill, the median height is the same ``ground``:
+    the filled cells add copies of the median.)"""
+    vertex, rgb = obs["bev_vertex"], obs["bev_rgb"]
+    z = vertex[..., 2].float()
+    hidden = ~observed
+    on_ground = observed & ((z - ground[:, None, None]).abs() <= tolerance_m)
+    colour = median_colour(rgb, on_ground).round().to(rgb.dtype)  # (B, 3)
+    ground_stored = ground.to(vertex.dtype)
+    scene = torch.where(hidden, ground_stored.float()[:, None, None], z)  # the filled heights, as draw_robot reads them
+    top_stored = obs["bev_robot"][..., 0]
+    top = top_stored.float()
+    lo, hi = float(bounds[2, 0]), float(bounds[2, 1])
+    drawn = ~torch.isnan(top) & (top >= lo) & (top < hi) & ~(scene > top)
+    if under:
+        drawn &= ~((scene - ground[:, None, None]) > tolerance_m)
+    xc, yc = cell_centres(bounds, z.shape[-1])
+    centre = hidden | drawn
+    x = torch.where(centre, xc.to(vertex.dtype), vertex[..., 0])
+    y = torch.where(centre, yc.to(vertex.dtype), vertex[..., 1])
+    height = torch.where(drawn, top.to(vertex.dtype), torch.where(hidden, ground_stored[:, None, None], vertex[..., 2]))
+    out = dict(obs)
+    out["bev_vertex"] = torch.stack([x, y, height], dim=-1)
+    out["bev_rgb"] = torch.where(hidden[..., None], colour[:, None, None], rgb).masked_fill_(
+        drawn[..., None], ROBOT_RGB
+    )
+    if "bev_height" in obs:
+        h = obs["bev_height"]
+        filled = torch.where(hidden, ground.to(h.dtype)[:, None, None], h)
+        out["bev_height"] = torch.where(drawn, top_stored.to(h.dtype), filled)
+    return out
 
 
 def bev_input_channels(layers) -> int:

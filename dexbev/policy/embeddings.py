@@ -21,14 +21,37 @@ def ray_points(K: torch.Tensor, T_bev_cam: torch.Tensor, pixels: torch.Tensor, d
     return T_bev_cam[:, None, None, :3, 3] + rays[:, :, None, :] * depths[None, None, :, None]
 
 
+#: About how many values of a vertex map ``patch_mean`` converts and sums at a time.
+PATCH_BAND_VALUES = 1 << 19
+
+
 def patch_mean(vertex: torch.Tensor, patch: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean of a (B, H, W, 3) vertex map (NaN where empty) over the valid pixels of each patch, (B, 3, h, w),
-    and the valid fraction (B, 1, h, w). A pixel is empty in all three coordinates or in none."""
-    v = vertex.float().permute(0, 3, 1, 2)
-    valid = torch.isfinite(v[:, :1])
-    total = nn.functional.avg_pool2d(torch.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0), patch)
-    frac = nn.functional.avg_pool2d(valid.to(v.dtype), patch)
-    return total / frac.clamp_min(0.5 / (patch * patch)), frac
+    and the valid fraction (B, 1, h, w). A pixel is empty in all three coordinates or in none.
+
+    Summed over reshaped views, channels last as the map is stored, a band of patch rows at a time: a whole
+    batch's float32 copy of a 224² map is 38 MB, and making it cost 3x the arithmetic (fresh pages, cache misses)."""
+    B, H, W, _ = vertex.shape
+    h, w = H // patch, W // patch
+    band = max(1, PATCH_BAND_VALUES // max(1, B * patch * W * 3))  # patch rows per band
+    totals, counts = [], []
+    for top in range(0, h, band):
+        rows = vertex[:, top * patch : min(h, top + band) * patch, : w * patch]
+        n = rows.shape[1] // patch
+        valid = torch.isfinite(rows[..., :1])
+        values = torch.nan_to_num(rows, nan=0.0, posinf=0.0, neginf=0.0).float()
+        totals.append(values.reshape(B, n, patch, w, patch, 3).sum((2, 4)))
+        counts.append(valid.reshape(B, n, patch, w, patch, 1).sum((2, 4), dtype=torch.float32))
+    total, count = torch.cat(totals, 1), torch.cat(counts, 1)
+    mean = total / count.clamp_min(0.5)
+    return mean.permute(0, 3, 1, 2), (count / (patch * patch)).permute(0, 3, 1, 2)
+
+
+def rigid_transform_patches(mean: torch.Tensor, T_to_from: torch.Tensor) -> torch.Tensor:
+    """(B, 3, h, w) patch means -> the same points in another frame, (B, 4, 4) ``T_to_from``. The mean of the
+    transformed pixels is the transform of their mean (the map is affine), so a second frame's embedding needs
+    the means only, not every pixel moved."""
+    return torch.einsum("bij,bjhw->bihw", T_to_from[:, :3, :3], mean) + T_to_from[:, :3, 3, None, None]
 
 
 class PositionalEmbedding3D(nn.Module):
@@ -46,9 +69,12 @@ class PositionalEmbedding3D(nn.Module):
 
     def from_vertex(self, vertex: torch.Tensor, bounds: torch.Tensor, patch: int) -> torch.Tensor:
         """(B, H, W, 3) BEV-frame vertex map (NaN where empty) -> (B, d, H/patch, W/patch)."""
-        mean, frac = patch_mean(vertex, patch)
-        norm = normalise_to_roi(mean.permute(0, 2, 3, 1), bounds).permute(0, 3, 1, 2)
-        return self.vertex_mlp(torch.cat([norm * (frac > 0), frac[:, :1]], dim=1))
+        return self.from_patches(*patch_mean(vertex, patch), bounds)
+
+    def from_patches(self, mean: torch.Tensor, frac: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
+        """``patch_mean``'s (B, 3, h, w) means and (B, 1, h, w) valid fractions -> (B, d, h, w)."""
+        norm = (mean - bounds[:, 0, None, None]) / (bounds[:, 1] - bounds[:, 0])[:, None, None]
+        return self.vertex_mlp(torch.cat([norm * (frac > 0), frac], dim=1))
 
     def from_spectrum(
         self, K, T_bev_cam, size: tuple[int, int], patch: int, depths: torch.Tensor, bounds

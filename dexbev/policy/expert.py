@@ -57,7 +57,11 @@ class FlowExpert(nn.Module):
             c.shape[0], self.cfg.chunk_steps * self.cfg.state_dim, generator=generator, device=c.device
         )
         n = self.cfg.flow_steps
+        # The first layer's context part is the same at every step: W [a, c, s] + b = W_a a + (W_c c + b) + W_s s.
+        first, rest = self.net[0], self.net[1:]
+        a_dim = a.shape[1]
+        context = nn.functional.linear(c, first.weight[:, a_dim:-1], first.bias)
+        w_action, w_sigma = first.weight[:, :a_dim], first.weight[:, -1]
         for k in range(n):
-            sigma = torch.full((c.shape[0],), k / n, device=c.device)
-            a = a + self.velocity(a, sigma, c) / n
+            a = a + rest(nn.functional.linear(a, w_action) + context + (k / n) * w_sigma) / n
         return a

@@ -83,7 +83,12 @@ def resnet18_backbone(stride: int, weights: str | None) -> tuple[nn.Sequential, 
 
 
 class CrossAttention(nn.Module):
-    """Pre-norm cross-attention with a residual: query tokens read from context tokens."""
+    """Pre-norm cross-attention with a residual: query tokens read from context tokens.
+
+    The weights are an ``nn.MultiheadAttention``'s (so checkpoints keep their keys); the forward projects the
+    batch-first tokens itself and calls ``scaled_dot_product_attention``, which skips the module's sequence-first
+    transposes and the zero-filled gradient buffers of its packed key-value path.
+    """
 
     def __init__(self, d: int, heads: int):
         super().__init__()
@@ -92,8 +97,18 @@ class CrossAttention(nn.Module):
 
     def forward(self, query: torch.Tensor, context: torch.Tensor, ignore: torch.Tensor | None = None) -> torch.Tensor:
         """``ignore`` (B, N) bool: context tokens left out (each row must keep at least one)."""
-        c = self.norm_context(context)
-        return query + self.attention(self.norm_query(query), c, c, key_padding_mask=ignore, need_weights=False)[0]
+        attention = self.attention
+        B, Q, d = query.shape
+        N, heads = context.shape[1], attention.num_heads
+        weight, bias = attention.in_proj_weight, attention.in_proj_bias
+        q = nn.functional.linear(self.norm_query(query), weight[:d], bias[:d]).view(B, Q, heads, d // heads)
+        kv = nn.functional.linear(self.norm_context(context), weight[d:], bias[d:]).view(B, N, 2, heads, d // heads)
+        k, v = kv.unbind(2)  # (its backward stacks the two gradients; slicing would zero-fill a buffer for each)
+        keep = None if ignore is None else ~ignore[:, None, None, :]
+        out = nn.functional.scaled_dot_product_attention(
+            q.transpose(1, 2), k.transpose(1, 2), v.transpose(1, 2), attn_mask=keep
+        )
+        return query + attention.out_proj(out.transpose(1, 2).reshape(B, Q, d))
 
 
 class Fusion(nn.Module):

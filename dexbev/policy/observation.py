@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from dexbev.align.frames import heading_frame, roi_frame
-from dexbev.data.cache import bev_vertex_map, object_state, view_sample
+from dexbev.data.cache import bev_cell_template, bev_vertex_map, object_state, view_sample
 from dexbev.data.robot_layer import DEFAULT_MASKING, RobotMasking, SceneBev, scene_bev
 from dexbev.geometry import BevGrid, CameraView, invert_transform, matrix_to_quat, transforms_to_poses
 from dexbev.layout import pack_state
@@ -83,7 +83,7 @@ class PolicyChunks:
             raise ValueError(
                 "PolicyChunks: this policy reads the BEV image, so it needs the BEV grid it was trained on"
             )
-        self.cell_centers = self.grid.cell_centers() if self.grid else None
+        self.cell_template = bev_cell_template(self.grid.cell_centers()) if self.grid else None
         # The robot layer, as the policy's training cache drew it (its grid records it).
         self.robot_layer = bool(grid and grid.get("robot_layer", False))
         self.masking = RobotMasking(margin_px=int((grid or {}).get("robot_mask_margin_px", 1)))
@@ -117,7 +117,7 @@ class PolicyChunks:
             scene = observation_bev(obs, T_world_bev, self.grid, robot, self.masking, self.bev_cameras)
             bev = scene.image
             out["bev_rgb"], out["bev_height"] = torch.from_numpy(bev.rgb[None]), torch.from_numpy(bev.height[None])
-            out["bev_vertex"] = torch.from_numpy(bev_vertex_map(bev.height, self.cell_centers)[None])
+            out["bev_vertex"] = torch.from_numpy(bev_vertex_map(bev.height, self.cell_template)[None])
             if self.robot_layer:
                 out["bev_robot"] = torch.from_numpy(scene.robot_slab()[None])
         cfg = self.model.cfg

@@ -9,7 +9,7 @@ from torch import nn
 from dexbev.geometry.spectrum import lid_depths
 from dexbev.policy.bev_input import as_read, bev_input, bev_input_channels
 from dexbev.policy.configuration import PolicyConfig
-from dexbev.policy.embeddings import PositionalEmbedding3D
+from dexbev.policy.embeddings import PositionalEmbedding3D, patch_mean, rigid_transform_patches
 from dexbev.policy.layers import Fusion, image_backbone, resnet18_backbone
 from dexbev.policy.transforms import invert, rot6d_to_matrix
 
@@ -134,13 +134,16 @@ class TokenEncoder(nn.Module):
         if self.prompts is not None:
             queries.append(self.prompts[obs["embodiment_id"].long()])
         views, bev = [], []
+        T_tcp_bev = self._T_tcp_bev(obs) if self.pe_tcp is not None or self.pe_bev_tcp is not None else None
         if self.use_views:
             for i, cam in enumerate(cfg.cameras):
                 rgb = self._rgb(obs[f"{cam}.rgb"])
                 f = self.to_token(self.backbone(rgb))
+                embedded = self.pe is not None or (self.pe_tcp is not None and cam in cfg.tcp_cameras)
+                patches = patch_mean(obs[f"{cam}.vertex"], cfg.patch) if embedded and cam in cfg.depth_cameras else None
                 if self.pe is not None:
-                    if cam in cfg.depth_cameras:
-                        f = f + self.pe.from_vertex(obs[f"{cam}.vertex"], self.bounds, cfg.patch)
+                    if patches is not None:
+                        f = f + self.pe.from_patches(*patches, self.bounds)
                     else:
                         f = f + self.pe.from_spectrum(
                             obs[f"{cam}.K"],
@@ -153,7 +156,7 @@ class TokenEncoder(nn.Module):
                 elif self.view_pe_2d is not None:
                     f = f + self.view_pe_2d[i]
                 if self.pe_tcp is not None and cam in cfg.tcp_cameras:
-                    f = f + self._tcp_embedding(obs, cam, rgb.shape[-2:])
+                    f = f + self._tcp_embedding(obs, cam, rgb.shape[-2:], patches, T_tcp_bev)
                 views.append(self._tokens(f) + self.camera_embed[i])
         if self.use_bev:
             obs, observed = as_read(obs, cfg, self.bounds)
@@ -162,11 +165,12 @@ class TokenEncoder(nn.Module):
             else:
                 image = self._rgb(obs["bev_rgb"])
             f = self.to_token(self.bev_backbone(image))
+            mean, frac = patch_mean(obs["bev_vertex"], cfg.bev_patch)
             if self.pe is not None:
-                f = f + self.pe.from_vertex(obs["bev_vertex"], self.bounds, cfg.bev_patch)
+                f = f + self.pe.from_patches(mean, frac, self.bounds)
             if self.pe_bev_tcp is not None:
-                vertex_tcp = self._in_tcp_frame(obs["bev_vertex"].float(), self._T_tcp_bev(obs))
-                f = f + self.pe_bev_tcp.from_vertex(vertex_tcp, self.tcp_bounds, cfg.bev_patch)
+                mean_tcp = rigid_transform_patches(mean, T_tcp_bev)
+                f = f + self.pe_bev_tcp.from_patches(mean_tcp, frac, self.tcp_bounds)
             bev.append(self._tokens(f) + self.bev_embed)
         ignore = self._dropped_views(views) if views and self.training and cfg.view_dropout > 0 else None
         if self.fusion.cross_rest is not None:
@@ -186,17 +190,13 @@ class TokenEncoder(nn.Module):
         T_bev_tcp[:, :3, :3], T_bev_tcp[:, :3, 3] = rot6d_to_matrix(p[:, 3:9]), p[:, :3]
         return invert(T_bev_tcp)
 
-    @staticmethod
-    def _in_tcp_frame(vertex: torch.Tensor, T_tcp_bev: torch.Tensor) -> torch.Tensor:
-        """(B, H, W, 3) BEV-frame points (NaN stays NaN) -> the same points in the TCP frame."""
-        return vertex @ T_tcp_bev[:, None, :3, :3].transpose(-1, -2) + T_tcp_bev[:, None, None, :3, 3]
-
-    def _tcp_embedding(self, obs: dict, cam: str, size) -> torch.Tensor:
-        """The 3D embedding of a wrist camera's tokens in the first arm's TCP frame (from the BEV-frame proprio)."""
-        T_tcp_bev = self._T_tcp_bev(obs)
-        if cam in self.cfg.depth_cameras:
-            v_tcp = self._in_tcp_frame(obs[f"{cam}.vertex"].float(), T_tcp_bev)
-            return self.pe_tcp.from_vertex(v_tcp, self.tcp_bounds, self.cfg.patch)
+    def _tcp_embedding(self, obs: dict, cam: str, size, patches, T_tcp_bev=None) -> torch.Tensor:
+        """The 3D embedding of a wrist camera's tokens in the first arm's TCP frame (from the BEV-frame proprio);
+        ``patches``: ``patch_mean`` of its vertex map in the BEV frame (None for a view without depth)."""
+        T_tcp_bev = self._T_tcp_bev(obs) if T_tcp_bev is None else T_tcp_bev
+        if patches is not None:
+            mean, frac = patches
+            return self.pe_tcp.from_patches(rigid_transform_patches(mean, T_tcp_bev), frac, self.tcp_bounds)
         T_tcp_cam = T_tcp_bev @ obs[f"{cam}.T_bev_cam"].float()
         return self.pe_tcp.from_spectrum(obs[f"{cam}.K"], T_tcp_cam, size, self.cfg.patch, self.depths, self.tcp_bounds)
 

@@ -18,9 +18,9 @@ def _images(rng, n=4, h=48, w=64) -> np.ndarray:
 def test_images_and_float16_maps_round_trip_bit_for_bit(tmp_path):
     rng = np.random.default_rng(0)
     rgb = _images(rng)
-    assert codec_of("bev_rgb", "uint8", rgb.shape[1:]) == "png"
-    write_field(tmp_path, "bev_rgb", "png", rgb)
-    np.testing.assert_array_equal(read_field(tmp_path, "bev_rgb", "png"), rgb)
+    assert codec_of("bev_rgb", "uint8", rgb.shape[1:]) == "u8_zstd"
+    write_field(tmp_path, "bev_rgb", "u8_zstd", rgb)
+    np.testing.assert_array_equal(read_field(tmp_path, "bev_rgb", "u8_zstd"), rgb)
 
     yy, xx = np.mgrid[:64, :64] / 64.0
     height = np.stack([0.1 + 0.02 * np.sin(6 * xx + i) * yy for i in range(5)]).astype(np.float16)  # a surface
@@ -46,11 +46,11 @@ def test_a_vertex_map_stored_as_depth_is_no_worse_than_the_float16_map(tmp_path)
     depth[2, -1, -1] = 20.0  # past the quantised range: a hole, not a wrong point
     folder = tmp_path / "shard"
     folder.mkdir()
-    write_field(folder, "agentview.vertex", "depth_png", depth)
+    write_field(folder, "agentview.vertex", "depth_zstd", depth)
     np.save(folder / "agentview.K.npy", np.repeat(K[None], 3, 0).astype(np.float32))
     np.save(folder / "agentview.T_bev_cam.npy", T.astype(np.float32))
-    assert stored_name("agentview.vertex", "depth_png") == "agentview.depth.rows"
-    rows = open_field(folder, "agentview.vertex", "depth_png")
+    assert stored_name("agentview.vertex", "depth_zstd") == "agentview.depth.rows"
+    rows = open_field(folder, "agentview.vertex", "depth_zstd")
     assert len(rows) == 3
     for i in range(3):
         truth = aligned_vertex_map(depth[i], K, T[i])  # float32, as a live frame is lifted
@@ -64,7 +64,7 @@ def test_a_vertex_map_stored_as_depth_is_no_worse_than_the_float16_map(tmp_path)
 
 
 def test_a_truncated_rows_file_is_named(tmp_path):
-    write_field(tmp_path, "bev_rgb", "png", _images(np.random.default_rng(2)))
+    write_field(tmp_path, "bev_rgb", "u8_zstd", _images(np.random.default_rng(2)))
     path = tmp_path / "bev_rgb.rows"
     path.write_bytes(path.read_bytes()[:-100])
     with pytest.raises(OSError, match="bev_rgb.rows: cut short"):
@@ -72,3 +72,11 @@ def test_a_truncated_rows_file_is_named(tmp_path):
     path.write_bytes(b"not rows")
     with pytest.raises(OSError, match="not a cache rows file"):
         EncodedRows(path)
+    # A row whose bytes were overwritten: the read names the file and the row.
+    write_field(tmp_path, "bev_rgb", "u8_zstd", _images(np.random.default_rng(3)))
+    rows = EncodedRows(path)
+    data = bytearray(path.read_bytes())
+    data[rows.start + 2 : rows.start + 40] = bytes(38)
+    path.write_bytes(bytes(data))
+    with pytest.raises(OSError, match=r"bev_rgb.rows: row 0 (does not decode|decodes to)"):
+        EncodedRows(path)[0]

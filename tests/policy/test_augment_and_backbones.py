@@ -268,7 +268,12 @@ def test_the_tcp_frame_embedding_of_a_wrist_camera_ignores_where_the_arm_is():
     rot = R @ rot6d_to_matrix(obs["proprio"][:, 3:9])
     moved["proprio"] = obs["proprio"].clone()
     moved["proprio"][:, :3], moved["proprio"][:, 3:9] = p, torch.cat([rot[..., :, 0], rot[..., :, 1]], dim=-1)
-    a, b = encoder._tcp_embedding(obs, "wrist", (32, 32)), encoder._tcp_embedding(moved, "wrist", (32, 32))
+    from dexbev.policy.embeddings import patch_mean
+
+    a, b = (
+        encoder._tcp_embedding(o, "wrist", (32, 32), patch_mean(o["wrist.vertex"], encoder.cfg.patch))
+        for o in (obs, moved)
+    )
     assert torch.allclose(a, b, atol=1e-4)
     assert not torch.allclose(
         encoder.pe.from_vertex(obs["wrist.vertex"], encoder.bounds, 8),
@@ -316,11 +321,17 @@ def test_the_tcp_frame_embedding_of_the_bev_says_where_each_cell_is_from_the_gri
     p0 = torch.tensor([0.1, -0.05, 0.2])
     obs["proprio"][:, :3] = p0
     obs["proprio"][:, 3:9] = torch.tensor(np.concatenate([R0.as_matrix()[:, 0], R0.as_matrix()[:, 1]]))
-    # The points in the TCP frame, against scipy: R0^-1 (v - p0).
-    T_tcp_bev = encoder._T_tcp_bev(obs)
-    v_tcp = encoder._in_tcp_frame(obs["bev_vertex"].float(), T_tcp_bev)
-    expected = R0.inv().apply((obs["bev_vertex"] - p0).reshape(-1, 3).numpy()).reshape(v_tcp.shape)
-    assert np.allclose(v_tcp.numpy(), expected, atol=1e-5)
+    # The patch means in the TCP frame, against scipy's R0^-1 (v - p0) of every pixel, then averaged.
+    from dexbev.policy.embeddings import patch_mean, rigid_transform_patches
+
+    v = obs["bev_vertex"].numpy()
+    pixels_tcp = R0.inv().apply((v - p0.numpy()).reshape(-1, 3)).reshape(v.shape)
+    expected, expected_frac = patch_mean(torch.from_numpy(pixels_tcp), 8)
+    mean, frac = patch_mean(obs["bev_vertex"], 8)
+    assert torch.equal(frac, expected_frac)
+    seen = (frac > 0).expand_as(mean)
+    moved_means = rigid_transform_patches(mean, encoder._T_tcp_bev(obs))
+    assert np.allclose(moved_means[seen].numpy(), expected[seen].numpy(), atol=1e-5)
     # Scene and gripper moved together: the TCP-frame embedding stays, the BEV-frame one does not.
     R = torch.tensor(Rotation.from_euler("z", 30, degrees=True).as_matrix(), dtype=torch.float32)
     t = torch.tensor([0.08, -0.1, 0.0])
@@ -330,8 +341,9 @@ def test_the_tcp_frame_embedding_of_the_bev_says_where_each_cell_is_from_the_gri
     moved["proprio"][:, 3:9] = torch.cat([rot[..., :, 0], rot[..., :, 1]], dim=-1)
 
     def tcp_embedding(o):
-        return encoder.pe_bev_tcp.from_vertex(
-            encoder._in_tcp_frame(o["bev_vertex"].float(), encoder._T_tcp_bev(o)), encoder.tcp_bounds, 8
+        mean, frac = patch_mean(o["bev_vertex"], 8)
+        return encoder.pe_bev_tcp.from_patches(
+            rigid_transform_patches(mean, encoder._T_tcp_bev(o)), frac, encoder.tcp_bounds
         )
 
     assert torch.allclose(tcp_embedding(obs), tcp_embedding(moved), atol=1e-4)

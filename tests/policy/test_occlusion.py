@@ -1,6 +1,7 @@
 """Occlusion augmentation and the BEV image's extra channels, against closed forms."""
 
 import numpy as np
+import pytest
 import torch
 
 from dexbev.geometry import BevGrid
@@ -144,3 +145,63 @@ def test_unobserved_cells_are_filled_as_the_ground_and_a_moved_shadow_then_chang
     nothing, none_seen = seen_by([(r, k) for r in range(R) for k in range(R)])
     empty = fill_ground(nothing, none_seen, bounds)
     assert torch.allclose(empty["bev_vertex"][..., 2], torch.tensor(-0.05))  # no ground seen: the RoI's floor
+
+
+def _random_bev(seed: int, B: int = 5, R: int = 24, dtype=torch.float16) -> dict:
+    """A batch of BEVs as the loader gives them: a table at one height with boxes on it, cells no camera saw, the
+    robot layer over some of them, one sample that saw nothing."""
+    rng = np.random.default_rng(seed)
+    xc, yc = BevGrid(extent=0.4, resolution=R).cell_centers()
+    z = np.full((B, R, R), 0.01) + rng.normal(0, 0.002, (B, R, R))
+    z[:, 5:9, 5:9] += rng.uniform(0.03, 0.08, (B, 1, 1))  # a box
+    z[rng.random((B, R, R)) < 0.3] = np.nan  # unseen
+    z[-1] = np.nan
+    vertex = np.stack([np.broadcast_to(xc, z.shape), np.broadcast_to(yc, z.shape), z], -1)
+    vertex[np.isnan(z)] = np.nan
+    top = np.where(rng.random((B, R, R)) < 0.4, rng.uniform(-0.1, 1.1, (B, R, R)), np.nan)
+    robot = np.stack([top, top - 0.02], -1)
+    rgb = rng.integers(0, 256, (B, R, R, 3)).astype(np.uint8)
+    rgb[np.isnan(z)] = 0
+    return {
+        "bev_vertex": torch.from_numpy(vertex).to(dtype),
+        "bev_height": torch.from_numpy(z).to(dtype),
+        "bev_robot": torch.from_numpy(robot).to(dtype),
+        "bev_rgb": torch.from_numpy(rgb),
+    }
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.float32])
+@pytest.mark.parametrize("under", [True, False])
+def test_the_bev_filled_and_the_robot_drawn_in_one_pass_is_the_two_steps_bit_for_bit(under, dtype):
+    from dexbev.policy.bev_input import draw_robot, fill_and_draw, fill_ground, ground_height
+
+    bounds = torch.tensor([[-0.2, 0.2], [-0.2, 0.2], [-0.05, 1.0]])
+    for seed in range(3):
+        obs = _random_bev(seed, dtype=dtype)
+        observed = torch.isfinite(obs["bev_vertex"][..., 2])
+        two_steps = draw_robot(fill_ground(obs, observed, bounds), bounds, under=under)  # each computes its ground
+        ground = ground_height(obs["bev_vertex"][..., 2], float(bounds[2, 0]))
+        one_pass = fill_and_draw(obs, observed, bounds, ground, under=under)
+        for key in ("bev_vertex", "bev_rgb", "bev_height"):
+            a, b = two_steps[key], one_pass[key]
+            assert a.dtype == b.dtype, key
+            if a.is_floating_point():  # the same values, NaN where the other has NaN
+                assert torch.equal(a.isnan(), b.isnan()) and torch.equal(a.nan_to_num(7.0), b.nan_to_num(7.0)), key
+            else:
+                assert torch.equal(a, b), key
+        assert (one_pass["bev_rgb"] == 153).all(-1).any()  # the robot was drawn somewhere
+
+
+def test_the_median_colour_by_histogram_is_nanmedians():
+    from dexbev.policy.bev_input import median_colour
+
+    rng = np.random.default_rng(4)
+    rgb = torch.from_numpy(rng.integers(0, 256, (6, 16, 16, 3)).astype(np.uint8))
+    where = torch.from_numpy(rng.random((6, 16, 16)) < 0.5)
+    where[1] = False  # no cell chosen: 0
+    where[2] = False
+    where[2, 3, :4] = True  # an even count: the lower of the two middle values
+    masked = rgb.float().masked_fill(~where[..., None], float("nan")).reshape(6, -1, 3)
+    expected = torch.nan_to_num(masked.nanmedian(dim=1).values, nan=0.0)
+    assert torch.equal(median_colour(rgb, where), expected)
+    assert torch.equal(median_colour(rgb.float(), where), expected)  # float colours take nanmedian itself

@@ -1,5 +1,7 @@
 """The policy's parts against closed forms, and the privileged-state policy end to end on the session's sim cache."""
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -133,6 +135,29 @@ def test_the_vertex_embedding_input_is_the_patch_mean_of_valid_vertices():
     expected = np.nanmean(v[0].transpose(2, 0, 1).reshape(3, 2, 4, 2, 4), axis=(2, 4))
     np.testing.assert_allclose(mean[0].numpy(), expected, atol=1e-6)
     assert float(frac[0, 0, 0, 0]) == pytest.approx(1 - 6 / 16)
+
+
+def test_the_patch_mean_is_the_same_in_bands_as_in_one_go(monkeypatch):
+    from dexbev.policy import embeddings
+
+    rng = np.random.default_rng(1)
+    v = rng.normal(size=(3, 40, 24, 3)).astype(np.float16)  # float16 as the cache stores it; 40 rows: 5 of 8
+    v[0, :9, :5] = np.nan
+    v[2] = np.nan  # a sample that saw nothing
+    v[1, 30, 3] = np.inf  # not a point either
+    whole = embeddings.patch_mean(torch.from_numpy(v), 8)
+    monkeypatch.setattr(embeddings, "PATCH_BAND_VALUES", 1)  # one band of patch rows at a time
+    banded = embeddings.patch_mean(torch.from_numpy(v), 8)
+    assert all(torch.equal(a, b) for a, b in zip(whole, banded))
+    f = v.astype(np.float64)
+    f[~np.isfinite(f).all(-1)] = np.nan
+    blocks = f.reshape(3, 5, 8, 3, 8, 3)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the empty patches' nanmean
+        expected = np.nanmean(blocks, axis=(2, 4)).transpose(0, 3, 1, 2)
+    seen = np.isfinite(expected)
+    np.testing.assert_allclose(banded[0].numpy()[seen], expected[seen], rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(banded[1][:, 0].numpy(), np.isfinite(blocks[..., 0]).mean(axis=(2, 4)))
 
 
 @pytest.mark.parametrize(
