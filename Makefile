@@ -36,7 +36,7 @@ test-slow: setup
 	$(PY) -m pytest -m slow $(ARGS)
 
 # Every benchmark in benchmarks/, each printing its table (`make bench BENCH=geometry` runs one).
-BENCH ?= $(basename $(notdir $(filter-out benchmarks/_common.py,$(wildcard benchmarks/*.py))))
+BENCH ?= $(basename $(notdir $(filter-out benchmarks/_common.py benchmarks/loss_check.py benchmarks/chunk_agreement.py,$(wildcard benchmarks/*.py))))
 bench: setup
 	@for b in $(BENCH); do echo "== benchmarks/$$b.py"; $(PY) benchmarks/$$b.py $(ARGS) || exit 1; done
 
