@@ -85,8 +85,10 @@ def _zstd(data: bytes) -> bytes:
 
 
 def _byte_planes(row: np.ndarray) -> bytes:
-    """A 2-byte array's bytes as two planes, low bytes then high bytes: runs a byte stream compressor finds."""
-    return np.ascontiguousarray(np.ascontiguousarray(row).view(np.uint8).reshape(-1, 2).T).tobytes()
+    """A 2-byte array's bytes as two planes, low bytes then high bytes (little-endian on any machine): runs a byte
+    stream compressor finds."""
+    little = np.ascontiguousarray(row, row.dtype.newbyteorder("<"))
+    return np.ascontiguousarray(little.view(np.uint8).reshape(-1, 2).T).tobytes()
 
 
 def _u8_zstd(image: np.ndarray) -> bytes:
@@ -213,8 +215,8 @@ class EncodedRows:
         bits = np.empty((planes.shape[1], 2), np.uint8)
         bits[:, 0], bits[:, 1] = planes[0], planes[1]  # low, high byte planes
         if self.codec == "f16_zstd":
-            return bits.view(np.float16).reshape(self.shape[1:])
-        steps = np.cumsum(bits.view(np.uint16).reshape(self.shape[1:]), axis=-1, dtype=np.uint16)
+            return bits.view("<f2").astype(np.float16, copy=False).reshape(self.shape[1:])
+        steps = np.cumsum(bits.view("<u2").reshape(self.shape[1:]), axis=-1, dtype=np.uint16)
         depth = steps.astype(np.float32) * np.float32(DEPTH_STEP_M)
         depth[steps == 0] = np.nan
         return depth
