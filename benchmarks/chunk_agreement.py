@@ -10,14 +10,12 @@ the seed), as the evaluation does; the table gives the largest difference betwee
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from training import HERE, worktree
+from training import HERE, run_in_tree, worktree
 
 CONDITIONS = ("official", "camera+layout")
 
@@ -58,11 +56,7 @@ def main(argv=None) -> int:
         trees = {"old": worktree(args.against, Path(tmp) / "old"), "new": HERE}
         try:
             for name, tree in trees.items():
-                env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
-                cmd = [sys.executable, __file__, "--dump", f"{tmp}/{name}.npz", "--seeds", args.seeds]
-                done = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
-                if done.returncode:
-                    raise SystemExit(f"{name} ({tree}) failed:\n{done.stderr[-3000:]}")
+                run_in_tree(name, tree, [__file__, "--dump", f"{tmp}/{name}.npz", "--seeds", args.seeds])
             old, new = np.load(f"{tmp}/old.npz"), np.load(f"{tmp}/new.npz")
             diff = {k: np.abs(old[k] - new[k]) for k in old.files}
         finally:

@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from training import HERE, worktree
+from training import HERE, run_in_tree, worktree
 
 #: (label, experiment, overrides, dataset, steps as a fraction of --steps)
 RUNS = (
@@ -81,13 +80,9 @@ def main(argv=None) -> int:
                         ("new", trees["new"], 0),
                         ("control", trees["old"], 1),
                     ):
-                        env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
                         storage = f"{tmp}/storage-{'new' if name == 'new' else 'old'}"
-                        cmd = [sys.executable, __file__, "--one", storage, label, str(seed), str(steps), str(control)]
-                        done = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
-                        if done.returncode:
-                            raise SystemExit(f"{name} ({tree}) failed:\n{done.stderr[-3000:]}")
-                        found[name] = json.loads(done.stdout.strip().splitlines()[-1])
+                        cmd = [__file__, "--one", storage, label, str(seed), str(steps), str(control)]
+                        found[name] = json.loads(run_in_tree(name, tree, cmd).strip().splitlines()[-1])
                     old = found["old"]
                     rows.append((label, seed, steps, *(_row(old, found[n]) for n in ("new", "control"))))
         finally:

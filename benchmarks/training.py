@@ -138,6 +138,17 @@ def inference(dexbev_model, dexbev_cache: str, repeats: int) -> dict:
         }
 
 
+def run_in_tree(name: str, tree: Path, args: list[str], pin: bool = False) -> str:
+    """``python <args>`` with ``tree``'s dexbev first on the path, in ``tree``, one thread (``pin``: on core 0); its
+    stdout."""
+    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    cmd = (["taskset", "-c", "0"] if pin else []) + [sys.executable, *args]
+    done = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
+    if done.returncode:
+        raise SystemExit(f"{name} tree ({tree}) failed:\n{done.stderr[-3000:]}")
+    return done.stdout
+
+
 def worktree(ref: str, where: Path) -> Path:
     subprocess.run(
         ["git", "-C", str(HERE), "worktree", "add", "--detach", "-f", str(where), ref], check=True, capture_output=True
@@ -165,24 +176,9 @@ def main(argv=None) -> int:
         try:
             for _ in range(args.repeats):
                 for name, tree in trees.items():
-                    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-                    cmd = [
-                        "taskset",
-                        "-c",
-                        "0",
-                        sys.executable,
-                        __file__,
-                        "--measure",
-                        f"{tmp}/storage-{name}",
-                        "--steps",
-                        str(args.steps),
-                        "--cases",
-                        args.cases,
-                    ]
-                    done = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
-                    if done.returncode:
-                        raise SystemExit(f"{name} tree ({tree}) failed:\n{done.stderr[-3000:]}")
-                    found[name].append(json.loads(done.stdout.strip().splitlines()[-1]))
+                    measured = [__file__, "--measure", f"{tmp}/storage-{name}", "--steps", str(args.steps)]
+                    out = run_in_tree(name, tree, measured + ["--cases", args.cases], pin=True)
+                    found[name].append(json.loads(out.strip().splitlines()[-1]))
         finally:
             subprocess.run(["git", "-C", str(HERE), "worktree", "remove", "--force", str(trees["old"])], check=False)
     sys.path.insert(0, str(Path(__file__).parent))

@@ -73,7 +73,7 @@ class PositionalEmbedding3D(nn.Module):
 
     def from_patches(self, mean: torch.Tensor, frac: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
         """``patch_mean``'s (B, 3, h, w) means and (B, 1, h, w) valid fractions -> (B, d, h, w)."""
-        norm = (mean - bounds[:, 0, None, None]) / (bounds[:, 1] - bounds[:, 0])[:, None, None]
+        norm = normalise_to_roi(mean.permute(0, 2, 3, 1), bounds).permute(0, 3, 1, 2)
         return self.vertex_mlp(torch.cat([norm * (frac > 0), frac], dim=1))
 
     def from_spectrum(

@@ -165,7 +165,8 @@ class TokenEncoder(nn.Module):
             else:
                 image = self._rgb(obs["bev_rgb"])
             f = self.to_token(self.bev_backbone(image))
-            mean, frac = patch_mean(obs["bev_vertex"], cfg.bev_patch)
+            if self.pe is not None or self.pe_bev_tcp is not None:
+                mean, frac = patch_mean(obs["bev_vertex"], cfg.bev_patch)
             if self.pe is not None:
                 f = f + self.pe.from_patches(mean, frac, self.bounds)
             if self.pe_bev_tcp is not None:
