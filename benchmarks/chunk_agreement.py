@@ -10,12 +10,11 @@ the seed), as the evaluation does; the table gives the largest difference betwee
 from __future__ import annotations
 
 import argparse
-import subprocess
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from training import HERE, run_in_tree, worktree
+from training import HERE, old_and_new, run_in_tree
 
 CONDITIONS = ("official", "camera+layout")
 
@@ -52,15 +51,11 @@ def main(argv=None) -> int:
     if args.dump:
         dump(args.dump, seeds)
         return 0
-    with tempfile.TemporaryDirectory(prefix="dexbev-chunks-") as tmp:
-        trees = {"old": worktree(args.against, Path(tmp) / "old"), "new": HERE}
-        try:
-            for name, tree in trees.items():
-                run_in_tree(name, tree, [__file__, "--dump", f"{tmp}/{name}.npz", "--seeds", args.seeds])
-            old, new = np.load(f"{tmp}/old.npz"), np.load(f"{tmp}/new.npz")
-            diff = {k: np.abs(old[k] - new[k]) for k in old.files}
-        finally:
-            subprocess.run(["git", "-C", str(HERE), "worktree", "remove", "--force", str(trees["old"])], check=False)
+    with tempfile.TemporaryDirectory(prefix="dexbev-chunks-") as tmp, old_and_new(args.against, Path(tmp)) as trees:
+        for name, tree in trees.items():
+            run_in_tree(name, tree, [__file__, "--dump", f"{tmp}/{name}.npz", "--seeds", args.seeds])
+        old, new = np.load(f"{tmp}/old.npz"), np.load(f"{tmp}/new.npz")
+        diff = {k: np.abs(old[k] - new[k]) for k in old.files}
     position = max(float(d[:, :3].max()) for d in diff.values())
     print(
         f"{len(diff)} chunks ({args.against} against this checkout): the largest difference of a position "

@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from training import HERE, run_in_tree, worktree
+from training import old_and_new, run_in_tree
 
 #: (label, experiment, overrides, dataset, steps as a fraction of --steps)
 RUNS = (
@@ -68,25 +67,21 @@ def main(argv=None) -> int:
         print(json.dumps(one_run(storage, label, int(seed), int(steps), control == "1")))
         return 0
     rows = []
-    with tempfile.TemporaryDirectory(prefix="dexbev-loss-check-") as tmp:
-        trees = {"old": worktree(args.against, Path(tmp) / "old"), "new": HERE}
-        try:
-            for label, *_, fraction in RUNS:
-                for seed in [int(s) for s in args.seeds.split(",")]:
-                    steps = max(2, int(args.steps * fraction))
-                    found = {}
-                    for name, tree, control in (
-                        ("old", trees["old"], 0),
-                        ("new", trees["new"], 0),
-                        ("control", trees["old"], 1),
-                    ):
-                        storage = f"{tmp}/storage-{'new' if name == 'new' else 'old'}"
-                        cmd = [__file__, "--one", storage, label, str(seed), str(steps), str(control)]
-                        found[name] = json.loads(run_in_tree(name, tree, cmd).strip().splitlines()[-1])
-                    old = found["old"]
-                    rows.append((label, seed, steps, *(_row(old, found[n]) for n in ("new", "control"))))
-        finally:
-            subprocess.run(["git", "-C", str(HERE), "worktree", "remove", "--force", str(trees["old"])], check=False)
+    with tempfile.TemporaryDirectory(prefix="dexbev-loss-check-") as tmp, old_and_new(args.against, Path(tmp)) as trees:
+        for label, *_, fraction in RUNS:
+            for seed in [int(s) for s in args.seeds.split(",")]:
+                steps = max(2, int(args.steps * fraction))
+                found = {}
+                for name, tree, control in (
+                    ("old", trees["old"], 0),
+                    ("new", trees["new"], 0),
+                    ("control", trees["old"], 1),
+                ):
+                    storage = f"{tmp}/storage-{'new' if name == 'new' else 'old'}"
+                    cmd = [__file__, "--one", storage, label, str(seed), str(steps), str(control)]
+                    found[name] = json.loads(run_in_tree(name, tree, cmd).strip().splitlines()[-1])
+                old = found["old"]
+                rows.append((label, seed, steps, *(_row(old, found[n]) for n in ("new", "control"))))
     sys.path.insert(0, str(Path(__file__).parent))
     import _common
 

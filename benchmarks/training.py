@@ -21,6 +21,7 @@ turn, ``--repeats`` times. The table gives each tree's median and the ratio of t
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -149,11 +150,17 @@ def run_in_tree(name: str, tree: Path, args: list[str], pin: bool = False) -> st
     return done.stdout
 
 
-def worktree(ref: str, where: Path) -> Path:
+@contextlib.contextmanager
+def old_and_new(ref: str, tmp: Path):
+    """``{"old": a git worktree of ref under tmp, "new": this checkout}``; the worktree is removed afterwards."""
+    old = tmp / "old"
     subprocess.run(
-        ["git", "-C", str(HERE), "worktree", "add", "--detach", "-f", str(where), ref], check=True, capture_output=True
+        ["git", "-C", str(HERE), "worktree", "add", "--detach", "-f", str(old), ref], check=True, capture_output=True
     )
-    return where
+    try:
+        yield {"old": old, "new": HERE}
+    finally:
+        subprocess.run(["git", "-C", str(HERE), "worktree", "remove", "--force", str(old)], check=False)
 
 
 def main(argv=None) -> int:
@@ -170,17 +177,16 @@ def main(argv=None) -> int:
     if args.measure:
         print(json.dumps(measure(args.measure, args.steps, labels)))
         return 0
-    with tempfile.TemporaryDirectory(prefix="dexbev-training-bench-") as tmp:
-        trees = {"old": worktree(args.against, Path(tmp) / "old"), "new": HERE}
-        found: dict[str, list[dict]] = {"old": [], "new": []}
-        try:
-            for _ in range(args.repeats):
-                for name, tree in trees.items():
-                    measured = [__file__, "--measure", f"{tmp}/storage-{name}", "--steps", str(args.steps)]
-                    out = run_in_tree(name, tree, measured + ["--cases", args.cases], pin=True)
-                    found[name].append(json.loads(out.strip().splitlines()[-1]))
-        finally:
-            subprocess.run(["git", "-C", str(HERE), "worktree", "remove", "--force", str(trees["old"])], check=False)
+    found: dict[str, list[dict]] = {"old": [], "new": []}
+    with (
+        tempfile.TemporaryDirectory(prefix="dexbev-training-bench-") as tmp,
+        old_and_new(args.against, Path(tmp)) as trees,
+    ):
+        for _ in range(args.repeats):
+            for name, tree in trees.items():
+                measured = [__file__, "--measure", f"{tmp}/storage-{name}", "--steps", str(args.steps)]
+                out = run_in_tree(name, tree, measured + ["--cases", args.cases], pin=True)
+                found[name].append(json.loads(out.strip().splitlines()[-1]))
     sys.path.insert(0, str(Path(__file__).parent))
     import _common
 

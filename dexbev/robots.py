@@ -21,7 +21,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import conf_dir
-from dexbev.geometry.mesh import decimate
+from dexbev.geometry.mesh import decimate, move_parts
 from dexbev.geometry.se3 import invert_transform, make_transform
 from dexbev.names import check_name
 
@@ -179,13 +179,15 @@ class Robot:
                 data.qpos[self._qpos_adr([joint])] = ratio * driver + offset
         mujoco.mj_kinematics(m, data)
         T_base_world = invert_transform(self.base_pose(m, data))
-        R, t = T_base_world[:3, :3], T_base_world[:3, 3]
         local, faces, parts = self._surface_mesh
-        out = np.empty_like(local)
-        for geom, rows in parts:
-            R_base_geom = R @ data.geom_xmat[geom].reshape(3, 3)
-            out[rows] = local[rows] @ R_base_geom.T + (R @ data.geom_xpos[geom] + t)
-        return out, faces
+        geoms = [geom for geom, _ in parts]
+        T_world_geoms = np.zeros((len(parts), 4, 4))
+        T_world_geoms[:, :3, :3] = data.geom_xmat[geoms].reshape(-1, 3, 3)
+        T_world_geoms[:, :3, 3] = data.geom_xpos[geoms]
+        T_world_geoms[:, 3, 3] = 1.0
+        starts = [rows.start for _, rows in parts] + [len(local)]
+        T_base_geoms = T_base_world @ T_world_geoms
+        return move_parts(local, np.asarray(starts), T_base_geoms), faces
 
     def _qpos_adr(self, joints) -> np.ndarray:
         ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]

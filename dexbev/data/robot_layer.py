@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dexbev.geometry import BevGrid, BevImage, CameraView, bev_from_views, invert_transform
-from dexbev.geometry.mesh import mesh_bev, mesh_depth
+from dexbev.geometry.mesh import mesh_bev, mesh_depth, move_mesh
 
 
 @dataclass(frozen=True)
@@ -78,16 +78,19 @@ def robot_mask(depth: np.ndarray, robot_depth: np.ndarray, masking: RobotMasking
 
 
 def _window(a: np.ndarray, px: int, reduce) -> np.ndarray:
-    """``reduce`` (np.minimum or np.maximum) over each pixel's (2 px + 1)² neighbourhood; edges see fewer pixels."""
+    """``reduce`` (np.minimum or np.maximum) over each pixel's (2 px + 1)² neighbourhood; edges see fewer pixels.
+    A square's extreme is the extreme of its rows' extremes, so rows first, then columns: 4 px passes, not
+    (2 px + 1)²."""
     if px <= 0:
         return a
-    out = a.copy()
-    h, w = a.shape
-    for dy in range(-px, px + 1):
-        for dx in range(-px, px + 1):
-            ys, yd = slice(max(0, dy), h + min(0, dy)), slice(max(0, -dy), h + min(0, -dy))
-            xs, xd = slice(max(0, dx), w + min(0, dx)), slice(max(0, -dx), w + min(0, -dx))
-            out[yd, xd] = reduce(out[yd, xd], a[ys, xs])
+    rows = a.copy()
+    for d in range(1, px + 1):
+        reduce(rows[:, d:], a[:, :-d], out=rows[:, d:])
+        reduce(rows[:, :-d], a[:, d:], out=rows[:, :-d])
+    out = rows.copy()
+    for d in range(1, px + 1):
+        reduce(out[d:], rows[:-d], out=out[d:])
+        reduce(out[:-d], rows[d:], out=out[:-d])
     return out
 
 
@@ -113,7 +116,7 @@ def scene_bev(
         T_cam_base = invert_transform(view.T_bev_cam) @ T_bev_base
         mask = robot_mask(view.depth, mesh_depth(vertices, faces, view.K, T_cam_base, view.shape), masking)
         masked.append(CameraView(view.rgb, np.where(mask, 0.0, view.depth), view.K, view.T_bev_cam, view.name))
-    top, bottom = mesh_bev(vertices @ T_bev_base[:3, :3].T + T_bev_base[:3, 3], faces, grid)
+    top, bottom = mesh_bev(move_mesh(vertices, T_bev_base), faces, grid)
     return SceneBev(_scene_image(masked, grid), top, bottom)
 
 

@@ -64,7 +64,9 @@ def scatter_depth(depth, rgb, row_coef, col_coef, const, keys, res, q_max):
     For pixel (v, u) with depth d the BEV column, row and quantised height are affine in d:
     ``[fc, fr, q] = const + d * (row_coef[v] + u * col_coef)``; these float32 coefficients fold
     K^-1, T_bev_cam and the grid mapping together (see ``dexbev.geometry.bev``). Each row is first
-    projected into two small buffers by a vectorised loop, then scattered.
+    projected into two small buffers by a vectorised loop, then scattered. Neighbouring pixels of a row
+    often share a cell (a VGA camera puts several in each 6.7 mm cell), so a run of them is reduced in a
+    register and written once: one read-modify-write per run, not a chain of them through one address.
     """
     h, w = depth.shape
     u_f32 = np.arange(w).astype(np.float32)
@@ -93,12 +95,22 @@ def scatter_depth(depth, rgb, row_coef, col_coef, const, keys, res, q_max):
             qs,
         )
         rgb_row = rgb[v]
+        run_cell = np.int32(-1)
+        run_key = np.int64(0)
         for u in range(w):
             cell = cells[u]
             if cell >= 0:
                 key = (np.int64(qs[u]) << 32) | OCCUPIED | (np.int64(rgb_row[u, 0]) << 16)
                 key |= (np.int64(rgb_row[u, 1]) << 8) | np.int64(rgb_row[u, 2])
-                keys[cell] = max(keys[cell], key)
+                if cell == run_cell:
+                    run_key = max(run_key, key)
+                else:
+                    if run_cell >= 0:
+                        keys[run_cell] = max(keys[run_cell], run_key)
+                    run_cell = cell
+                    run_key = key
+        if run_cell >= 0:
+            keys[run_cell] = max(keys[run_cell], run_key)
 
 
 @nb.njit(**_JIT)

@@ -8,6 +8,7 @@ along the camera's z axis, float32 metres; ``0``, negative, NaN and inf are inva
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -76,10 +77,19 @@ def check_depth(depth, name: str = "depth") -> np.ndarray:
 
 def pixel_rays(K, height: int, width: int) -> np.ndarray:
     """``K^-1 [u, v, 1]^T`` for every pixel: (H, W, 3) float64 rays with z = 1."""
-    K_inv = np.linalg.inv(check_intrinsics(K))
+    return _rays(check_intrinsics(K).tobytes(), int(height), int(width)).copy()
+
+
+@lru_cache(maxsize=32)
+def _rays(K_bytes: bytes, height: int, width: int) -> np.ndarray:
+    """``pixel_rays``, read-only and kept while a camera's intrinsics stay the same (a frame at a time, a deployed
+    policy lifts the same camera again and again)."""
+    K_inv = np.linalg.inv(np.frombuffer(K_bytes).reshape(3, 3))
     u = np.arange(width, dtype=np.float64)
     v = np.arange(height, dtype=np.float64)
-    return u[None, :, None] * K_inv[:, 0] + v[:, None, None] * K_inv[:, 1] + K_inv[:, 2]
+    rays = u[None, :, None] * K_inv[:, 0] + v[:, None, None] * K_inv[:, 1] + K_inv[:, 2]
+    rays.setflags(write=False)
+    return rays
 
 
 def backproject(depth, K) -> np.ndarray:
@@ -95,7 +105,7 @@ def aligned_vertex_map(depth, K, T_bev_cam) -> np.ndarray:
 def _lift(depth, K, T_out_cam: np.ndarray | None) -> np.ndarray:
     depth = check_depth(depth).astype(np.float64)
     depth[~(np.isfinite(depth) & (depth > 0))] = np.nan
-    dirs = pixel_rays(K, *depth.shape)
+    dirs = _rays(check_intrinsics(K).tobytes(), *depth.shape)
     if T_out_cam is None:
         return (dirs * depth[..., None]).astype(np.float32)
     dirs = dirs @ T_out_cam[:3, :3].T

@@ -41,8 +41,37 @@ def _raster(x0, y0, v0, x1, y1, v1, x2, y2, v2, lo, hi):
     r0 = max(0, int(np.ceil(min(y0, min(y1, y2)))))
     r1 = min(h - 1, int(np.floor(max(y0, max(y1, y2)))))
     inv = 1.0 / area
+    # Each barycentric is affine in c along a row, with a slope fixed per triangle: the columns where all three
+    # can pass the test, padded by the affine form's rounding against the per-centre formula (``slack``, in
+    # barycentric units) and a column each side. The exact test below still decides each centre, so the result is
+    # the full scan's, over fewer centres. Narrow triangles (most of them) scan their few columns as they are.
+    s0, s1 = (y1 - y2) * inv, (y2 - y0) * inv
+    slopes = (s0, s1, -s0 - s1)
+    prune = c1 - c0 >= 4
+    if prune:
+        mag = (abs(x0) + abs(x1) + abs(x2) + c1 + 1.0) * (abs(y0) + abs(y1) + abs(y2) + r1 + 1.0) * abs(inv)
+        slack = 1e-9 + 1e-14 * mag
+        inv_slopes = (1.0 / s0 if s0 != 0.0 else 0.0, 1.0 / s1 if s1 != 0.0 else 0.0)
+        inv_slopes = inv_slopes + (1.0 / slopes[2] if slopes[2] != 0.0 else 0.0,)
     for r in range(r0, r1 + 1):
-        for c in range(c0, c1 + 1):
+        lo_c, hi_c = float(c0), float(c1)
+        if prune:
+            a0 = (x1 * (y2 - r) - x2 * (y1 - r)) * inv
+            a1 = (x2 * (y0 - r) - x0 * (y2 - r)) * inv
+            for a, s, inv_s in zip((a0, a1, 1.0 - a0 - a1), slopes, inv_slopes):
+                if s > 0.0:
+                    bound = -(a + slack) * inv_s - 1.0
+                    if bound > lo_c:
+                        lo_c = bound
+                elif s < 0.0:
+                    bound = -(a + slack) * inv_s + 1.0
+                    if bound < hi_c:
+                        hi_c = bound
+                elif a < -slack:
+                    hi_c = lo_c - 1.0
+            if lo_c > hi_c:
+                continue
+        for c in range(int(np.floor(lo_c)), int(np.ceil(hi_c)) + 1):
             b0 = ((x1 - c) * (y2 - r) - (x2 - c) * (y1 - r)) * inv
             b1 = ((x2 - c) * (y0 - r) - (x0 - c) * (y2 - r)) * inv
             b2 = 1.0 - b0 - b1
@@ -73,12 +102,28 @@ def _project_raster(a, b, c, fx, fy, cx, cy, inv_hi, scratch):
 @nb.njit(**_JIT)
 def _camera_raster(verts, faces, fx, fy, cx, cy, near, inv_hi, scratch):
     """Inverse depth of the nearest surface per pixel (``inv_hi``), each triangle clipped at ``z = near``."""
+    # Each vertex is projected once (a vertex is shared by about six faces; the same arithmetic per corner), with
+    # an outcode: which side of the image it lies beyond (corner pixels at floor(x + 0.5), so beyond -0.5 and
+    # W - 0.5). A face in front of the camera whose three corners lie beyond one side draws nothing: skipped.
+    h, w = inv_hi.shape
+    screen = np.empty_like(verts)
+    outside = np.empty(verts.shape[0], np.int64)
+    for i in range(verts.shape[0]):
+        x = fx * verts[i, 0] / verts[i, 2] + cx
+        y = fy * verts[i, 1] / verts[i, 2] + cy
+        screen[i, 0], screen[i, 1], screen[i, 2] = x, y, 1.0 / verts[i, 2]
+        code = (x < -0.5) | ((x >= w - 0.5) << 1) | ((y < -0.5) << 2) | ((y >= h - 0.5) << 3)
+        outside[i] = code | ((verts[i, 2] < near) << 4)
     for i in range(faces.shape[0]):
+        codes = (outside[faces[i, 0]], outside[faces[i, 1]], outside[faces[i, 2]])
+        if (codes[0] & codes[1] & codes[2]) != 0 and ((codes[0] | codes[1] | codes[2]) & 16) == 0:
+            continue
         p = (verts[faces[i, 0]], verts[faces[i, 1]], verts[faces[i, 2]])
         behind = (p[0][2] < near, p[1][2] < near, p[2][2] < near)
         n = int(behind[0]) + int(behind[1]) + int(behind[2])
         if n == 0:
-            _project_raster(p[0], p[1], p[2], fx, fy, cx, cy, inv_hi, scratch)
+            a, b, c = screen[faces[i, 0]], screen[faces[i, 1]], screen[faces[i, 2]]
+            _raster(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], scratch, inv_hi)
         elif n < 3:
             # Corner k is the odd one out: the only one behind (n = 1) or the only one in front (n = 2).
             k = 0
@@ -114,6 +159,39 @@ def _bev_raster(verts, faces, half, inv_s, lo, hi):
         )
 
 
+@nb.njit(**_JIT)
+def _move_parts(local, starts, R, t, out):
+    for k in range(starts.shape[0] - 1):
+        R00, R01, R02 = R[k, 0, 0], R[k, 0, 1], R[k, 0, 2]
+        R10, R11, R12 = R[k, 1, 0], R[k, 1, 1], R[k, 1, 2]
+        R20, R21, R22 = R[k, 2, 0], R[k, 2, 1], R[k, 2, 2]
+        for i in range(starts[k], starts[k + 1]):
+            x, y, z = local[i, 0], local[i, 1], local[i, 2]
+            out[i, 0] = R00 * x + R01 * y + R02 * z + t[k, 0]
+            out[i, 1] = R10 * x + R11 * y + R12 * z + t[k, 1]
+            out[i, 2] = R20 * x + R21 * y + R22 * z + t[k, 2]
+
+
+def move_parts(local: np.ndarray, starts: np.ndarray, T_parts: np.ndarray) -> np.ndarray:
+    """(V, 3) vertices of a mesh of rigid parts, part ``k`` (vertices ``starts[k]:starts[k + 1]`` of ``local``,
+    in its own frame) moved by ``T_parts[k]`` (4x4): one pass, not one matrix product per part."""
+    local = np.ascontiguousarray(local, dtype=np.float64)
+    starts = np.ascontiguousarray(starts, dtype=np.int64)
+    T_parts = np.asarray(T_parts, dtype=np.float64)
+    bounded = starts.ndim == 1 and len(starts) > 0 and starts[0] >= 0 and starts[-1] <= len(local)
+    if not bounded or np.any(np.diff(starts) < 0) or T_parts.shape != (len(starts) - 1, 4, 4):
+        raise ValueError(f"move_parts: {len(T_parts)} transforms for part bounds {starts.tolist()} of {len(local)}")
+    out = np.empty_like(local)
+    _move_parts(local, starts, np.ascontiguousarray(T_parts[:, :3, :3]), np.ascontiguousarray(T_parts[:, :3, 3]), out)
+    return out
+
+
+def move_mesh(vertices: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """(V, 3) vertices moved by one rigid transform: ``move_parts`` with a single part (numpy's (V, 3) @ (3, 3)
+    takes 10x as long on a robot's 19 k vertices)."""
+    return move_parts(vertices, np.array([0, len(vertices)]), np.asarray(T, dtype=np.float64)[None])
+
+
 def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
@@ -132,7 +210,7 @@ def mesh_depth(vertices, faces, K, T_cam_mesh, shape: tuple[int, int], near: flo
     K = np.asarray(K, dtype=np.float64)
     inv_hi = np.zeros(shape)
     scratch = np.zeros(shape)  # the kernel's minimum, unused for depth
-    _camera_raster(v @ T[:3, :3].T + T[:3, 3], f, K[0, 0], K[1, 1], K[0, 2], K[1, 2], near, inv_hi, scratch)
+    _camera_raster(move_mesh(v, T), f, K[0, 0], K[1, 1], K[0, 2], K[1, 2], near, inv_hi, scratch)
     return np.where(inv_hi > 0, 1.0 / np.where(inv_hi > 0, inv_hi, 1.0), 0.0).astype(np.float32)
 
 

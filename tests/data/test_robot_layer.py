@@ -7,7 +7,7 @@ import pytest
 
 from dexbev.align.frames import roi_frame
 from dexbev.data.checks import load_dataset_config
-from dexbev.data.robot_layer import RobotMasking, robot_mask, scene_bev
+from dexbev.data.robot_layer import RobotMasking, _window, robot_mask, scene_bev
 from dexbev.geometry import BevGrid, CameraView, aligned_vertex_map, invert_transform
 from dexbev.geometry.mesh import mesh_depth
 
@@ -34,6 +34,17 @@ def frames(request):
     return out
 
 
+@pytest.mark.parametrize("px", [1, 2, 4])
+def test_the_masks_neighbourhood_extremes_are_scipys_filters(px):
+    from scipy import ndimage
+
+    rng = np.random.default_rng(px)
+    a = np.where(rng.random((37, 23)) > 0.7, rng.random((37, 23)), np.inf).astype(np.float32)
+    np.testing.assert_array_equal(_window(a, px, np.minimum), ndimage.minimum_filter(a, 2 * px + 1, mode="nearest"))
+    b = np.where(np.isfinite(a), a, -np.inf)
+    np.testing.assert_array_equal(_window(b, px, np.maximum), ndimage.maximum_filter(b, 2 * px + 1, mode="nearest"))
+
+
 def test_the_robot_mask_from_forward_kinematics_matches_mujocos_segmentation(frames):
     counts = {}
     for robot, obs, cams in frames:
@@ -54,7 +65,7 @@ def test_the_robot_mask_from_forward_kinematics_matches_mujocos_segmentation(fra
         assert hit / predicted > 0.8, f"{cam}: {hit / predicted:.1%} of the mask is the robot"
 
 
-def _window(a: np.ndarray, reduce) -> np.ndarray:
+def _window3(a: np.ndarray, reduce) -> np.ndarray:
     """``reduce`` over each cell's 3x3 neighbourhood (edges padded with the cell's own values)."""
     p = np.pad(a, 1, mode="edge")
     stack = [p[1 + dy : p.shape[0] - 1 + dy, 1 + dx : p.shape[1] - 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)]
@@ -79,8 +90,8 @@ def test_no_robot_pixel_reaches_the_scene_layer_and_the_robot_layer_holds_the_ro
         top, bottom = scene.robot_top, scene.robot_bottom
         # A point anywhere in a 4.7 mm cell of a sloped link may lie above its centre's height: compare with the
         # 3x3 neighbourhood's extremes.
-        top3 = _window(np.nan_to_num(top, nan=-np.inf), np.max)
-        bottom3 = _window(np.nan_to_num(bottom, nan=np.inf), np.min)
+        top3 = _window3(np.nan_to_num(top, nan=-np.inf), np.max)
+        bottom3 = _window3(np.nan_to_num(bottom, nan=np.inf), np.min)
         grown = np.isfinite(top3)
         for cam, (frame, seg) in cams.items():
             points = aligned_vertex_map(frame.depth, frame.K, T_bev_world @ frame.T_world_cam)[seg]
@@ -123,7 +134,7 @@ def test_the_observed_channel_is_what_the_cameras_frusta_allow(frames):
                     v = K[1, 1] * p[..., 1] / p[..., 2] + K[1, 2]
                 seeable |= (p[..., 2] > 0) & (u > -2) & (u < w + 1) & (v > -2) & (v < h + 1)
         # Hole filling (fill = 1) lets an observed cell reach one cell past what a camera sees.
-        grown = _window(seeable, np.max) if GRID.fill else seeable
+        grown = _window3(seeable, np.max) if GRID.fill else seeable
         assert not np.any(scene.observed & ~grown), "a cell no camera can see is marked observed"
         assert (~seeable).sum() > 100  # the test means something: part of the square is out of every view
 
