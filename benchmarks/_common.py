@@ -66,8 +66,8 @@ def lerobot_baseline(kind: str, storage: str):
     from dexbev.data.store import EpisodeStore
     from dexbev.paths import DatasetPaths
     from dexbev.pipeline import run
-    from dexbev.policy.lerobot_baselines import baseline_config, make_baseline, make_processors
-    from dexbev.train.lerobot_loop import training_dataset
+    from dexbev.policies.lerobot.configuration import baseline_config, make_baseline, make_processors
+    from dexbev.policies.lerobot.training import training_dataset
 
     run("sim_lift_panda", storage, ["source.n_episodes=2"], stages=("raw", "aligned"), progress=False)
     exp = load_experiment_config(f"result_lerobot_{kind}", ["datasets=[sim_lift_panda]"])

@@ -11,7 +11,7 @@ two trees in turn ``--repeats`` times (the table gives each tree's median and th
 * the BEV cache with the robot layer: ``cache.build_shard`` of every episode of a 3-episode ``sim_lift_panda``
   aligned store (the one ``benchmarks/cache.py`` builds; made once, by this checkout, and read by both trees), CPU
   time per sample;
-* the committed ``result_dexbev`` through ``dexbev.policy.load(...).act()`` on a live Lift observation (seed 1000,
+* the committed ``result_dexbev`` through ``dexbev.policies.load(...).act()`` on a live Lift observation (seed 1000,
   ``camera+layout``), CPU ms per chunk, the median of 100 (``benchmarks/training.py``'s deployed path).
 """
 
@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from training import HERE, old_and_new, run_in_tree
+from training import HERE, deployed_policy, old_and_new, run_in_tree
 
 EPISODES = 3
 
@@ -64,14 +64,13 @@ def measure(storage: str, what: str) -> dict:
                 samples += cache.build_shard(spec, i, shards)["samples"]
             out["cache_samples_per_s"] = samples / (time.process_time() - start)
     else:
-        from dexbev.policy import load
         from dexbev.serve import bev_frame_of
         from dexbev.sim.benchmark import BenchmarkEnv, deploy_observation
 
         with BenchmarkEnv("lift", "panda") as env:
             obs = env.reset(1000, "camera+layout", render=True)
             ckpt = HERE / "checkpoints" / "result_dexbev" / "checkpoint.pt"
-            deployed = load(ckpt, env.robot.name, bev_frame_of("sim_lift_panda_100"))
+            deployed = deployed_policy(ckpt, env.robot.name, bev_frame_of("sim_lift_panda_100"))
             raw = deploy_observation(obs, env.robot)
             for _ in range(5):
                 deployed.act(raw)

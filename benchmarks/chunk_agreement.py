@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/chunk_agreement.py [--against 6cd7f18] [--seeds 1000-1004]
 
-Each commit, in its own process, loads the checkpoint with ``dexbev.policy.load`` and acts once on the first
+Each commit, in its own process, loads the checkpoint with ``dexbev.policies.load`` and acts once on the first
 observation of each seed under ``official`` and ``camera+layout`` (Lift, the Panda and the UR5e, the noise reset to
 the seed), as the evaluation does; the table gives the largest difference between the two commits' chunks.
 """
@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from training import HERE, old_and_new, run_in_tree
+from training import HERE, deployed_policy, old_and_new, run_in_tree
 
 CONDITIONS = ("official", "camera+layout")
 
@@ -23,7 +23,6 @@ def dump(out: str, seeds: range) -> None:
     import torch
 
     torch.set_num_threads(1)
-    from dexbev.policy import load
     from dexbev.serve import bev_frame_of
     from dexbev.sim.benchmark import BenchmarkEnv, deploy_observation
 
@@ -31,7 +30,7 @@ def dump(out: str, seeds: range) -> None:
     for robot in ("panda", "ur5e"):
         with BenchmarkEnv("lift", robot) as env:
             checkpoint = HERE / "checkpoints" / "result_dexbev" / "checkpoint.pt"
-            policy = load(checkpoint, env.robot.name, bev_frame_of(f"sim_lift_{robot}_100"))
+            policy = deployed_policy(checkpoint, env.robot.name, bev_frame_of(f"sim_lift_{robot}_100"))
             for seed in seeds:
                 for condition in CONDITIONS:
                     obs = env.reset(seed, condition, render=True)

@@ -13,7 +13,7 @@ Lift with 2 cameras at 128², the same seed for every row, in one process:
   initialised policy of ``conf/model/small.yaml`` (the weights do not change the cost);
 * the same loop with each result model (the committed ``checkpoints/result_*``, in the Lift result datasets' BEV
   frame and raster, at their evaluation settings) and with LeRobot's ACT and Diffusion Policy
-  (``dexbev.evaluation.lerobot_adapter``: a chunk every ``n_action_steps``, images rendered only for the
+  (``dexbev.policies.lerobot.controller``: a chunk every ``n_action_steps``, images rendered only for the
   observations the policy's queues read; freshly initialised, on ``sim_lift_panda``'s LeRobot export).
 
     .venv/bin/python benchmarks/eval.py --models         # adds the result-model and baseline rows
@@ -30,8 +30,9 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from dexbev.config import load_config
-from dexbev.evaluation.adapter import policy_controller
-from dexbev.policy import FlowPolicy, PolicyConfig
+from dexbev.policies.flow import FlowPolicy, PolicyConfig
+from dexbev.policies.flow.controller import policy_controller
+from dexbev.policies.runs import model_identity
 from dexbev.sim.benchmark import BenchmarkEnv
 
 _common.pin_one_core()
@@ -69,9 +70,9 @@ def policy_loop(env, controller):
 def model_controllers(env, storage: str, replan: int) -> dict:
     """The result models' controllers (committed checkpoints) and the LeRobot baselines' (fresh weights)."""
     from dexbev.data.checks import load_dataset_config
-    from dexbev.evaluation.lerobot_adapter import LeRobotController
     from dexbev.paths import project_path
-    from dexbev.policy.checkpoint import load_policy
+    from dexbev.policies.flow.checkpoint import load_policy
+    from dexbev.policies.lerobot.controller import LeRobotController
 
     eval_cfg = load_config("eval/result").eval
     bev = OmegaConf.to_container(load_dataset_config(eval_cfg.robots[env.robot.name]).bev, resolve=True)
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
     parser.add_argument("--models", action="store_true", help="also time the result models and the baselines")
     parser.add_argument("--storage", default="outputs/bench")
     args = parser.parse_args(argv)
-    model_cfg = OmegaConf.to_container(load_config("model/small").model, resolve=True)
+    model_cfg = model_identity(load_config("model/small").model)
     model = FlowPolicy(PolicyConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in model_cfg.items()})).eval()
     rows = {
         "physics only (no rendering)": [],

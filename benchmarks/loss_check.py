@@ -2,11 +2,11 @@
 
     .venv/bin/python benchmarks/loss_check.py [--against 6cd7f18] [--seeds 0,1] [--steps 400]
 
-``dexbev.train.loop.train`` itself, run by each commit in its own process on its own cache (built by its own code
-from the same 4 ``sim_lift_panda_100`` demos), from the same seed, on one thread: ``suite_dexbev`` for ``--steps``
-steps and ``dexbev`` (``demo``'s config) for half as many. A third run, the control, is the older commit again with
-oneDNN's convolutions off (``torch.backends.mkldnn.enabled = False``): the same maths by other kernels, so its
-distance from the older commit is what float rounding alone does to the loss at this size.
+``dexbev.policies.flow.training.train`` itself, run by each commit in its own process on its own cache (built by its
+own code from the same 4 ``sim_lift_panda_100`` demos), from the same seed, on one thread: ``suite_dexbev`` for
+``--steps`` steps and ``dexbev`` (``demo``'s config) for half as many. A third run, the control, is the older commit
+again with oneDNN's convolutions off (``torch.backends.mkldnn.enabled = False``): the same maths by other kernels,
+so its distance from the older commit is what float rounding alone does to the loss at this size.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from training import old_and_new, run_in_tree
+from training import old_and_new, run_in_tree, tree_import
 
 #: (label, experiment, overrides, dataset, steps as a fraction of --steps)
 RUNS = (
@@ -36,7 +36,8 @@ def one_run(storage: str, label: str, seed: int, steps: int, control: bool) -> d
     from dexbev.config import load_experiment_config
     from dexbev.paths import DatasetPaths
     from dexbev.pipeline import run
-    from dexbev.train.loop import train
+
+    train = tree_import("train", "dexbev.policies.flow.training", "dexbev.train")
 
     _, experiment, overrides, dataset, _ = next(r for r in RUNS if r[0] == label)
     run(dataset, storage, ["source.n_episodes=4"], stages=("raw", "aligned", "cache"), progress=False)

@@ -8,8 +8,8 @@
   2 cameras at 128²), which includes the BEV build from the raw RGB-D, the views' preparation and the
   10-step flow sampling; the reference row is the BEV build alone.
 * LeRobot's ACT and Diffusion Policy (``conf/model/lerobot_*.yaml``): their training step as
-  ``dexbev.train.lerobot_loop`` takes it (LeRobot's pre-processor, ``forward``, the preset optimiser) on batches of
-  LeRobot's default size 8 from their LeRobot export, and one chunk predicted by ``select_action`` on an empty
+  ``dexbev.policies.lerobot.training`` takes it (LeRobot's pre-processor, ``forward``, the preset optimiser) on batches
+  of LeRobot's default size 8 from their LeRobot export, and one chunk predicted by ``select_action`` on an empty
   queue (pre- and post-processing included; the image resize is the evaluation loop's, ``benchmarks/eval.py``).
 
 * a request to ``python -m dexbev.serve`` (the committed ``result_dexbev`` checkpoint, a live Lift observation,
@@ -34,8 +34,8 @@ from dexbev.data.loader import BevCacheDataset, make_dataloader
 from dexbev.data.store import EpisodeStore
 from dexbev.paths import DatasetPaths
 from dexbev.pipeline import run
-from dexbev.policy import FlowPolicy
-from dexbev.policy.cache_inputs import policy_config, training_fields
+from dexbev.policies.flow import FlowPolicy
+from dexbev.policies.flow.cache_inputs import policy_config, training_fields
 
 MODELS = ("small", "state", "dexbev", "dexbev_bev", "ablation_2d")
 
@@ -110,12 +110,12 @@ def serve_rows(obs: dict, robot, repeats: int) -> list[tuple]:
 
     from websockets.sync.client import connect
 
-    from dexbev.policy import load
+    from dexbev.policies import load
     from dexbev.serve import bev_frame_of, packb, serve, unpackb
     from dexbev.sim.benchmark import deploy_observation
 
     checkpoint = Path(__file__).resolve().parents[1] / "checkpoints" / "result_dexbev" / "checkpoint.pt"
-    policy = load(checkpoint, robot.name, bev_frame_of("sim_lift_panda_100"))
+    policy = load(checkpoint, robot.name, T_world_bev=bev_frame_of("sim_lift_panda_100"))
     raw = deploy_observation(obs, robot)
     act_ms, wire_ms, pack_ms = [], [], []
     for _ in range(repeats):
@@ -151,7 +151,8 @@ def serve_rows(obs: dict, robot, repeats: int) -> list[tuple]:
 
 def main(argv=None) -> int:
     from dexbev.geometry import CameraView, bev_from_views, invert_transform
-    from dexbev.policy.observation import PolicyChunks, bev_frame
+    from dexbev.policies.flow.observation import PolicyChunks
+    from dexbev.policies.frames import bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])

@@ -2,14 +2,14 @@
 
     .venv/bin/python benchmarks/training.py [--against 6cd7f18] [--repeats 3] [--steps 12]
 
-A training step as ``dexbev.train.loop.run_loop`` takes it, split into its parts, in CPU time of one thread on one
-pinned core: the batch from the BEV cache (``BevCacheDataset`` through the training's loader: decoding, the vertex
-maps), the augmentation (``train.augment``), and the model's step (loss, backward, clipping, AdamW, the weights'
+A training step as ``dexbev.policies.flow.training.run_loop`` takes it, split into its parts, in CPU time of one thread
+on one pinned core: the batch from the BEV cache (``BevCacheDataset`` through the training's loader: decoding, the
+vertex maps), the augmentation (``train.augment``), and the model's step (loss, backward, clipping, AdamW, the weights'
 moving average). Each experiment's model and training settings are its config's (``setup_run``, so the
 normalisation is fitted on the cache as a real run's is).
 
 Inference: ms per chunk on a live Lift observation (seed 1000, ``camera+layout``, two 128² RGB-D cameras), one
-thread: the committed ``result_dexbev`` through ``dexbev.policy.load(...).act()`` (the deployed path: the BEV, the
+thread: the committed ``result_dexbev`` through ``dexbev.policies.load(...).act()`` (the deployed path: the BEV, the
 robot layer, the views, the flow sampling) and a fresh ``dexbev`` model (``demo``'s config, fitted on its cache)
 through ``PolicyChunks``, as the evaluation loop calls it; and the BEV build alone (``bev_from_views``).
 
@@ -52,8 +52,9 @@ def measure(storage: str, steps: int, labels: list[str]) -> dict:
     from dexbev.data.cache import load_cache_index
     from dexbev.paths import DatasetPaths
     from dexbev.pipeline import run
-    from dexbev.policy.augment import augment_batch
-    from dexbev.train.loop import setup_run
+
+    augment_batch = tree_import("augment_batch", "dexbev.policies.flow.augment", "dexbev.policy.augment")
+    setup_run = tree_import("setup_run", "dexbev.policies.flow.training", "dexbev.train.loop")
 
     out = {}
     for label, experiment, overrides, dataset in CASES:
@@ -104,8 +105,8 @@ def inference(dexbev_model, dexbev_cache: str, repeats: int) -> dict:
 
     from dexbev.data.cache import load_cache_index
     from dexbev.geometry import CameraView, bev_from_views, invert_transform
-    from dexbev.policy import load
-    from dexbev.policy.observation import PolicyChunks
+
+    PolicyChunks = tree_import("PolicyChunks", "dexbev.policies.flow.observation", "dexbev.policy.observation")
     from dexbev.serve import bev_frame_of
     from dexbev.sim.benchmark import BenchmarkEnv, deploy_observation
 
@@ -124,7 +125,9 @@ def inference(dexbev_model, dexbev_cache: str, repeats: int) -> dict:
     with BenchmarkEnv("lift", "panda") as env:
         obs = env.reset(1000, "camera+layout", render=True)
         T_world_bev = bev_frame_of("sim_lift_panda_100")
-        deployed = load(HERE / "checkpoints" / "result_dexbev" / "checkpoint.pt", env.robot.name, T_world_bev)
+        deployed = deployed_policy(
+            HERE / "checkpoints" / "result_dexbev" / "checkpoint.pt", env.robot.name, T_world_bev
+        )
         raw = deploy_observation(obs, env.robot)
         chunks = PolicyChunks(dexbev_model.eval(), index["tasks"], index["grid"], env.robot, index.get("objects", []))
         T_bev_world = invert_transform(T_world_bev)
@@ -148,6 +151,23 @@ def run_in_tree(name: str, tree: Path, args: list[str], pin: bool = False) -> st
     if done.returncode:
         raise SystemExit(f"{name} tree ({tree}) failed:\n{done.stderr[-3000:]}")
     return done.stdout
+
+
+def tree_import(name: str, module: str, before_families: str):
+    """``name`` from ``module`` of the tree on the path, or from ``before_families`` in an older tree (one written
+    before the policy code moved into ``dexbev.policies``), so the same measurement runs in both trees."""
+    import importlib
+
+    try:
+        return getattr(importlib.import_module(module), name)
+    except ModuleNotFoundError:
+        return getattr(importlib.import_module(before_families), name)
+
+
+def deployed_policy(checkpoint, robot: str, T_world_bev):
+    """``load(checkpoint, robot, T_world_bev=...)`` of the tree on the path (``dexbev.policies``, or ``dexbev.policy``
+    in a tree before the policy families)."""
+    return tree_import("load", "dexbev.policies", "dexbev.policy")(checkpoint, robot, T_world_bev=T_world_bev)
 
 
 @contextlib.contextmanager

@@ -6,7 +6,7 @@ The protocol, as openpi's server speaks it: on connect the server sends its meta
 message from the client is one observation (msgpack with numpy arrays) and gets one reply, the chunk. A request
 that fails gets a text reply with the error, which `openpi-client` raises, and the connection goes on serving.
 Each connection samples from a generator of its own, seeded with `--seed`: a client's chunks are those of
-`dexbev.policy.load(...).act()` on the same observations with the same seed, whoever else is connected.
+`dexbev.policies.load(...).act()` on the same observations with the same seed, whoever else is connected.
 """
 
 from __future__ import annotations
@@ -143,13 +143,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)  # its open/close lines: ours say who and how many
-    from dexbev.policy import load
+    from dexbev.policies import load
 
     if args.dataset:
         T_world_bev = bev_frame_of(args.dataset)
     else:
         T_world_bev = np.array([float(x) for x in args.T_world_bev.split(",")]).reshape(4, 4)
-    policy = load(args.checkpoint, args.robot, T_world_bev, args.seed, args.noise_scale)
+    policy = load(args.checkpoint, args.robot, T_world_bev=T_world_bev, seed=args.seed, noise_scale=args.noise_scale)
     signal.signal(signal.SIGTERM, _stop)  # `kill <pid>` stops it like Ctrl-C: the socket closed, one line logged
     try:
         serve(policy, args.host, args.port, args.seed)

@@ -149,7 +149,7 @@ def through_every_stage(cfg, raw, root, steps: int = 1) -> dict:
     from dexbev.data.cache_build import build_cache
     from dexbev.data.export import export_lerobot
     from dexbev.data.loader import BevCacheDataset, make_dataloader
-    from dexbev.train import train
+    from dexbev.policies.flow.training import train
 
     aligned = align(cfg, raw, root / "aligned", progress=False)
     index = build_cache(cfg, aligned, root / "cache", workers=1, progress=False)

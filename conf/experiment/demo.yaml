@@ -19,7 +19,7 @@ eval:
   seed: 1000                                 # evaluation seeds start here (the demos used 0..)
   replan_steps: 8                            # control steps executed from each predicted chunk before replanning
   workers: 2                                 # episodes run in this many processes (one per core)
-  control:                                   # the ChunkTracker (dexbev/evaluation/control.py): how a chunk is followed
+  control:                                   # the ChunkTracker (dexbev/policies/control.py): how a chunk is followed
     rate: 0.1                                # normalised seconds of chunk per control step (2x v_std in real time)
     lag_m: 0.01                              # the reference slows down when the TCP lags it by more than this
     grip_margin: 0.1                         # close when the chunk's gripper state leads the measured one by this

@@ -1,7 +1,8 @@
 # The Dex-BEV policy (paper §3.3, Fig. 2b): camera-view tokens and BEV tokens, each with 3D positional
 # embeddings (vertex maps where the view has depth, vertex spectra where it has none), an instruction-word
 # language token and a proprioception token, fused by a transformer; the flow-matching action expert.
-# Proprioception and actions in the shared BEV frame. Sized for a CPU (dexbev/policy/configuration.py).
+# Proprioception and actions in the shared BEV frame. Sized for a CPU (dexbev/policies/flow/configuration.py).
+family: flow
 encoder: dexbev
 views: true
 bev: true
@@ -11,7 +12,7 @@ channels: [16, 32, 64]
 patch: 16                  # 128² views -> 8x8 tokens each
 bev_patch: 16              # 224² BEV -> 14x14 tokens
 # The BEV as issue 19 left it (docs/results.md, runs 7 and 8): the robot's own pixels left out (the cache's robot
-# masks) and every cell no camera saw filled as the ground (dexbev/policy/bev_input.py), so the BEV is the same under
+# masks) and every cell no camera saw filled as the ground (dexbev/policies/flow/bev_input.py), so the BEV is the same under
 # every camera. No extra channels: the robot layer as channels cost 8-11 of 30 tuning episodes, and `observed` would
 # still show each camera's shadow. The BEV-only model (dexbev_bev.yaml) draws the robot in, under what the cameras saw.
 bev_layers: []

@@ -1,6 +1,7 @@
 # LeRobot's ACT (lerobot.policies.act, the installed lerobot 0.4.4), trained from scratch the way lerobot-train
-# does (dexbev/train/lerobot_loop.py) on our demos exported as a LeRobot dataset, and stepped in the benchmark as
-# it is (dexbev/evaluation/lerobot_adapter.py). Everything not listed under `policy` is LeRobot's default.
+# does (dexbev/policies/lerobot/training.py) on our demos exported as a LeRobot dataset, and stepped in the benchmark as
+# it is (dexbev/policies/lerobot/controller.py). Everything not listed under `policy` is LeRobot's default.
+family: lerobot
 type: lerobot_act
 cameras: [agentview, robot0_eye_in_hand]
 # CPU: the dataset is exported at 96² (the demos are 128²). ResNet-18 at 128² trains ~40% slower per sample here.

@@ -1,8 +1,9 @@
 # LeRobot's Diffusion Policy (lerobot.policies.diffusion, the installed lerobot 0.4.4), trained from scratch the way
-# lerobot-train does (dexbev/train/lerobot_loop.py) on our demos exported as a LeRobot dataset, and stepped in the
-# benchmark as it is (dexbev/evaluation/lerobot_adapter.py). Everything not listed under `policy` is LeRobot's
+# lerobot-train does (dexbev/policies/lerobot/training.py) on our demos exported as a LeRobot dataset, and stepped in the
+# benchmark as it is (dexbev/policies/lerobot/controller.py). Everything not listed under `policy` is LeRobot's
 # default: 2 observation steps, a 16-step horizon of which 8 are executed, the ResNet-18 with group norm and
 # spatial softmax, epsilon prediction over 100 training timesteps.
+family: lerobot
 type: lerobot_diffusion
 cameras: [agentview, robot0_eye_in_hand]
 image_size: [96, 96]                  # CPU: the dataset is exported at 96² (the demos are 128²)

@@ -1,4 +1,4 @@
-# Training of LeRobot's baselines (dexbev/train/lerobot_loop.py): lerobot-train's step with the policy's own
+# Training of LeRobot's baselines (dexbev/policies/lerobot/training.py): lerobot-train's step with the policy's own
 # optimiser and scheduler presets. What a CPU needs: a time budget of one core, resume states, and the
 # schedule fitted to the budget after timing the first steps.
 steps: 100000              # lerobot-train's default; the time budget ends the run first on a CPU

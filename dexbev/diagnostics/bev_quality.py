@@ -42,7 +42,7 @@ from dexbev.data.checks import load_dataset_config
 from dexbev.geometry import BevGrid, bev_consistency, invert_transform
 from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
-from dexbev.policy.observation import observation_bev
+from dexbev.policies.flow.observation import observation_bev
 from dexbev.sim.benchmark import BenchmarkEnv
 
 CONDITIONS = ("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount")

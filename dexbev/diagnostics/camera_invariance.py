@@ -41,8 +41,9 @@ from dexbev.diagnostics.chunk_fit import DISTANCE_BINS
 from dexbev.geometry import BevGrid, bev_consistency
 from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
-from dexbev.policy.checkpoint import load_policy
-from dexbev.policy.observation import PolicyChunks, bev_frame, observation_bev
+from dexbev.policies.flow.checkpoint import load_policy
+from dexbev.policies.flow.observation import PolicyChunks, observation_bev
+from dexbev.policies.frames import bev_frame
 from dexbev.sim.benchmark import BenchmarkEnv
 from dexbev.sim.experts import ScriptedExpert
 

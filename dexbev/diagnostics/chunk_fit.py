@@ -24,9 +24,9 @@ from dexbev.data.cache import load_cache_index
 from dexbev.data.loader import BevCacheDataset
 from dexbev.layout import ARM_DIM, ARM_SLOTS
 from dexbev.paths import DatasetPaths, default_storage
-from dexbev.policy.cache_inputs import training_fields
-from dexbev.policy.checkpoint import load_policy
-from dexbev.policy.transforms import rot6d_to_matrix
+from dexbev.policies.flow.cache_inputs import training_fields
+from dexbev.policies.flow.checkpoint import load_policy
+from dexbev.policies.flow.transforms import rot6d_to_matrix
 
 #: Upper edges (metres) of the TCP-to-object distance bins; the last bin is open.
 DISTANCE_BINS = (0.03, 0.08, 0.15)

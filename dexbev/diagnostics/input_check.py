@@ -27,10 +27,10 @@ from dexbev.data.loader import BevCacheDataset
 from dexbev.data.stages import dataset_paths
 from dexbev.data.store import EpisodeStore
 from dexbev.paths import default_storage
-from dexbev.policy import FlowPolicy
-from dexbev.policy.cache_inputs import policy_config, training_fields
-from dexbev.policy.checkpoint import load_policy
-from dexbev.policy.observation import PolicyChunks
+from dexbev.policies.flow.cache_inputs import policy_config, training_fields
+from dexbev.policies.flow.checkpoint import load_policy
+from dexbev.policies.flow.modeling import FlowPolicy
+from dexbev.policies.flow.observation import PolicyChunks
 from dexbev.sim.benchmark import BenchmarkEnv
 from dexbev.sim.render_mesh import recorded_render_meshes
 

@@ -22,8 +22,8 @@ from dexbev.data.cache import load_cache_index
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.stages import dataset_paths
 from dexbev.data.store import EpisodeStore
-from dexbev.evaluation.control import ChunkController, ChunkTracker
 from dexbev.paths import default_storage
+from dexbev.policies.control import ChunkController, ChunkTracker
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
 from dexbev.sim.render_mesh import recorded_render_meshes
 

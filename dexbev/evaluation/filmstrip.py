@@ -136,7 +136,7 @@ def record(
     import torch
 
     from dexbev.evaluation.runner import job_controller
-    from dexbev.policy.checkpoint import read_checkpoint
+    from dexbev.policies.checkpoint import read_checkpoint
 
     torch.set_num_threads(1)
     state = state if state is not None else read_checkpoint(job.checkpoint)
@@ -174,7 +174,7 @@ def main(argv=None) -> int:
     from dexbev.data.stages import dataset_paths
     from dexbev.evaluation.runner import bev_frame_for, eval_jobs
     from dexbev.paths import project_path
-    from dexbev.policy.checkpoint import read_checkpoint
+    from dexbev.policies.checkpoint import read_checkpoint
 
     exp = load_experiment_config(args.experiment)
     trained = Path(args.storage) / "training" / args.experiment / "checkpoint.pt"

@@ -1,12 +1,12 @@
 """Closed-loop evaluation of a trained policy in the simulated benchmark: the library behind ``sim_evaluation``.
 
-On each replanning step the controller builds the BEV image from the simulator's RGB-D cameras in
-the BEV frame of the robot's dataset (``eval.robots`` maps robot -> dataset; a multi-task checkpoint's
-``eval.tasks`` maps task -> robot -> dataset), samples an action chunk
-(absolute 20-D TCP poses in that frame; ``dexbev.evaluation.adapter``) and hands it to the
-``ChunkTracker`` (``dexbev.evaluation.control``), which follows it at a pace the arm can keep for the
-next ``eval.replan_steps`` control steps. Images are rendered only on replanning steps; an episode ends
-at success (robosuite's check, held for ``success_hold_steps``) or at the horizon. Episodes run in
+Each checkpoint is driven by its policy family's controller (``dexbev.policies``). The flow policy's, on each
+replanning step, builds the BEV image from the simulator's RGB-D cameras in the BEV frame of the robot's dataset
+(``eval.robots`` maps robot -> dataset; a multi-task checkpoint's ``eval.tasks`` maps task -> robot -> dataset),
+samples an action chunk (absolute 20-D TCP poses in that frame) and hands it to the ``ChunkTracker``
+(``dexbev.policies.control``), which follows it at a pace the arm can keep for the next ``eval.replan_steps``
+control steps. Images are rendered only on replanning steps; an episode ends at success (robosuite's check, held
+for ``success_hold_steps``) or at the horizon. Episodes run in
 ``eval.workers`` processes, one per core, each on one ``EvalJob``.
 """
 
@@ -26,10 +26,9 @@ from omegaconf import DictConfig, OmegaConf
 from dexbev.align.stage import configured_bev_frame
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.store import EpisodeStore, StoreError
-from dexbev.evaluation.adapter import policy_controller
-from dexbev.evaluation.lerobot_adapter import LeRobotController
 from dexbev.io import KeptResults, file_sha256
-from dexbev.policy.checkpoint import flow_policy, read_checkpoint
+from dexbev.policies import ControlSettings, family_of
+from dexbev.policies.checkpoint import read_checkpoint
 from dexbev.progress import progress_bar
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
 from dexbev.sim.render_mesh import RENDER_MESHES, render_identity
@@ -97,20 +96,8 @@ def run_episodes(job: EvalJob, on_episode=None, kept: KeptResults | None = None)
 
 def job_controller(job: EvalJob, state: dict, env: BenchmarkEnv):
     """The controller that evaluates checkpoint ``state`` (``read_checkpoint``) in ``env`` with ``job``'s settings."""
-    if "lerobot" in state:  # LeRobot's ACT or Diffusion Policy: its own actions, stepped as they are
-        return LeRobotController.from_checkpoint(state, env.robot, job.bev)
-    return policy_controller(
-        flow_policy(state),
-        state["tasks"],
-        job.bev,
-        env,
-        float(state["chunk_spacing"]),
-        job.replan_steps,
-        job.control,
-        state.get("objects", []),
-        state.get("grid"),
-        job.noise_scale,
-    )
+    settings = ControlSettings(job.bev, job.replan_steps, job.control, job.noise_scale)
+    return family_of(state).controller(state, env, settings)
 
 
 def episode_key(job: EvalJob, seed: int) -> str:

@@ -275,8 +275,8 @@ def rollout(policy, task: str, robot: str, condition: str, seed: int, env: Bench
 
 
 def deploy_observation(obs: dict, robot) -> dict:
-    """A benchmark observation in a deployed policy's raw format (``dexbev.policy.deployed``, docs/deploy.md): what
-    a robot would send to ``act()`` or ``python -m dexbev.serve``."""
+    """A benchmark observation in a deployed policy's raw format (``dexbev.policies.flow.deployed``,
+    docs/deploy.md): what a robot would send to ``act()`` or ``python -m dexbev.serve``."""
     return {
         "images": dict(obs["images"]),
         "depth": dict(obs["depth"]),

@@ -21,24 +21,14 @@ time budget: after timing the first ``TIMING_STEPS`` steps, a run that would ove
 (the cosine decay then ends at the budget; the checkpoint records the steps done and ``planned_steps``), and it
 stops at the budget in any case.
 
-``train_experiment`` picks the loop from the model: an experiment with ``model=lerobot_act`` or
-``model=lerobot_diffusion`` trains LeRobot's own policy on the aligned stores (``dexbev.train.lerobot_loop``).
+``train_experiment`` trains by the family the model names (``dexbev.policies``): the flow policy's run is
+``dexbev.policies.flow.training``; an experiment with ``model=lerobot_act`` or ``model=lerobot_diffusion`` trains
+LeRobot's own policy on the aligned stores (``dexbev.policies.lerobot.training``).
 """
 
 from __future__ import annotations
 
 from dexbev.train.cli import train_distributed
-from dexbev.train.experiment import train_experiment
-from dexbev.train.loop import TrainingRun, learning_rate, train
-from dexbev.train.resume import load_resume, resume_key, save_resume
+from dexbev.train.experiment import restore_run, train_experiment
 
-__all__ = [
-    "TrainingRun",
-    "learning_rate",
-    "load_resume",
-    "resume_key",
-    "save_resume",
-    "train",
-    "train_distributed",
-    "train_experiment",
-]
+__all__ = ["restore_run", "train_distributed", "train_experiment"]

@@ -15,9 +15,9 @@ from dexbev.config import load_experiment_config
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.stages import dataset_paths
 from dexbev.paths import default_storage
+from dexbev.policies.flow.training import train
+from dexbev.policies.runs import one_training_at_a_time
 from dexbev.train.experiment import train_experiment
-from dexbev.train.loop import train
-from dexbev.train.resume import one_training_at_a_time
 
 
 def train_distributed(

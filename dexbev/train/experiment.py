@@ -1,5 +1,5 @@
-"""One experiment's training, whichever policy it names: the flow policy on the BEV caches (``dexbev.train.loop``),
-or a LeRobot baseline on the aligned stores (``dexbev.train.lerobot_loop``)."""
+"""One experiment's training, by the policy family its model names (``dexbev.policies``): the flow policy on the BEV
+caches, a LeRobot baseline on the aligned stores; and a committed run restored instead of trained."""
 
 from __future__ import annotations
 
@@ -12,11 +12,9 @@ from omegaconf import DictConfig
 
 from dexbev.io import atomic_path, file_sha256
 from dexbev.paths import DatasetPaths, project_path
-from dexbev.policy.checkpoint import read_checkpoint
-from dexbev.policy.lerobot_baselines import is_baseline
-from dexbev.train.lerobot_loop import train_baseline
-from dexbev.train.loop import train
-from dexbev.train.resume import one_training_at_a_time
+from dexbev.policies import family_for, family_of
+from dexbev.policies.checkpoint import read_checkpoint
+from dexbev.policies.runs import one_training_at_a_time
 
 
 def train_experiment(
@@ -25,10 +23,7 @@ def train_experiment(
     """Train ``exp`` on its datasets' stages; returns ``{checkpoint, losses, final_loss, seconds, samples, ...}``.
     One process trains in ``out_dir`` at a time (``one_training_at_a_time``)."""
     with one_training_at_a_time(out_dir, int(os.environ.get("RANK", 0))):
-        if is_baseline(exp.model):
-            aligned = [d.aligned for d in datasets]
-            return train_baseline(exp, aligned, datasets[0].storage, out_dir, progress, wandb_run)
-        return train(exp, [d.cache for d in datasets], out_dir, progress, wandb_run)
+        return family_for(exp.model).train(exp, datasets, out_dir, progress, wandb_run)
 
 
 #: The files of a finished run that a restore copies (``checkpoints/<experiment>/`` holds them).
@@ -44,13 +39,15 @@ def restore_run(exp: DictConfig, out_dir: str | Path) -> dict:
     if missing:
         raise FileNotFoundError(f"experiment {exp.name!r}: restore_from {source} lacks {missing}")
     state = read_checkpoint(source / "checkpoint.pt")
-    if state.get("lerobot") is None and exp.model.get("cameras") is not None:
-        trained = list(state["policy"].get("cameras") or [])
-        if trained != list(exp.model.cameras):
-            raise ValueError(
-                f"experiment {exp.name!r}: {source}/checkpoint.pt was trained on cameras {trained}, "
-                f"the experiment's model reads {list(exp.model.cameras)}"
-            )
+    if family_of(state) is not family_for(exp.model):
+        raise ValueError(
+            f"experiment {exp.name!r}: {source}/checkpoint.pt is a {family_of(state).name} policy's, the experiment's "
+            f"model is of the {family_for(exp.model).name} family"
+        )
+    try:
+        family_of(state).check_restore(state, exp)
+    except ValueError as err:
+        raise ValueError(f"{source}/checkpoint.pt: {err}") from None
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in RUN_FILES:

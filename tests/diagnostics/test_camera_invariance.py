@@ -6,7 +6,7 @@ import numpy as np
 
 def _checkpoint(experiment, sim_storage, out_dir):
     from dexbev.config import load_experiment_config
-    from dexbev.train import train
+    from dexbev.policies.flow.training import train
 
     storage, _ = sim_storage
     exp = load_experiment_config(experiment, ["train.steps=2", "train.batch_size=4", "train.warmup_steps=1"])

@@ -6,9 +6,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from dexbev.diagnostics.replay import replay_demos
-from dexbev.evaluation.control import ChunkTracker
 from dexbev.geometry import make_transform
 from dexbev.layout import pack_state
+from dexbev.policies.control import ChunkTracker
 
 
 def test_demo_chunks_replayed_through_the_controller_succeed(sim_storage):
@@ -70,7 +70,7 @@ def test_the_gripper_command_follows_the_plan_with_hysteresis(measured, planned,
 def test_the_controller_asks_for_images_only_when_it_replans():
     from types import SimpleNamespace
 
-    from dexbev.evaluation.control import ChunkController
+    from dexbev.policies.control import ChunkController
 
     plans = []
 

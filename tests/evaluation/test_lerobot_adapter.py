@@ -9,10 +9,10 @@ import torch
 
 from dexbev.config import load_experiment_config
 from dexbev.data.store import EpisodeStore
-from dexbev.evaluation.lerobot_adapter import LeRobotController
-from dexbev.policy.lerobot_baselines import STATE_KEY, baseline_config, image_key, make_processors
+from dexbev.policies.lerobot.configuration import STATE_KEY, baseline_config, image_key, make_processors
+from dexbev.policies.lerobot.controller import LeRobotController
+from dexbev.policies.lerobot.training import training_dataset
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
-from dexbev.train.lerobot_loop import training_dataset
 
 SMALL = ["datasets=[sim_lift_panda]"]
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from dexbev.policy import FlowPolicy, PolicyConfig
-from dexbev.policy.augment import augment_batch
-from dexbev.policy.transforms import change_frame, invert, rot6d_to_matrix
+from dexbev.policies.flow import FlowPolicy, PolicyConfig
+from dexbev.policies.flow.augment import augment_batch
+from dexbev.policies.flow.transforms import change_frame, invert, rot6d_to_matrix
 
 
 def _scene(n=6, R=16, cell=0.05):
@@ -268,7 +268,7 @@ def test_the_tcp_frame_embedding_of_a_wrist_camera_ignores_where_the_arm_is():
     rot = R @ rot6d_to_matrix(obs["proprio"][:, 3:9])
     moved["proprio"] = obs["proprio"].clone()
     moved["proprio"][:, :3], moved["proprio"][:, 3:9] = p, torch.cat([rot[..., :, 0], rot[..., :, 1]], dim=-1)
-    from dexbev.policy.embeddings import patch_mean
+    from dexbev.policies.flow.embeddings import patch_mean
 
     a, b = (
         encoder._tcp_embedding(o, "wrist", (32, 32), patch_mean(o["wrist.vertex"], encoder.cfg.patch))
@@ -322,7 +322,7 @@ def test_the_tcp_frame_embedding_of_the_bev_says_where_each_cell_is_from_the_gri
     obs["proprio"][:, :3] = p0
     obs["proprio"][:, 3:9] = torch.tensor(np.concatenate([R0.as_matrix()[:, 0], R0.as_matrix()[:, 1]]))
     # The patch means in the TCP frame, against scipy's R0^-1 (v - p0) of every pixel, then averaged.
-    from dexbev.policy.embeddings import patch_mean, rigid_transform_patches
+    from dexbev.policies.flow.embeddings import patch_mean, rigid_transform_patches
 
     v = obs["bev_vertex"].numpy()
     pixels_tcp = R0.inv().apply((v - p0.numpy()).reshape(-1, 3)).reshape(v.shape)

@@ -15,10 +15,9 @@ from dexbev.data import stages
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.fingerprint import source_fingerprint
 from dexbev.data.stages import aligned_hash, dataset_version, raw_hash
-from dexbev.policy.checkpoint import load_policy
-from dexbev.policy.lerobot_baselines import load_baseline
-from dexbev.train import resume_key
-from dexbev.train.lerobot_loop import baseline_key
+from dexbev.policies import family_of
+from dexbev.policies.lerobot.training import baseline_key
+from dexbev.policies.runs import resume_key
 
 CHECKPOINTS = Path(__file__).resolve().parents[2] / "checkpoints"
 
@@ -73,7 +72,7 @@ def test_a_current_checkpoint_has_the_key_of_its_experiment_today(path):
     saved = torch.load(path, map_location="cpu", weights_only=True)
     # An orphaned checkpoint must still match today's configs in everything but issue 35's changes.
     index = partial(_cache_index, before_issue_35=experiment in ORPHANED)
-    if "lerobot" in saved:  # LeRobot's ACT or Diffusion Policy: keyed on its aligned stores
+    if family_of(saved).name == "lerobot":  # LeRobot's ACT or Diffusion Policy: keyed on its aligned stores
         hashes = [index(d)["aligned_hash"] for d in exp.datasets]
         assert saved["key"] == baseline_key(exp, hashes), (
             f"{path} was trained with another model, training or data config than conf/experiment/{experiment}.yaml"
@@ -96,8 +95,6 @@ RECORDS = [p for folder in sorted(CHECKPOINTS.glob("run*")) for p in _checkpoint
 @pytest.mark.parametrize("path", _checkpoint_files(CHECKPOINTS) + RECORDS)
 def test_every_committed_checkpoint_loads_into_the_architecture_of_its_own_config(path):
     saved = torch.load(path, map_location="cpu", weights_only=True)
-    if "lerobot" in saved:  # a strict load of its float16 weights into LeRobot's float32 policy
-        policy, _, _ = load_baseline(saved["lerobot"])
+    policy = family_of(saved).load(saved)  # a strict load into the architecture the checkpoint's own config builds
+    if family_of(saved).name == "lerobot":  # its float16 weights into LeRobot's float32 policy
         assert all(p.dtype == torch.float32 for p in policy.parameters())
-        return
-    load_policy(path)  # a strict state-dict load into the architecture the checkpoint's own config builds

@@ -1,4 +1,4 @@
-"""`dexbev.policy.load(...).act()` on a raw observation: the same chunk as the benchmark's own adapter, returned as
+"""`dexbev.policies.load(...).act()` on a raw observation: the same chunk as the benchmark's own adapter, returned as
 TCP poses in the robot's base frame; bad observations are clear errors."""
 
 from pathlib import Path
@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dexbev.policy import load
-from dexbev.policy.deployed import BadObservation
+from dexbev.policies import load
+from dexbev.policies.flow.deployed import BadObservation
 from dexbev.sim.benchmark import deploy_observation
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -25,11 +25,11 @@ def scene():
 
 
 def test_act_gives_the_benchmark_adapters_chunk_as_base_frame_tcp_poses(scene):
-    from dexbev.policy.checkpoint import load_policy
-    from dexbev.policy.observation import PolicyChunks
+    from dexbev.policies.flow.checkpoint import load_policy
+    from dexbev.policies.flow.observation import PolicyChunks
 
     env, obs, T_world_bev = scene
-    policy = load(CHECKPOINT, "panda", T_world_bev, seed=3)
+    policy = load(CHECKPOINT, "panda", T_world_bev=T_world_bev, seed=3)
     out = policy.act(deploy_observation(obs, env.robot))
     model, state = load_policy(CHECKPOINT)
     reference = PolicyChunks(model, state["tasks"], state["grid"], env.robot, state["objects"], 3, 0.5)(
@@ -43,7 +43,7 @@ def test_act_gives_the_benchmark_adapters_chunk_as_base_frame_tcp_poses(scene):
         world[:, :3, 3], reference[:, :3] @ T_world_bev[:3, :3].T + T_world_bev[:3, 3], atol=1e-6
     )
     np.testing.assert_allclose(out["gripper"][:, 0], np.clip(reference[:, 9], 0, 1), atol=1e-6)
-    again = load(CHECKPOINT, "panda", T_world_bev, seed=3).act(deploy_observation(obs, env.robot))
+    again = load(CHECKPOINT, "panda", T_world_bev=T_world_bev, seed=3).act(deploy_observation(obs, env.robot))
     np.testing.assert_array_equal(again["actions"], out["actions"])  # the same seed, the same chunk
 
 
@@ -73,9 +73,9 @@ def test_bad_observations_are_named(scene, damage, match):
     raw["T_world_cam"] = {k: v.copy() for k, v in raw["T_world_cam"].items()}
     damage(raw)
     with pytest.raises(BadObservation, match=match):
-        load(CHECKPOINT, "panda", T_world_bev).act(raw)
+        load(CHECKPOINT, "panda", T_world_bev=T_world_bev).act(raw)
 
 
 def test_a_robot_the_checkpoint_never_saw_is_refused():
     with pytest.raises(ValueError, match=r"trained on the robots \['panda', 'ur5e'\], not 'iiwa'"):
-        load(CHECKPOINT, "iiwa", np.eye(4))
+        load(CHECKPOINT, "iiwa", T_world_bev=np.eye(4))

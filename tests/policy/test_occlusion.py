@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from dexbev.geometry import BevGrid
-from dexbev.policy.bev_input import bev_input, bev_input_channels
-from dexbev.policy.occlusion import hide_cells, occlusion_masks, shadow_mask
+from dexbev.policies.flow.bev_input import bev_input, bev_input_channels
+from dexbev.policies.flow.occlusion import hide_cells, occlusion_masks, shadow_mask
 
 GRID = BevGrid(extent=0.6, resolution=128)
 
@@ -74,7 +74,7 @@ def test_the_bev_image_carries_rgb_observed_and_the_robot_layer():
 
 
 def test_the_robot_is_drawn_into_the_bev_where_it_is_on_top():
-    from dexbev.policy.bev_input import ROBOT_RGB, draw_robot
+    from dexbev.policies.flow.bev_input import ROBOT_RGB, draw_robot
 
     R = 4
     bounds = torch.tensor([[-0.2, 0.2], [-0.2, 0.2], [-0.05, 1.0]])
@@ -105,7 +105,7 @@ def test_the_robot_is_drawn_into_the_bev_where_it_is_on_top():
 
 
 def test_a_virtual_camera_above_the_table_sees_the_square_its_field_of_view_allows():
-    from dexbev.policy.occlusion import DEFAULTS, frustum_mask
+    from dexbev.policies.flow.occlusion import DEFAULTS, frustum_mask
 
     cfg = {**DEFAULTS, "shadow_fov_deg": (60.0, 60.0), "shadow_target_m": 0.0, "shadow_roll_deg": 0.0}
     eye = torch.tensor([[0.0, -1e-3, 1.0]])  # all but straight down at the origin, 1 m up
@@ -119,7 +119,7 @@ def test_a_virtual_camera_above_the_table_sees_the_square_its_field_of_view_allo
 
 
 def test_unobserved_cells_are_filled_as_the_ground_and_a_moved_shadow_then_changes_nothing():
-    from dexbev.policy.bev_input import fill_ground
+    from dexbev.policies.flow.bev_input import fill_ground
 
     R, extent = 8, 0.4
     bounds = torch.tensor([[-0.2, 0.2], [-0.2, 0.2], [-0.05, 1.0]])
@@ -173,7 +173,7 @@ def _random_bev(seed: int, B: int = 5, R: int = 24, dtype=torch.float16) -> dict
 @pytest.mark.parametrize("dtype", [torch.float16, torch.float32])
 @pytest.mark.parametrize("under", [True, False])
 def test_the_bev_filled_and_the_robot_drawn_in_one_pass_is_the_two_steps_bit_for_bit(under, dtype):
-    from dexbev.policy.bev_input import draw_robot, fill_and_draw, fill_ground, ground_height
+    from dexbev.policies.flow.bev_input import draw_robot, fill_and_draw, fill_ground, ground_height
 
     bounds = torch.tensor([[-0.2, 0.2], [-0.2, 0.2], [-0.05, 1.0]])
     for seed in range(3):
@@ -193,7 +193,7 @@ def test_the_bev_filled_and_the_robot_drawn_in_one_pass_is_the_two_steps_bit_for
 
 
 def test_the_median_colour_by_histogram_is_nanmedians():
-    from dexbev.policy.bev_input import median_colour
+    from dexbev.policies.flow.bev_input import median_colour
 
     rng = np.random.default_rng(4)
     rgb = torch.from_numpy(rng.integers(0, 256, (6, 16, 16, 3)).astype(np.uint8))

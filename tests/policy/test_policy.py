@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from dexbev.policy import FlowPolicy, PolicyConfig
+from dexbev.policies.flow import FlowPolicy, PolicyConfig
 
 
 def _batch(n=8, R=32, M=4, objects=0):
@@ -65,10 +65,11 @@ def test_the_state_encoder_needs_object_state():
 def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_storage, tmp_path):
     from dexbev.config import load_experiment_config
     from dexbev.diagnostics.chunk_fit import fit_by_phase
-    from dexbev.policy.checkpoint import load_policy
-    from dexbev.policy.observation import PolicyChunks, bev_frame
+    from dexbev.policies.flow.checkpoint import load_policy
+    from dexbev.policies.flow.observation import PolicyChunks
+    from dexbev.policies.flow.training import train
+    from dexbev.policies.frames import bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
-    from dexbev.train import train
 
     storage, out = sim_storage
     assert "object_state" in out["cache"]["fields"] and out["cache"]["objects"] == ["cube"]
@@ -105,7 +106,7 @@ def test_a_state_policy_trains_on_the_sim_cache_and_acts_from_the_simulator(sim_
 
 def test_ray_points_are_the_vertex_spectrum():
     from dexbev.geometry import lid_depths, look_at, vertex_spectrum
-    from dexbev.policy.embeddings import ray_points
+    from dexbev.policies.flow.embeddings import ray_points
 
     K = np.array([[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]])
     T = look_at([0.8, -0.4, 0.9], [0.0, 0.0, 0.0])
@@ -126,7 +127,7 @@ def test_ray_points_are_the_vertex_spectrum():
 
 
 def test_the_vertex_embedding_input_is_the_patch_mean_of_valid_vertices():
-    from dexbev.policy.embeddings import patch_mean
+    from dexbev.policies.flow.embeddings import patch_mean
 
     rng = np.random.default_rng(0)
     v = rng.normal(size=(1, 8, 8, 3)).astype(np.float32)  # (B, H, W, 3), NaN where empty
@@ -138,7 +139,7 @@ def test_the_vertex_embedding_input_is_the_patch_mean_of_valid_vertices():
 
 
 def test_the_patch_mean_is_the_same_in_bands_as_in_one_go(monkeypatch):
-    from dexbev.policy import embeddings
+    from dexbev.policies.flow import embeddings
 
     rng = np.random.default_rng(1)
     v = rng.normal(size=(3, 40, 24, 3)).astype(np.float16)  # float16 as the cache stores it; 40 rows: 5 of 8
@@ -214,7 +215,7 @@ def test_the_token_encoder_variants(views, bev, positional, latents, per_branch,
 
 
 def test_the_patch_stem_is_the_strided_convolution():
-    from dexbev.policy.layers import PatchStem
+    from dexbev.policies.flow.layers import PatchStem
 
     stem = PatchStem(3, 8, 4)
     x = torch.randn(2, 3, 16, 12)
@@ -225,7 +226,7 @@ def test_the_patch_stem_is_the_strided_convolution():
 def test_the_strided_backbone_gives_one_token_per_patch_with_a_wider_receptive_field():
     """A stem of patch / 2^(n-1) pixels, then n-1 stride-2 3×3 convs: a patch-strided token grid whose tokens
     see a closed-form window wider than their patch (with the norms, which mix all positions, left out)."""
-    from dexbev.policy.layers import image_backbone
+    from dexbev.policies.flow.layers import image_backbone
 
     torch.manual_seed(0)
     net = image_backbone((8, 16, 16), 8, strided=True)
@@ -249,7 +250,7 @@ def test_the_fusion_reads_image_tokens_as_a_set(latents, groups):
     """Image tokens carry their position only in their (3D) embedding: the fused readout does not depend on
     their order within a group, and does depend on every group's content, with full self-attention, with
     latent cross-attention, and with one cross-attention per group (views, BEV)."""
-    from dexbev.policy.layers import Fusion
+    from dexbev.policies.flow.layers import Fusion
 
     torch.manual_seed(0)
     fusion = Fusion(16, 2, 2, latents, groups=groups).eval()
@@ -272,7 +273,7 @@ def test_change_frame_is_the_pose_composition():
 
     from dexbev.geometry import make_transform, matrix_to_quat
     from dexbev.layout import pack_state
-    from dexbev.policy.transforms import change_frame
+    from dexbev.policies.flow.transforms import change_frame
 
     rng = np.random.default_rng(3)
     T_bev_tcp = np.stack(
@@ -294,7 +295,7 @@ def test_a_base_frame_policy_moves_with_its_robot():
     from scipy.spatial.transform import Rotation
 
     from dexbev.geometry import make_transform
-    from dexbev.policy.transforms import change_frame
+    from dexbev.policies.flow.transforms import change_frame
 
     cfg = PolicyConfig(
         encoder="dexbev",
@@ -331,10 +332,11 @@ def test_a_base_frame_policy_moves_with_its_robot():
 @pytest.mark.parametrize("experiment", ["result_dexbev", "result_dexbev_bev", "result_ablation_2d"])
 def test_the_result_models_train_save_load_and_act_in_the_simulator(experiment, sim_storage, tmp_path):
     from dexbev.config import load_experiment_config
-    from dexbev.policy.checkpoint import load_policy
-    from dexbev.policy.observation import PolicyChunks, bev_frame
+    from dexbev.policies.flow.checkpoint import load_policy
+    from dexbev.policies.flow.observation import PolicyChunks
+    from dexbev.policies.flow.training import train
+    from dexbev.policies.frames import bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
-    from dexbev.train import train
 
     storage, out = sim_storage
     exp = load_experiment_config(experiment, ["train.steps=3", "train.batch_size=4", "train.warmup_steps=1"])
@@ -354,10 +356,11 @@ def test_the_result_models_train_save_load_and_act_in_the_simulator(experiment, 
 
 def test_model_cameras_picks_the_views_that_become_tokens(sim_storage, tmp_path):
     from dexbev.config import load_experiment_config
-    from dexbev.policy.checkpoint import load_policy
-    from dexbev.policy.observation import PolicyChunks, bev_frame
+    from dexbev.policies.flow.checkpoint import load_policy
+    from dexbev.policies.flow.observation import PolicyChunks
+    from dexbev.policies.flow.training import train
+    from dexbev.policies.frames import bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
-    from dexbev.train import train
 
     storage, out = sim_storage
     cache = storage / "cache" / "sim_lift_panda"
@@ -385,10 +388,11 @@ def test_a_state_policy_on_two_tasks_reads_each_object_in_its_own_slot(sim_stora
     from dexbev.config import load_experiment_config
     from dexbev.data.loader import BevCacheDataset
     from dexbev.pipeline import run
-    from dexbev.policy.checkpoint import load_policy
-    from dexbev.policy.observation import PolicyChunks, bev_frame
+    from dexbev.policies.flow.checkpoint import load_policy
+    from dexbev.policies.flow.observation import PolicyChunks
+    from dexbev.policies.flow.training import train
+    from dexbev.policies.frames import bev_frame
     from dexbev.sim.benchmark import BenchmarkEnv
-    from dexbev.train import train
 
     storage, _ = sim_storage
     stack = run("sim_stack_panda_100", tmp_path / "store", ["source.n_episodes=1"], progress=False)

@@ -97,7 +97,7 @@ def server(server_log):
 def _drive(relay: Relay, condition: str, seed: int, steps: int = 24):
     """A sim episode's first ``steps`` control steps with the server's chunks through the benchmark's tracker;
     returns the observations sent and the replies."""
-    from dexbev.evaluation.control import ChunkController, ChunkTracker
+    from dexbev.policies.control import ChunkController, ChunkTracker
     from dexbev.serve import bev_frame_of
     from dexbev.sim.benchmark import BenchmarkEnv
 
@@ -124,10 +124,10 @@ def _drive(relay: Relay, condition: str, seed: int, steps: int = 24):
 
 
 def _in_process(sent):
-    from dexbev.policy import load
+    from dexbev.policies import load
     from dexbev.serve import bev_frame_of
 
-    policy = load(CHECKPOINT, "panda", bev_frame_of("sim_lift_panda_100"), seed=SEED)
+    policy = load(CHECKPOINT, "panda", T_world_bev=bev_frame_of("sim_lift_panda_100"), seed=SEED)
     return [policy.act(obs) for obs in sent]
 
 

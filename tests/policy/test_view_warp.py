@@ -6,7 +6,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from dexbev.geometry import aligned_vertex_map, look_at
-from dexbev.policy.view_warp import random_mounts, warp_view
+from dexbev.policies.flow.view_warp import random_mounts, warp_view
 
 H = W = 64
 K = np.array([[60.0, 0.0, 31.5], [0.0, 60.0, 31.5], [0.0, 0.0, 1.0]])
@@ -59,7 +59,7 @@ def test_random_mounts_stay_in_their_box():
 
 
 def test_the_mount_augmentation_moves_only_the_wrist_cameras_it_is_given():
-    from dexbev.policy.augment import augment_batch
+    from dexbev.policies.flow.augment import augment_batch
 
     T_bev_cam = look_at([0.1, -0.2, 0.5], [0.0, 0.0, 0.0])
     _, vertex = _plane_view(T_bev_cam)

@@ -8,10 +8,11 @@ import time
 import pytest
 import torch
 
-import dexbev.train.loop as train_loop
+import dexbev.policies.flow.training as train_loop
 from dexbev.config import load_experiment_config
-from dexbev.policy.checkpoint import load_policy
-from dexbev.train import learning_rate, load_resume, resume_key, train
+from dexbev.policies.flow.checkpoint import load_policy
+from dexbev.policies.flow.training import learning_rate, train
+from dexbev.policies.runs import load_resume, resume_key
 
 
 def test_warmup_then_cosine():
@@ -120,11 +121,11 @@ def test_a_second_training_of_one_folder_says_who_trains_there_and_waits(tmp_pat
     import sys
     import time
 
-    from dexbev.train.resume import one_training_at_a_time
+    from dexbev.policies.runs import one_training_at_a_time
 
     code = (
         "import sys, time\n"
-        "from dexbev.train.resume import one_training_at_a_time\n"
+        "from dexbev.policies.runs import one_training_at_a_time\n"
         "with one_training_at_a_time(sys.argv[1]):\n"
         "    print('holding', flush=True)\n"
         "    time.sleep(2)\n"

@@ -5,7 +5,7 @@ import json
 import pytest
 import torch
 
-from dexbev.policy.checkpoint import load_policy
+from dexbev.policies.flow.checkpoint import load_policy
 from dexbev.train import train_distributed
 
 pytestmark = pytest.mark.slow

@@ -16,16 +16,13 @@ from omegaconf import DictConfig, OmegaConf
 from dexbev.data.cache import load_cache_index
 from dexbev.data.loader import BevCacheDataset, make_dataloader, prefetched
 from dexbev.io import write_json
-from dexbev.policy import FlowPolicy, PolicyConfig
-from dexbev.policy.augment import augment_batch, augment_fields
-from dexbev.policy.cache_inputs import policy_config, training_fields
-from dexbev.policy.checkpoint import save_checkpoint
+from dexbev.policies.flow import FlowPolicy, PolicyConfig
+from dexbev.policies.flow.augment import augment_batch, augment_fields
+from dexbev.policies.flow.cache_inputs import policy_config, training_fields
+from dexbev.policies.flow.checkpoint import initial_checkpoint, save_checkpoint
+from dexbev.policies.report import bev_images, plot_losses
+from dexbev.policies.runs import TIMING_STEPS, finished_run, load_resume, resume_key, save_resume
 from dexbev.progress import progress_bar
-from dexbev.train.report import bev_images, plot_losses
-from dexbev.train.resume import finished_run, initial_checkpoint, load_resume, resume_key, save_resume
-
-#: Steps timed before a run with a time budget (``train.max_minutes``) shortens its schedule to fit it.
-TIMING_STEPS = 50
 
 
 def fit_statistics(ds: BevCacheDataset, model: FlowPolicy, limit: int = 4096) -> dict[str, list[float]]:

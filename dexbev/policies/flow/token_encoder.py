@@ -7,11 +7,11 @@ import torch
 from torch import nn
 
 from dexbev.geometry.spectrum import lid_depths
-from dexbev.policy.bev_input import as_read, bev_input, bev_input_channels
-from dexbev.policy.configuration import PolicyConfig
-from dexbev.policy.embeddings import PositionalEmbedding3D, patch_mean, rigid_transform_patches
-from dexbev.policy.layers import Fusion, image_backbone, resnet18_backbone
-from dexbev.policy.transforms import invert, rot6d_to_matrix
+from dexbev.policies.flow.bev_input import as_read, bev_input, bev_input_channels
+from dexbev.policies.flow.configuration import PolicyConfig
+from dexbev.policies.flow.embeddings import PositionalEmbedding3D, patch_mean, rigid_transform_patches
+from dexbev.policies.flow.layers import Fusion, image_backbone, resnet18_backbone
+from dexbev.policies.flow.transforms import invert, rot6d_to_matrix
 
 
 def task_vocabulary(tasks) -> list[str]:

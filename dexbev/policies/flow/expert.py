@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from dexbev.policy.configuration import PolicyConfig
+from dexbev.policies.flow.configuration import PolicyConfig
 
 
 class FlowExpert(nn.Module):

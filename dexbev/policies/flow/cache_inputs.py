@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import logging
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from dexbev.data.loader import union_objects
-from dexbev.policy.configuration import PolicyConfig
-from dexbev.policy.modeling import FlowPolicy
+from dexbev.policies.flow.configuration import PolicyConfig
+from dexbev.policies.flow.modeling import FlowPolicy
+from dexbev.policies.runs import model_identity
 
 log = logging.getLogger(__name__)
 
@@ -17,9 +18,7 @@ log = logging.getLogger(__name__)
 def policy_config(exp: DictConfig, indexes: list[dict]) -> PolicyConfig:
     """The experiment's model config, completed from the caches: tasks, chunk length, object state size and,
     for the token encoder, the cameras (which have depth), the view size and the RoI of the BEV grid."""
-    knobs = {
-        k: (tuple(v) if isinstance(v, list) else v) for k, v in OmegaConf.to_container(exp.model, resolve=True).items()
-    }
+    knobs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in model_identity(exp.model).items()}
     first = indexes[0]
     fields, grid, cameras = first["fields"], first["grid"], first["cameras"]
     for idx in indexes[1:]:

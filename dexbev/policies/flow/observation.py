@@ -1,6 +1,6 @@
 """A raw observation turned into the tensors a ``FlowPolicy`` reads (openpi's ``policies/`` role), in the BEV frame
-of the robot's dataset: what the benchmark's controller (``dexbev.evaluation.adapter``) and a deployed policy
-(``dexbev.policy.deployed``) both sample chunks from.
+of the robot's dataset: what the benchmark's controller (``dexbev.policies.flow.controller``) and a deployed policy
+(``dexbev.policies.flow.deployed``) both sample chunks from.
 
 The adapter builds the BEV image from the observation's RGB-D cameras, the per-camera view samples
 (image, vertex map or spectrum) and the proprioception exactly as the BEV cache built them for training
@@ -13,22 +13,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from dexbev.align.frames import heading_frame, roi_frame
 from dexbev.data.cache import bev_cell_template, bev_vertex_map, object_state, view_sample
 from dexbev.data.robot_layer import DEFAULT_MASKING, RobotMasking, SceneBev, scene_bev
-from dexbev.geometry import BevGrid, CameraView, invert_transform, matrix_to_quat, transforms_to_poses
-from dexbev.layout import pack_state
-from dexbev.policy.bev_input import as_read
-
-
-def bev_frame(bev: dict):
-    """``obs -> T_world_bev`` for a dataset's BEV settings (``frame``, ``roi``)."""
-    if bev["frame"] == "robot_base":
-        return lambda obs: heading_frame(obs["T_world_base"])
-    if not isinstance(bev.get("roi"), dict):
-        raise ValueError(f"BEV frame roi_bottom_center needs an RoI {{center, size}}, got {bev.get('roi')!r}")
-    T = roi_frame(bev["roi"])
-    return lambda obs: T
+from dexbev.geometry import BevGrid, CameraView, invert_transform, transforms_to_poses
+from dexbev.policies.flow.bev_input import as_read
+from dexbev.policies.frames import bev_proprio
 
 
 def observation_bev(
@@ -51,14 +40,6 @@ def observation_bev(
         return scene_bev(views, grid)
     surface = robot.surface(obs["joint_positions"], obs["gripper"])
     return scene_bev(views, grid, surface, T_bev_world @ obs["T_world_base"], masking)
-
-
-def bev_proprio(obs: dict, robot, T_bev_world: np.ndarray) -> np.ndarray:
-    """The 20-D proprioception (``dexbev.layout``) of a benchmark observation in the BEV frame, as the aligned
-    stores and the cache hold it."""
-    T_bev_tcp = np.stack([T_bev_world @ obs["T_world_base"] @ obs["T_base_tcp"][a] for a in robot.arm_names])
-    g = np.array([obs["gripper"][a] for a in robot.arm_names])
-    return pack_state(T_bev_tcp[:, :3, 3], matrix_to_quat(T_bev_tcp[:, :3, :3]), g)[0]
 
 
 class PolicyChunks:

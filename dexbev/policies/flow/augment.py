@@ -11,8 +11,8 @@
   the 3D positional embedding stays pixel-aligned.
 * ``mount``: each wrist camera (``tcp_cameras``, those the cache found riding on the TCP) moved on its mount by up
   to ``translation_m`` and ``rotation_deg`` per axis, for a share ``p`` of the samples: its view re-rendered from
-  the moved camera by its own depth, with its pose (``dexbev.policy.view_warp``). Views without depth are left.
-* ``occlusion``: cells of the BEV hidden as if no camera had seen them (``dexbev.policy.occlusion``): the robot's
+  the moved camera by its own depth, with its pose (``dexbev.policies.flow.view_warp``). Views without depth are left.
+* ``occlusion``: cells of the BEV hidden as if no camera had seen them (``dexbev.policies.flow.occlusion``): the robot's
   shadow from a random virtual camera, a frustum's edge, an unknown occluder.
 """
 
@@ -21,8 +21,8 @@ from __future__ import annotations
 import torch
 
 from dexbev.layout import ARM_DIM, STATE_DIM
-from dexbev.policy.occlusion import hide_cells, occlusion_masks
-from dexbev.policy.view_warp import random_mounts, warp_view
+from dexbev.policies.flow.occlusion import hide_cells, occlusion_masks
+from dexbev.policies.flow.view_warp import random_mounts, warp_view
 
 
 def _shift(image: torch.Tensor, dy: int, dx: int, fill) -> torch.Tensor:

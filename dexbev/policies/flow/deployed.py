@@ -1,4 +1,4 @@
-"""A checkpoint on a robot: ``dexbev.policy.load(path, robot=..., T_world_bev=...)`` returns this policy, whose
+"""A checkpoint on a robot: ``dexbev.policies.load(path, robot=..., T_world_bev=...)`` returns this policy, whose
 ``act(observation)`` takes a raw observation and returns the next action chunk as TCP poses in the robot's base
 frame with gripper targets, ready for a controller (docs/deploy.md; ``python -m dexbev.serve`` puts it behind
 openpi's WebSocket protocol).
@@ -16,7 +16,7 @@ The observation (numpy arrays; keys as in docs/deploy.md):
     instruction   str                                  one of the checkpoint's tasks
     T_world_bev   (4, 4)                               optional: overrides the deployment's BEV frame
 
-The policy builds its BEV image, vertex maps and spectra itself (``dexbev.policy.observation``), exactly as the
+The policy builds its BEV image, vertex maps and spectra itself (``dexbev.policies.flow.observation``), exactly as the
 benchmark does, and samples the chunk from its own seeded generator: the same seed and observations give the same
 chunks.
 """
@@ -30,8 +30,9 @@ import numpy as np
 from dexbev.geometry import check_transform, invert_transform
 from dexbev.io import file_sha256
 from dexbev.layout import unpack_state
-from dexbev.policy.checkpoint import flow_policy, read_checkpoint
-from dexbev.policy.observation import PolicyChunks
+from dexbev.policies.checkpoint import read_checkpoint
+from dexbev.policies.flow.checkpoint import flow_policy
+from dexbev.policies.flow.observation import PolicyChunks
 from dexbev.robots import load_robot
 
 
@@ -44,8 +45,6 @@ class DeployedPolicy:
 
     def __init__(self, checkpoint: str | Path, robot: str, T_world_bev=None, seed: int = 0, noise_scale: float = 0.5):
         state = read_checkpoint(checkpoint)
-        if "lerobot" in state:
-            raise ValueError(f"{checkpoint}: a LeRobot {state['lerobot']['type']} checkpoint; serve it with LeRobot")
         self.model = flow_policy(state)
         self.robot = load_robot(robot)
         embodiments = list(self.model.cfg.embodiments or [])

@@ -25,10 +25,6 @@ BASELINES = {"lerobot_act": "act", "lerobot_diffusion": "diffusion"}
 STATE_KEY, TASK_KEY, ACTION_KEY = "observation.state", "observation.environment_state", "action"
 
 
-def is_baseline(model_cfg) -> bool:
-    return str(model_cfg.get("type", "")) in BASELINES
-
-
 def image_key(camera: str) -> str:
     return f"observation.images.{camera}"
 

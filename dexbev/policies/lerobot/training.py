@@ -28,17 +28,16 @@ from dexbev.data.export import export_lerobot
 from dexbev.data.sources.hf_scratch import scratch_hf_cache
 from dexbev.data.store import EpisodeStore
 from dexbev.io import atomic_path, write_json
-from dexbev.policy.lerobot_baselines import (
+from dexbev.policies.lerobot.configuration import (
     baseline_config,
     baseline_state,
     make_baseline,
     make_processors,
     save_pretrained,
 )
+from dexbev.policies.report import plot_losses
+from dexbev.policies.runs import EXECUTION_KEYS, TIMING_STEPS, finished_run, load_resume, model_identity
 from dexbev.progress import progress_bar
-from dexbev.train.loop import TIMING_STEPS
-from dexbev.train.report import plot_losses
-from dexbev.train.resume import EXECUTION_KEYS, finished_run, load_resume
 
 #: Bumped when the export of a baseline's training data changes what it holds.
 EXPORT_FORMAT = 1
@@ -77,8 +76,7 @@ def baseline_key(exp: DictConfig, aligned_hashes: list[str]) -> str:
     """A baseline run's identity: its model and training settings and its aligned stores' hashes (which the dataset
     configs give, so a committed checkpoint's key is checked without its data)."""
     train_cfg = {k: v for k, v in OmegaConf.to_container(exp.train, resolve=True).items() if k not in EXECUTION_KEYS}
-    model = OmegaConf.to_container(exp.model, resolve=True)
-    return config_hash({"model": model, "train": train_cfg, "stores": list(aligned_hashes)})
+    return config_hash({"model": model_identity(exp.model), "train": train_cfg, "stores": list(aligned_hashes)})
 
 
 def train_baseline(
@@ -209,6 +207,7 @@ def _save(exp, out, key, config, policy, meta, stores, losses, total, times, sto
     checkpoint = out / "checkpoint.pt"
     tasks = sorted({str(e["task"]) for s in stores for e in s.info.episodes})
     record = {
+        "family": "lerobot",
         "lerobot": baseline_state(config, policy, meta.stats),
         "key": key,
         "experiment": str(exp.name),

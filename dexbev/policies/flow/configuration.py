@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
-#: Observation encoders (``dexbev.policy.encoders``): what the policy sees.
+#: Observation encoders (``dexbev.policies.flow.encoders``): what the policy sees.
 ENCODERS = ("bev", "state", "dexbev")
 #: Per-view image backbones of the token encoder.
 BACKBONES = ("cnn", "strided_cnn", "resnet18")
-#: Extra channels of the BEV image (``dexbev.policy.bev_input``).
+#: Extra channels of the BEV image (``dexbev.policies.flow.bev_input``).
 BEV_LAYERS = ("observed", "robot")
 
 
@@ -41,7 +41,7 @@ class PolicyConfig:
     time_max: float = 0.999
     #: Height range (m) mapped to [0, 1] in the 3D positional embedding (x and y span the BEV square).
     height_range: tuple[float, float] = (-0.3, 1.0)
-    #: Channels the BEV image carries besides its RGB (``dexbev.policy.bev_input``): ``observed`` (the cells a
+    #: Channels the BEV image carries besides its RGB (``dexbev.policies.flow.bev_input``): ``observed`` (the cells a
     #: camera saw, so an unseen cell is not a black one) and ``robot`` (the robot layer drawn from its model:
     #: occupancy and top height). Empty: RGB alone, as checkpoints before the robot layer were trained.
     bev_layers: tuple[str, ...] = ()

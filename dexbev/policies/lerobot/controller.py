@@ -1,5 +1,5 @@
 """LeRobot's ACT and Diffusion Policy in the benchmark: a benchmark observation turned into the LeRobot batch
-the policy was trained on (``dexbev.train.lerobot_loop``), and its actions stepped as they are.
+the policy was trained on (``dexbev.policies.lerobot.training``), and its actions stepped as they are.
 
 The batch is what the exported LeRobot dataset holds per frame: ``observation.state`` (the 20-D proprioception in
 the BEV frame of the robot's dataset), ``observation.images.<camera>`` (area-resized to the model's image size, as
@@ -21,8 +21,8 @@ import torch
 
 from dexbev.data.cache import view_sample
 from dexbev.geometry import invert_transform
-from dexbev.policy.lerobot_baselines import STATE_KEY, TASK_KEY, image_key, load_baseline
-from dexbev.policy.observation import bev_frame, bev_proprio
+from dexbev.policies.frames import bev_frame, bev_proprio
+from dexbev.policies.lerobot.configuration import STATE_KEY, TASK_KEY, image_key, load_baseline
 
 
 class LeRobotController:

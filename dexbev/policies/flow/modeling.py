@@ -12,10 +12,10 @@ import torch
 from torch import nn
 
 from dexbev.layout import ARM_DIM
-from dexbev.policy.configuration import PolicyConfig
-from dexbev.policy.encoders import ENCODER_CLASSES
-from dexbev.policy.expert import FlowExpert
-from dexbev.policy.transforms import change_frame, invert
+from dexbev.policies.flow.configuration import PolicyConfig
+from dexbev.policies.flow.encoders import ENCODER_CLASSES
+from dexbev.policies.flow.expert import FlowExpert
+from dexbev.policies.flow.transforms import change_frame, invert
 
 
 class FlowPolicy(nn.Module):

@@ -5,7 +5,7 @@
   convolutional backbone, global pooling and the proprioception.
 * ``StateEncoder``: the privileged-state baseline (diagnostic ladder step 2): proprioception and the
   simulator's object poses, normalised with training-set statistics, through an MLP.
-* ``TokenEncoder`` (``dexbev.policy.token_encoder``): the paper's encoder, view and BEV tokens with 3D
+* ``TokenEncoder`` (``dexbev.policies.flow.token_encoder``): the paper's encoder, view and BEV tokens with 3D
   positional embeddings fused by a transformer.
 """
 
@@ -14,10 +14,10 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from dexbev.policy.bev_input import bev_input, bev_input_channels
-from dexbev.policy.configuration import PolicyConfig
-from dexbev.policy.layers import conv_block
-from dexbev.policy.token_encoder import TokenEncoder
+from dexbev.policies.flow.bev_input import bev_input, bev_input_channels
+from dexbev.policies.flow.configuration import PolicyConfig
+from dexbev.policies.flow.layers import conv_block
+from dexbev.policies.flow.token_encoder import TokenEncoder
 
 PATCH = 4
 

@@ -1,10 +1,11 @@
 """The benchmark's controller: a ``FlowPolicy``'s chunks, sampled from the observation
-(``dexbev.policy.observation``), handed to the ``ChunkTracker`` (``dexbev.evaluation.control``)."""
+(``dexbev.policies.flow.observation``), handed to the ``ChunkTracker`` (``dexbev.policies.control``)."""
 
 from __future__ import annotations
 
-from dexbev.evaluation.control import ChunkController, ChunkTracker
-from dexbev.policy.observation import PolicyChunks, bev_frame
+from dexbev.policies.control import ChunkController, ChunkTracker
+from dexbev.policies.flow.observation import PolicyChunks
+from dexbev.policies.frames import bev_frame
 
 
 def policy_controller(

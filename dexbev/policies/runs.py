@@ -16,37 +16,18 @@ from omegaconf import DictConfig, OmegaConf
 from dexbev.config import config_hash
 from dexbev.io import atomic_path, file_sha256
 from dexbev.paths import project_path
-from dexbev.policy import PolicyConfig
 
 #: Training settings that change how a run executes, not what it computes (left out of the resume key).
 EXECUTION_KEYS = ("workers", "nproc_per_node", "checkpoint_every", "max_minutes", "log_images_every")
+#: Steps timed before a run with a time budget (``train.max_minutes``) shortens its schedule to fit it.
+TIMING_STEPS = 50
 
 
-def initial_checkpoint(exp: DictConfig, policy_cfg: PolicyConfig) -> dict | None:
-    """The checkpoint named by ``train.init_checkpoint`` (relative paths from the project root), checked against
-    the policy this experiment would build; None when training starts from scratch."""
-    name = exp.train.get("init_checkpoint")
-    if not name:
-        return None
-    path = project_path(name)
-    if not path.is_file():
-        raise FileNotFoundError(f"train.init_checkpoint: {path} does not exist")
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    if "policy" not in state or "state_dict" not in state:
-        raise ValueError(f"train.init_checkpoint: {path} is not a checkpoint written by dexbev.train")
-    old = state["policy"]
-    for knob in ("encoder", "chunk_steps", "object_dim", "state_dim", "frame"):
-        if old[knob] != getattr(policy_cfg, knob):
-            raise ValueError(
-                f"train.init_checkpoint: {path} has model.{knob} = {old[knob]!r}, this experiment's policy "
-                f"{getattr(policy_cfg, knob)!r}"
-            )
-    if list(old["tasks"]) != list(policy_cfg.tasks):
-        raise ValueError(
-            f"train.init_checkpoint: {path} knows the tasks {old['tasks']}, the caches hold {list(policy_cfg.tasks)}"
-        )
-    state.update(path=str(name), sha256=file_sha256(path))
-    return state
+def model_identity(model_cfg) -> dict:
+    """The model config as a run's key sees it: everything but ``family``, which names the code that trains it
+    (a key's meaning does not change when its family is named)."""
+    model = OmegaConf.to_container(model_cfg, resolve=True)
+    return {k: v for k, v in model.items() if k != "family"}
 
 
 def finished_run(out: Path, key: str) -> dict | None:
@@ -68,11 +49,7 @@ def resume_key(exp: DictConfig, indexes: list[dict]) -> str:
         init = project_path(train_cfg["init_checkpoint"])
         train_cfg["init_checkpoint"] = file_sha256(init) if init.is_file() else str(init)
     return config_hash(
-        {
-            "model": OmegaConf.to_container(exp.model, resolve=True),
-            "train": train_cfg,
-            "caches": [idx["config_hash"] for idx in indexes],
-        }
+        {"model": model_identity(exp.model), "train": train_cfg, "caches": [idx["config_hash"] for idx in indexes]}
     )
 
 
