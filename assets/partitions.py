@@ -3,9 +3,9 @@ one per benchmark condition."""
 
 import dagster as dg
 
-from dexbev.sim.perturbation import CONDITIONS
+from dexbev.protocol import CONDITIONS
 
 #: Keys are the file names in conf/dataset/ (validated slugs: no `/`, `..`, `,` or `|`).
 dataset_partitions = dg.DynamicPartitionsDefinition(name="dataset")
-#: The benchmark's conditions (dexbev.sim.perturbation.CONDITIONS): the paper's four, then the wrist mount's.
+#: The benchmark's conditions (dexbev.protocol.CONDITIONS): the paper's four, then the wrist mount's.
 condition_partitions = dg.StaticPartitionsDefinition(list(CONDITIONS))

@@ -22,7 +22,7 @@ LOGS_STATE = "logs_state"
 )
 def real_robot_results(context: dg.AssetExecutionContext, storage: Storage) -> dg.MaterializeResult:
     """Real-robot trials from `<storage>/trials/*.jsonl|*.csv` (the format: `dexbev/results/trials.py`,
-    docs/results.md). A bad row is reported with its file and line and left out; good rows are kept.
+    docs/results/real-robot-trials.md). A bad row is reported with its file and line and left out; good rows are kept.
     Rows with `source: published` are figures copied from a paper, not trials run here."""
     from dexbev.results.trials import folder_state, log_files, read_trial_logs
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -11,15 +10,19 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.names import check_name
-from dexbev.paths import project_root
+from dexbev.paths import conf_dir
+from dexbev.protocol import demo_seed
 
 
-def conf_dir() -> Path:
-    """``$DEXBEV_CONF_DIR``, or ``conf/`` at the repository root."""
-    path = Path(os.environ.get("DEXBEV_CONF_DIR", project_root() / "conf"))
-    if not path.is_dir():
-        raise FileNotFoundError(f"config directory {path} does not exist (set DEXBEV_CONF_DIR)")
-    return path
+def _datasets_of(cells: DictConfig) -> list[str]:
+    """Every dataset of a ``task -> robot -> dataset`` map (``eval.tasks``), in its order."""
+    return [str(dataset) for robots in cells.values() for dataset in robots.values()]
+
+
+# The configs' own resolvers: ``${demo_seed:<task>,<robot>,<condition>,<n_episodes>}`` (a dataset's first demo seed,
+# dexbev.protocol.seeds) and ``${datasets_of:${eval.tasks}}`` (an experiment's datasets from its evaluation's cells).
+OmegaConf.register_resolver("demo_seed", demo_seed, replace=True)
+OmegaConf.register_resolver("datasets_of", _datasets_of, replace=True)
 
 
 def load_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
@@ -141,15 +144,24 @@ def replace_sections(cfg: DictConfig, **sections) -> DictConfig:
     return out
 
 
-def experiment_names(conf: Path | None = None) -> list[str]:
-    return config_names("experiment", conf)
+#: Experiments kept for their record (checkpoints, results and the commands that made them), out of the live graph:
+#: ``conf/archive/experiment/``. They load by name like the live ones.
+ARCHIVE = "archive/experiment"
+
+
+def experiment_names(conf: Path | None = None, archived: bool = False) -> list[str]:
+    """The live experiments (``conf/experiment/``), and with ``archived`` the archive's too."""
+    return sorted(config_names("experiment", conf) + (config_names(ARCHIVE, conf) if archived else []))
 
 
 def load_experiment_config(name: str, overrides: Sequence[str] = (), conf: Path | None = None) -> DictConfig:
-    """Compose ``conf/experiment/<name>.yaml`` (with its model and train groups)."""
-
-    cfg = load_named_config("experiment", name, overrides, conf)
-    where = str(Path(conf or conf_dir()) / "experiment" / f"{name}.yaml")
+    """Compose ``conf/experiment/<name>.yaml``, or an archived one (``conf/archive/experiment/``), with its model,
+    train and eval groups."""
+    check_name(name, "experiment")
+    archived = name in config_names(ARCHIVE, conf) and name not in config_names("experiment", conf)
+    group = ARCHIVE if archived else "experiment"
+    cfg = load_named_config(group, name, overrides, conf)
+    where = str(Path(conf or conf_dir()) / group / f"{name}.yaml")
     check_experiment_names(cfg, where)
     known = dataset_names(conf)
     for dataset in cfg.datasets:

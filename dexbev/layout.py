@@ -1,4 +1,4 @@
-"""The action / proprioception layout (docs/geometry.md#conventions), in one place.
+"""The action / proprioception layout (docs/design.md#conventions), in one place.
 
 Per arm ``[x, y, z, r6d(6), gripper]`` = 10 numbers in the BEV frame; two arm slots always (20-D).
 A single-arm robot fills slot 0 and its mask marks slot 1 empty (zeros in the vector).

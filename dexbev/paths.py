@@ -14,6 +14,14 @@ def project_root() -> Path:
     return Path(__file__).resolve().parents[1]
 
 
+def conf_dir() -> Path:
+    """``$DEXBEV_CONF_DIR``, or ``conf/`` at the repository root."""
+    path = Path(os.environ.get("DEXBEV_CONF_DIR", project_root() / "conf"))
+    if not path.is_dir():
+        raise FileNotFoundError(f"config directory {path} does not exist (set DEXBEV_CONF_DIR)")
+    return path
+
+
 def project_path(name: str | Path) -> Path:
     """A path as configs write it: absolute, or relative to the project root."""
     return Path(name) if Path(name).is_absolute() else project_root() / name

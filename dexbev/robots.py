@@ -5,7 +5,7 @@ its base frame sits on, and per arm: the joints, the TCP frame and the gripper's
 ``[0 open, 1 closed]``. ``Robot.fk`` runs MuJoCo's kinematics on that model; nothing here is
 hand-written kinematics.
 
-TCP convention (docs/geometry.md#conventions): parallel-jaw grippers put the TCP between the jaw tips. Here it is a
+TCP convention (docs/design.md#conventions): parallel-jaw grippers put the TCP between the jaw tips. Here it is a
 site of the model (robosuite's ``grip_site``) plus a fixed offset in that site's frame: z points
 out of the gripper along the approach direction, x along the line between the jaws.
 """

@@ -1,4 +1,4 @@
-"""The main job (``make demo``): a MuJoCo table-top scene from 3 cameras, lifted to 3D and into one BEV image.
+"""The table-top geometry demo (``make tabletop``): a MuJoCo scene from 3 cameras, lifted to 3D and into one BEV image.
 
 Writes, under ``out_dir``: ``bev_rgb.png``, ``bev_height.png``, ``bev_vertex.png``, each camera's
 ``<name>_rgb.png`` and ``<name>_vertex.png`` (its aligned vertex map in the BEV frame),

@@ -1,4 +1,4 @@
-"""Speed normalisation of trajectories and spline resampling (paper Appendix B; docs/geometry.md#conventions).
+"""Speed normalisation of trajectories and spline resampling (paper Appendix B; docs/design.md#conventions).
 
 Each step's normalised duration is ``dt = max(dL / v_std, dtheta / omega_std)`` with
 ``dL = |p_{t+1} - p_t|`` and ``dtheta = 2 arccos(|<q_{t+1}, q_t>|)``, the maximum over arms. A step

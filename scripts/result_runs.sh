@@ -45,6 +45,8 @@ EXPERT=suite_expert  # the scripted expert's row of the suite's table: episodes,
 EXPERIMENTS=${*:-$FIXED $GRID $BASELINES $SUITE}
 LOGS=$STORAGE/logs
 mkdir -p "$LOGS"
+# The grid's probe_dexbev_no_wrist is archived (conf/archive/experiment/): the queue's graph includes the archive.
+export DEXBEV_ARCHIVE=1
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 WANDB_MODE=${WANDB_MODE:-offline} DEXBEV_STORAGE=$STORAGE
 export DAGSTER_HOME=${DAGSTER_HOME:-$PWD/.dagster_home}
 mkdir -p "$DAGSTER_HOME"

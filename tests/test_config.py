@@ -26,3 +26,17 @@ def test_temporal_defaults_are_usable():
 def test_demo_config_composes_with_overrides():
     cfg = load_config("demo", ["cameras.front=[0,30,2.0]"])
     assert list(cfg.cameras.front) == [0, 30, 2.0] and len(cfg.cameras) == 3
+
+
+def test_archived_experiments_load_by_name_and_stay_out_of_the_live_graph():
+    from dexbev.config import ARCHIVE, config_names, experiment_names, load_experiment_config
+
+    archived = config_names(ARCHIVE)
+    assert len(archived) == 9 and all(name.startswith("probe_") for name in archived)
+    assert not set(archived) & set(experiment_names())
+    assert set(experiment_names(archived=True)) == set(experiment_names()) | set(archived)
+    # an archived probe of an archived probe: both layers compose
+    cfg = load_experiment_config("probe_dexbev_no_wrist_drawn")
+    base = load_experiment_config("probe_dexbev_no_wrist")
+    assert cfg.name == "probe_dexbev_no_wrist_drawn" and cfg.model.draw_robot == "under"
+    assert list(cfg.model.cameras) == list(base.model.cameras) and base.model.get("draw_robot") != "under"

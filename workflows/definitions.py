@@ -37,7 +37,9 @@ def build_definitions(environment: str | None = None, resources: dict | None = N
     hydra = resources["hydra"]
     from dexbev.config import experiment_names
 
-    experiments = [hydra.experiment(name) for name in experiment_names(hydra.conf)]
+    # DEXBEV_ARCHIVE=1 brings the archived experiments (conf/archive/experiment/) into the graph, to rerun one.
+    archived = os.environ.get("DEXBEV_ARCHIVE") == "1"
+    experiments = [hydra.experiment(name) for name in experiment_names(hydra.conf, archived)]
     per_experiment = [a for exp in experiments for a in (training_run_asset(exp), sim_evaluation_asset(exp))]
     upstream = [
         aligned_episodes.aligned_episodes.key,
@@ -107,6 +109,7 @@ GRAPH_ENV = (
     "DEXBEV_SENSORS",
     "DEXBEV_SHARD_EPISODES",
     "DEXBEV_CONF_DIR",
+    "DEXBEV_ARCHIVE",
 )
 
 

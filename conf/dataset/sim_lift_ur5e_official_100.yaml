@@ -1,8 +1,7 @@
 # @package _global_
 # sim_lift_ur5e_100 collected under the official condition (no camera or layout mutation): the training data of the
 # fixed-camera test (like the paper's "official checkpoint" row of Tab. 2), trained on fixed cameras and bases and
-# evaluated under moved ones (conf/experiment/official_*.yaml). Demo seeds are those of sim_lift_ur5e_100 (from 100);
-# evaluation seeds start at 1000.
+# evaluated under moved ones (conf/experiment/official_*.yaml).
 defaults:
   - /dataset/sim_lift_ur5e_100
   - _self_

@@ -1,6 +1,6 @@
 # @package _global_
 # sim_stack_ur5e_100's demos (the same generated episodes, source.demos_of) with a BEV built from the third-person
-# camera alone: the head-camera-only rows of issue 20's table (conf/experiment/suite_*_head.yaml), for setups with
+# camera alone: the head-camera-only rows of the suite's table (conf/experiment/suite_*_head.yaml), for setups with
 # no wrist camera. The wrist camera stays in the aligned store; the cache holds no camera views.
 defaults:
   - /dataset/sim_stack_ur5e_100

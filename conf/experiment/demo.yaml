@@ -16,7 +16,7 @@ automation: eager                            # eager: retrain when a listed cach
 eval:
   task: lift
   episodes: 10                               # per robot and condition
-  seed: 1000                                 # evaluation seeds start here (the demos used 0..)
+  seed: 1000                                 # evaluation seeds: 1000.. (dexbev/protocol/seeds.py)
   replan_steps: 8                            # control steps executed from each predicted chunk before replanning
   workers: 2                                 # episodes run in this many processes (one per core)
   control:                                   # the ChunkTracker (dexbev/policies/control.py): how a chunk is followed

@@ -13,7 +13,7 @@ automation: on_demand                        # a diagnostic: run when asked, not
 eval:
   task: lift
   episodes: 50                               # per robot and condition
-  seed: 1000                                 # evaluation seeds start here (the demos used 0..)
+  seed: 1000                                 # evaluation seeds: 1000.. (dexbev/protocol/seeds.py)
   replan_steps: 8
   workers: 2
   control: {rate: 0.1, lag_m: 0.01, grip_margin: 0.1}

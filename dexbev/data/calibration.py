@@ -1,6 +1,6 @@
 """Camera calibration import: OpenCV FileStorage YAML, ROS CameraInfo (YAML or message), plain YAML/JSON.
 
-Every format is validated and converted to the project convention (docs/geometry.md#conventions): OpenCV pinhole
+Every format is validated and converted to the project convention (docs/design.md#conventions): OpenCV pinhole
 ``K`` with pixel centres at integer coordinates, and the camera pose ``T_world_cam`` of an OpenCV
 camera frame (x right, y down, z forward). The returned ``Calibration`` records where it came
 from and which conversions were applied (``provenance``), and that record travels into the store.

@@ -16,8 +16,8 @@ from dexbev.config import conf_dir, load_named_config
 from dexbev.data.sources.mapping import check_camera_mapping
 from dexbev.data.stages import ALIGNED_KEYS, RAW_KEYS, SOURCE_EXECUTION_KEYS, aligned_bev, stores_config
 from dexbev.names import check_name
+from dexbev.protocol import check_condition
 from dexbev.robots import robot_from_config
-from dexbev.sim.perturbation import check_condition
 
 #: Keys of ``cameras.<name>`` in a dataset config.
 CAMERA_KEYS = {"calibration", "convention", "depth_scale", "mount", "extrinsic_override", "icp"}

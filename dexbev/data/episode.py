@@ -3,7 +3,7 @@
 Every source (LeRobot, MCAP, sim) produces ``Episode`` objects, every alignment stage maps
 episodes to episodes, and the store writes each one as a Parquet file with the schema below
 (``dexbev.data.arrow``; ``docs/data.md`` documents the columns). Frame names follow
-docs/geometry.md#conventions: the raw stage keeps
+docs/design.md#conventions: the raw stage keeps
 poses in the dataset's *world* frame, the aligned stage in the *BEV* frame, and the column names
 say which (``agentview.T_world_cam`` vs ``agentview.T_bev_cam``).
 """

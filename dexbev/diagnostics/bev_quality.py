@@ -4,8 +4,8 @@ table and writes a picture sheet.
 
     python -m dexbev.diagnostics.bev_quality [--seeds 6] [--robot panda] [--out docs/bev_quality.png]
 
-For every seed (5000 + i: disjoint from demo seeds < 1000 and evaluation seeds 1000-1999) and condition,
-the benchmark is reset (the arm in its start pose above the cube) and both cameras (agentview and the
+For every tuning seed (5000 + i: ``dexbev.protocol.TUNING``, disjoint from every demo and evaluation seed)
+and condition, the benchmark is reset (the arm in its start pose above the cube) and both cameras (agentview and the
 wrist camera) are rendered at each resolution. The BEV is built in the table's frame (the RoI bottom
 centre of the sim datasets) and scored against the simulator's ground truth:
 
@@ -24,7 +24,8 @@ centre of the sim datasets) and scored against the simulator's ground truth:
 The BEV is the scene BEV of the caches (``dexbev.data.robot_layer``: the robot's pixels left out, its model drawn
 as the robot layer); ``--plain`` builds the BEV before it, every camera point kept. The RoI and the height range are
 the robot's result dataset's (``conf/eval/result.yaml``): its floor lies below the lowest table the layout draws, so
-no layout sample leaves the table off the raster (docs/results.md, run 8: a -5 cm floor made one BEV in six blind).
+no layout sample leaves the table off the raster (run 8 in docs/results/2026-12-18_run-8-fixed-camera-test.md: a
+-5 cm floor made one BEV in six blind).
 """
 
 from __future__ import annotations
@@ -43,9 +44,9 @@ from dexbev.geometry import BevGrid, bev_consistency, invert_transform
 from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
 from dexbev.policies.flow.observation import observation_bev
+from dexbev.protocol import CONDITIONS, TUNING
 from dexbev.sim.benchmark import BenchmarkEnv
 
-CONDITIONS = ("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount")
 CAMERA_SIZES = (128, 256)
 #: (extent m, resolution, fill cells): the paper's default, then grids fitted to Lift's RoI.
 GRIDS = ((1.5, 224, 0), (0.8, 160, 0), (0.8, 160, 1), (0.6, 128, 0), (0.6, 128, 1), (0.6, 128, 2))
@@ -100,7 +101,7 @@ def measure(robot_name: str, seeds: int, plain: bool, grids, roi: dict) -> tuple
             for i in range(seeds):
                 official = {}
                 for condition in CONDITIONS:
-                    obs = env.reset(5000 + i, condition)
+                    obs = env.reset(TUNING.start + i, condition)
                     T_bev_cube = T_bev_world @ obs["object_poses"]["cube"]
                     for grid in grids:
                         start = time.perf_counter()

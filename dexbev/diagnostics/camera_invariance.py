@@ -4,9 +4,9 @@
         --dataset sim_lift_panda_official_100 \\
         [--seeds 10] [--moved camera|mount] [--out docs/camera_invariance_panda.png]
 
-For each seed (5000 + i, disjoint from demo seeds < 1000 and evaluation seeds 1000-1999) the scripted expert
-runs its episode twice: under ``official`` and under ``camera``, where only the third-person camera moves (or, with
-``--moved mount``, under ``mount``, where only the wrist camera moves on the hand).
+For each tuning seed (5000 + i: ``dexbev.protocol.TUNING``, disjoint from every demo and evaluation seed)
+the scripted expert runs its episode twice: under ``official`` and under ``camera``, where only the third-person
+camera moves (or, with ``--moved mount``, under ``mount``, where only the wrist camera moves on the hand).
 The camera changes no physics, so both runs pass through the same states (checked). At every ``--steps``-th
 step (evaluation's replanning interval) it measures
 
@@ -44,10 +44,11 @@ from dexbev.io import atomic_path
 from dexbev.policies.flow.checkpoint import load_policy
 from dexbev.policies.flow.observation import PolicyChunks, observation_bev
 from dexbev.policies.frames import bev_frame
+from dexbev.protocol import TUNING
 from dexbev.sim.benchmark import BenchmarkEnv
 from dexbev.sim.experts import ScriptedExpert
 
-SEED_BASE = 5000
+SEED_BASE = TUNING.start
 CONDITIONS = ("official", "camera")
 #: A cell counts as changed where its colour differs by more than this in some channel (of 255).
 CHANGED_LEVELS = 32

@@ -5,7 +5,8 @@
 
 Runs one checkpoint through ``dexbev.evaluation.runner.run_episodes`` (the evaluation controller of
 ``conf/eval/result.yaml``, one worker) once per noise scale and prints one JSON line per run. It is how
-``eval.noise_scale`` of the result was chosen (docs/results.md, run 6); evaluation seeds 1000-1999 stay untouched.
+``eval.noise_scale`` of the result was chosen (run 6 in docs/results/2026-12-16_lift-result-runs-1-6.md); evaluation
+seeds 1000-1999 stay untouched.
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from omegaconf import OmegaConf
 from dexbev.config import load_config
 from dexbev.data.checks import load_dataset_config
 from dexbev.evaluation.runner import EvalJob, run_episodes
+from dexbev.protocol import TUNING
 
-TUNING_SEED = 5000
+TUNING_SEED = TUNING.start
 
 
 def main(argv=None) -> int:

@@ -1,6 +1,6 @@
 """The 3D geometry core: SE(3), cameras, aligned vertex maps, vertex spectra and BEV images.
 
-Conventions (frames, units, pixel mapping, quaternion order) are docs/geometry.md#conventions; every name here
+Conventions (frames, units, pixel mapping, quaternion order) are docs/design.md#conventions; every name here
 follows them and later stages import them from here.
 """
 

@@ -1,4 +1,4 @@
-"""Pinhole cameras in the OpenCV convention and their aligned vertex maps (docs/geometry.md#conventions).
+"""Pinhole cameras in the OpenCV convention and their aligned vertex maps (docs/design.md#conventions).
 
 OpenCV camera frame: x right, y down, z forward. ``K`` is 3x3 in pixels with pixel centres at
 integer coordinates (an ideal centred camera has ``cx = (W - 1) / 2``). Depth is metric z-depth

@@ -8,7 +8,7 @@ so thin parts (a gripper finger seen edge-on) do not vanish.
 * ``mesh_depth``: the z-depth of the nearest surface per pixel of a pinhole camera (OpenCV convention, K
   with integer pixel centres). Inverse depth is affine in screen space, so it is what is interpolated.
   Triangles are clipped at ``z = near`` (a camera on the wrist sits inside the hand's hull).
-* ``mesh_bev``: the highest and lowest surface point over each BEV cell (docs/geometry.md#conventions: pixel mapping), a
+* ``mesh_bev``: the highest and lowest surface point over each BEV cell (docs/design.md#conventions: pixel mapping), a
   slab from which the top-down robot layer is read.
 """
 

@@ -1,4 +1,4 @@
-"""Plain vectorised-numpy BEV rasteriser: the readable statement of the rules in docs/geometry.md#conventions.
+"""Plain vectorised-numpy BEV rasteriser: the readable statement of the rules in docs/design.md#conventions.
 
 Tests check the fused numba kernels against it, and ``benchmarks/geometry.py`` reports the kernels'
 speed-up over it. It sorts instead of z-buffering, so it shares no code path with the kernels.

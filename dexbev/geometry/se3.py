@@ -1,4 +1,4 @@
-"""Rigid transforms, quaternions and the 6D rotation (docs/geometry.md#conventions).
+"""Rigid transforms, quaternions and the 6D rotation (docs/design.md#conventions).
 
 * ``T_a_b`` is a 4x4 homogeneous matrix mapping points from frame b into frame a: ``p_a = T_a_b @ p_b``.
 * Quaternions are ``[x, y, z, w]`` (scalar last, as scipy and ROS) and unit norm; ``q`` and ``-q``

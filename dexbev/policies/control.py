@@ -1,6 +1,6 @@
 """Executing action chunks: absolute BEV-frame TCP poses turned into robosuite OSC deltas at a pace the arm follows.
 
-A chunk is ``M`` poses (the layout of docs/geometry.md#conventions) at ``chunk_spacing`` seconds of
+A chunk is ``M`` poses (the layout of docs/design.md#conventions) at ``chunk_spacing`` seconds of
 *normalised* time apart (``cache.chunk_spacing_s``; 0.1 s is 1 cm at ``v_std``). Normalised time is not wall
 time, so a chunk step cannot simply be one control step (the controller before ``ChunkTracker`` did, and ran
 3-4x ahead of the arm: docs/policy.md).

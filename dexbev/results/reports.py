@@ -14,9 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from dexbev.io import atomic_path
+from dexbev.protocol import CONDITIONS, HEADLINE_CONDITIONS
 
-#: Conditions in the order of the benchmark's difficulty; others found in the file follow these.
-CONDITION_ORDER = ("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount")
 FILES = {
     "tab1": "tab1_official.md",
     "tab2": "tab2_mutated.md",
@@ -47,7 +46,7 @@ def _sim_cells(db_file) -> list[dict]:
 
 def _conditions(cells) -> list[str]:
     found = {c["condition"] for c in cells}
-    return [c for c in CONDITION_ORDER if c in found] + sorted(found - set(CONDITION_ORDER))
+    return [c for c in CONDITIONS if c in found] + sorted(found - set(CONDITIONS))  # unknown ones last
 
 
 def _pct(successes: int, n: int) -> str:
@@ -123,7 +122,7 @@ def tab3_real_robot(db_file) -> str:
     cells = [dict(zip(cols, r)) for r in rows]
     parts = ["# Tab. 3: real-robot trials\n"]
     if not cells:
-        return parts[0] + "\nNo trial logs yet (`<storage>/trials/`, format in docs/results.md).\n"
+        return parts[0] + "\nNo trial logs yet (`<storage>/trials/`, format in docs/results/real-robot-trials.md).\n"
     references = sorted({c["reference"] for c in cells if c["source"] == "published" and c["reference"]})
     parts.append(
         "Successes / trials (%) [Wilson 95%] per task and platform. "
@@ -176,7 +175,7 @@ def plot_success_by_task_robot(cells: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    conditions = [c for c in ("official", "camera+layout", "camera+layout+mount") if c in _conditions(cells)]
+    conditions = [c for c in HEADLINE_CONDITIONS if c in _conditions(cells)]
     conditions = conditions or _conditions(cells)[:1]
     keys = sorted({(c["task"], c["robot"]) for c in cells})
     exps = sorted({c["experiment"] for c in cells})

@@ -2,7 +2,7 @@
 
 A log is a ``.jsonl`` file (one JSON object per line) or a ``.csv`` file (a header row naming the fields), in
 ``<storage>/trials/``. Each row is one trial, or, for figures published as counts, one aggregate of several
-(``trials`` + ``successes``). The fields (docs/results.md, "Real-robot trial logs"):
+(``trials`` + ``successes``). The fields (docs/results/real-robot-trials.md):
 
     task        str   required   e.g. fold_cloth
     platform    str   required   the robot as deployed, e.g. agilex, w1

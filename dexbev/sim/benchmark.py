@@ -19,22 +19,26 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from dexbev.config import conf_dir
-from dexbev.names import check_name
+from dexbev.protocol import atoms, check_task
 from dexbev.robots import Robot, load_robot
 from dexbev.sim.cameras import RgbdRenderer
 from dexbev.sim.mutator import SceneMutator, from_mujoco_pose
 from dexbev.sim.osc_stepper import OscStepper
-from dexbev.sim.perturbation import Perturbation, check_condition
+from dexbev.sim.perturbation import Perturbation
 from dexbev.sim.render_mesh import RENDER_MESHES, RenderMeshes
 
 
 def load_benchmark(task: str):
-    check_name(task, "task")
-    path = conf_dir() / "benchmark" / f"{task}.yaml"
-    if not path.exists():
-        known = sorted(p.stem for p in (conf_dir() / "benchmark").glob("*.yaml"))
-        raise ValueError(f"unknown task {task!r}: {path} does not exist; known tasks: {known}")
-    return OmegaConf.load(path)
+    """The task's benchmark config (``conf/benchmark/<task>.yaml``)."""
+    return OmegaConf.load(conf_dir() / "benchmark" / f"{check_task(task)}.yaml")
+
+
+#: Each perturbation atom's draw (``dexbev.protocol``), applied in the order of ``atoms(condition)``.
+MUTATIONS = {
+    "layout": SceneMutator.apply_layout,
+    "camera": SceneMutator.apply_camera,
+    "mount": SceneMutator.apply_mount,
+}
 
 
 class BenchmarkEnv:
@@ -93,18 +97,14 @@ class BenchmarkEnv:
 
     # -- episodes ---------------------------------------------------------------------------------
     def reset(self, seed: int, condition: str = "official", render: bool = True) -> dict:
-        check_condition(condition)
+        drawn = atoms(condition)
         rng = np.random.default_rng(seed)
         np.random.seed(seed % (2**32))  # robosuite's object placement draws from numpy's global RNG
         self.mutator.restore()
         self.env.reset()
         perturbation = Perturbation(condition=condition, seed=seed)
-        if "layout" in condition:
-            self.mutator.apply_layout(rng, perturbation)
-        if "camera" in condition:
-            self.mutator.apply_camera(rng, perturbation)
-        if "mount" in condition:  # drawn after the others, so camera+layout+mount keeps camera+layout's samples
-            self.mutator.apply_mount(rng, perturbation)
+        for atom in drawn:  # in ATOMS' order: a combination keeps the draws of the atoms before its last
+            MUTATIONS[atom](self.mutator, rng, perturbation)
         mujoco.mj_forward(self.model, self.data)
         self.perturbation = perturbation
         # robosuite's reset may rebuild the controllers that the stepper reads its goals from

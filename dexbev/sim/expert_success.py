@@ -24,13 +24,13 @@ from omegaconf import OmegaConf
 
 from dexbev.io import atomic_path
 from dexbev.progress import progress_bar
+from dexbev.protocol import CONDITIONS, task_names
 from dexbev.sim.benchmark import BenchmarkEnv, load_benchmark, rollout
 from dexbev.sim.experts import ScriptedExpert
-from dexbev.sim.perturbation import CONDITIONS
 from dexbev.sim.render_mesh import render_meshes_named
 
 DEFAULTS = {
-    "tasks": ["lift", "stack", "two_arm_lift"],
+    "tasks": None,  # every task of the benchmark (dexbev.protocol.task_names)
     "robots": None,
     "conditions": list(CONDITIONS),
     "n_episodes": 20,
@@ -105,7 +105,13 @@ def main(argv=None) -> int:
         return 0
     start = time.perf_counter()
     results = evaluate(
-        cfg.tasks, cfg.robots, cfg.conditions, cfg.n_episodes, cfg.seed, Path(cfg.out), str(cfg.render_meshes)
+        cfg.tasks or task_names(),
+        cfg.robots,
+        cfg.conditions,
+        cfg.n_episodes,
+        cfg.seed,
+        Path(cfg.out),
+        str(cfg.render_meshes),
     )
     steps = sum(r["steps"] for r in results)
     print(table(results))

@@ -124,60 +124,80 @@ class ScriptedExpert:
     def _pick_and_place(s: dict, obj: str, target: str, place: float, jaw, approach: tuple[float, float]):
         """Grasp ``obj``, lift it 12 cm, move above ``target`` (``approach``: height above the place, tolerance),
         lower it to ``place`` metres above the target's centre, open, and back off."""
-        up = np.array([0.0, 0.0, 1.0])
-        at = lambda key, offset=0.0: lambda st: {0: np.asarray(st[key]) + offset * up}  # noqa: E731
         start = np.asarray(s[f"{obj}_pos"])
         grasp, goal = f"{obj}_pos", f"{target}_pos"
         return [
-            Waypoint(at(grasp, 0.10), {0: OPEN}, tol=0.02, jaw=jaw),
-            Waypoint(at(grasp), {0: OPEN}, tol=0.008, jaw=jaw),
-            Waypoint(at(grasp), {0: CLOSE}, timed=15),
-            Waypoint(lambda st: {0: start + 0.12 * up}, {0: CLOSE}, tol=0.02),
-            Waypoint(at(goal, place + approach[0]), {0: CLOSE}, tol=approach[1]),
-            Waypoint(at(goal, place), {0: CLOSE}, tol=0.006),
-            Waypoint(at(goal, place), {0: OPEN}, timed=10),
-            Waypoint(at(goal, place + 0.10), {0: OPEN}),
+            Waypoint(_at(grasp, 0.10), {0: OPEN}, tol=0.02, jaw=jaw),
+            Waypoint(_at(grasp), {0: OPEN}, tol=0.008, jaw=jaw),
+            Waypoint(_at(grasp), {0: CLOSE}, timed=15),
+            Waypoint(lambda st: {0: start + 0.12 * UP}, {0: CLOSE}, tol=0.02),
+            Waypoint(_at(goal, place + approach[0]), {0: CLOSE}, tol=approach[1]),
+            Waypoint(_at(goal, place), {0: CLOSE}, tol=0.006),
+            Waypoint(_at(goal, place), {0: OPEN}, timed=10),
+            Waypoint(_at(goal, place + 0.10), {0: OPEN}),
         ]
 
     def _make_plan(self, s: dict, observation: dict) -> list[Waypoint]:
-        up = np.array([0.0, 0.0, 1.0])
-        at = lambda key, offset=0.0: lambda st: {0: np.asarray(st[key]) + offset * up}  # noqa: E731
-        if self.task == "lift":
-            jaw = self._cube_jaw(observation, s["cube_quat"])
-            top = np.asarray(s["cube_pos"]) + 0.25 * up
-            return [
-                Waypoint(at("cube_pos", 0.10), {0: OPEN}, tol=0.02, jaw=jaw),
-                Waypoint(at("cube_pos"), {0: OPEN}, tol=0.008, jaw=jaw),
-                Waypoint(at("cube_pos"), {0: CLOSE}, timed=15),
-                Waypoint(lambda st: {0: top}, {0: CLOSE}),
-            ]
-        if self.task == "stack":
-            a, b = np.asarray(s["cubeA_pos"]), np.asarray(s["cubeB_pos"])
-            jaw = self._cube_jaw(observation, s["cubeA_quat"], away_from=b - a)
-            place = 0.047  # cubeB half height 0.025 + cubeA half height 0.02, plus 2 mm
-            return self._pick_and_place(s, "cubeA", "cubeB", place, jaw, approach=(0.06, 0.01))
-        if self.task == "pick_place":
-            from dexbev.sim.tasks import CUBE_HALF, PLATE_HALF  # robosuite's import is slow: only when needed
+        if self.task not in PLANS:
+            raise ValueError(f"no scripted expert for task {self.task!r}; experts exist for {sorted(PLANS)}")
+        return PLANS[self.task](self, s, observation)
 
-            jaw = self._cube_jaw(observation, s["cube_quat"])
-            place = PLATE_HALF[2] + CUBE_HALF + 0.004  # the cube's centre over the plate's centre, 4 mm above
-            return self._pick_and_place(s, "cube", "plate", place, jaw, approach=(0.10, 0.015))
-        if self.task == "two_arm_lift":
-            h = [np.asarray(s["handle0_xpos"]), np.asarray(s["handle1_xpos"])]
-            # Grasp across each handle bar: the jaw line along the line between the two handles.
-            across = (h[1] - h[0]) / np.linalg.norm(h[1] - h[0])
-            jaw = {0: across, 1: across}
-            handles = lambda offset: (
-                lambda st: {
-                    0: np.asarray(st["handle0_xpos"]) + offset * up,
-                    1: np.asarray(st["handle1_xpos"]) + offset * up,
-                }
-            )  # noqa: E731
-            lifted = {0: h[0] + 0.25 * up, 1: h[1] + 0.25 * up}
-            return [
-                Waypoint(handles(0.10), {0: OPEN, 1: OPEN}, tol=0.02, jaw=jaw),
-                Waypoint(handles(-0.01), {0: OPEN, 1: OPEN}, tol=0.01, jaw=jaw),
-                Waypoint(handles(-0.01), {0: CLOSE, 1: CLOSE}, timed=18),
-                Waypoint(lambda st: lifted, {0: CLOSE, 1: CLOSE}),
-            ]
-        raise ValueError(f"no scripted expert for task {self.task!r}")
+    def _plan_lift(self, s: dict, observation: dict) -> list[Waypoint]:
+        jaw = self._cube_jaw(observation, s["cube_quat"])
+        top = np.asarray(s["cube_pos"]) + 0.25 * UP
+        return [
+            Waypoint(_at("cube_pos", 0.10), {0: OPEN}, tol=0.02, jaw=jaw),
+            Waypoint(_at("cube_pos"), {0: OPEN}, tol=0.008, jaw=jaw),
+            Waypoint(_at("cube_pos"), {0: CLOSE}, timed=15),
+            Waypoint(lambda st: {0: top}, {0: CLOSE}),
+        ]
+
+    def _plan_stack(self, s: dict, observation: dict) -> list[Waypoint]:
+        a, b = np.asarray(s["cubeA_pos"]), np.asarray(s["cubeB_pos"])
+        jaw = self._cube_jaw(observation, s["cubeA_quat"], away_from=b - a)
+        place = 0.047  # cubeB half height 0.025 + cubeA half height 0.02, plus 2 mm
+        return self._pick_and_place(s, "cubeA", "cubeB", place, jaw, approach=(0.06, 0.01))
+
+    def _plan_pick_place(self, s: dict, observation: dict) -> list[Waypoint]:
+        from dexbev.sim.tasks import CUBE_HALF, PLATE_HALF  # robosuite's import is slow: only when needed
+
+        jaw = self._cube_jaw(observation, s["cube_quat"])
+        place = PLATE_HALF[2] + CUBE_HALF + 0.004  # the cube's centre over the plate's centre, 4 mm above
+        return self._pick_and_place(s, "cube", "plate", place, jaw, approach=(0.10, 0.015))
+
+    def _plan_two_arm_lift(self, s: dict, observation: dict) -> list[Waypoint]:
+        h = [np.asarray(s["handle0_xpos"]), np.asarray(s["handle1_xpos"])]
+        # Grasp across each handle bar: the jaw line along the line between the two handles.
+        across = (h[1] - h[0]) / np.linalg.norm(h[1] - h[0])
+        jaw = {0: across, 1: across}
+
+        def handles(offset):
+            return lambda st: {
+                0: np.asarray(st["handle0_xpos"]) + offset * UP,
+                1: np.asarray(st["handle1_xpos"]) + offset * UP,
+            }
+
+        lifted = {0: h[0] + 0.25 * UP, 1: h[1] + 0.25 * UP}
+        return [
+            Waypoint(handles(0.10), {0: OPEN, 1: OPEN}, tol=0.02, jaw=jaw),
+            Waypoint(handles(-0.01), {0: OPEN, 1: OPEN}, tol=0.01, jaw=jaw),
+            Waypoint(handles(-0.01), {0: CLOSE, 1: CLOSE}, timed=18),
+            Waypoint(lambda st: lifted, {0: CLOSE, 1: CLOSE}),
+        ]
+
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def _at(key: str, offset: float = 0.0):
+    """A waypoint target: the simulator state's ``key`` position, ``offset`` metres above it."""
+    return lambda st: {0: np.asarray(st[key]) + offset * UP}
+
+
+#: Each benchmark task's scripted plan (``dexbev.protocol.task_names``; a test checks that every task has one).
+PLANS = {
+    "lift": ScriptedExpert._plan_lift,
+    "stack": ScriptedExpert._plan_stack,
+    "pick_place": ScriptedExpert._plan_pick_place,
+    "two_arm_lift": ScriptedExpert._plan_two_arm_lift,
+}

@@ -45,11 +45,11 @@ from dexbev.geometry.se3 import transform_to_pose  # noqa: E402
 from dexbev.io import KeptResults  # noqa: E402
 from dexbev.names import check_name  # noqa: E402
 from dexbev.progress import progress_bar  # noqa: E402
+from dexbev.protocol import check_condition  # noqa: E402
 from dexbev.sim.benchmark import BenchmarkEnv  # noqa: E402
 from dexbev.sim.experts import ScriptedExpert  # noqa: E402
 from dexbev.sim.generator_identity import generator_identity  # noqa: E402
 from dexbev.sim.lerobot_writer import open_writer  # noqa: E402
-from dexbev.sim.perturbation import check_condition  # noqa: E402
 from dexbev.sim.render_mesh import render_meshes_named  # noqa: E402
 
 

@@ -12,8 +12,8 @@
   the camera's own axes. The calibration stays known: the observation's ``T_world_cam`` follows the mount, as a
   hand-eye calibration would give it.
 
-Everything sampled is a plain dict (``Perturbation.to_dict``) stored with each episode and result;
-the same seed gives the same perturbation.
+The conditions that combine them are named in ``dexbev.protocol``. Everything sampled is a plain dict
+(``Perturbation.to_dict``) stored with each episode and result; the same seed gives the same perturbation.
 """
 
 from __future__ import annotations
@@ -25,15 +25,6 @@ from scipy.spatial.transform import Rotation
 
 from dexbev.geometry.camera import look_at
 from dexbev.geometry.se3 import make_transform
-
-#: The paper's four conditions, then the wrist mount's (``mount`` combines with the others).
-CONDITIONS = ("official", "camera", "layout", "camera+layout", "mount", "camera+layout+mount")
-
-
-def check_condition(condition: str) -> str:
-    if condition not in CONDITIONS:
-        raise ValueError(f"unknown benchmark condition {condition!r}; expected one of {CONDITIONS}")
-    return condition
 
 
 @dataclass

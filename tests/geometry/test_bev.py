@@ -21,7 +21,7 @@ def one_point(x, y, z, color=(10, 20, 30), grid=GRID):
 @pytest.mark.parametrize("row, col", [(0, 0), (0, 223), (223, 0), (111, 112), (57, 190)])
 def test_point_lands_in_its_computed_pixel(row, col):
     x, y = cell_centre(row, col)
-    # docs/geometry.md#conventions, written out: col = floor((x + E/2)/s), row = floor((E/2 - y)/s).
+    # docs/design.md#conventions, written out: col = floor((x + E/2)/s), row = floor((E/2 - y)/s).
     assert (int(np.floor((x + 0.75) / S)), int(np.floor((0.75 - y) / S))) == (col, row)
     bev = one_point(x, y, 0.2)
     assert np.argwhere(bev.occupancy).tolist() == [[row, col]]

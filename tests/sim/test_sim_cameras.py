@@ -33,7 +33,7 @@ def test_camera_from_mujoco_agrees_with_robosuite_camera_utils(lift_env, camera)
     np.testing.assert_allclose(T_world_cam, T_rs, atol=1e-9)
     np.testing.assert_allclose(K[[0, 1], [0, 1]], K_rs[[0, 1], [0, 1]])
     # robosuite puts the principal point at W/2, H/2 (pixel corners at integers); our convention
-    # (docs/geometry.md#conventions) puts pixel centres at integers, so the same camera's is half a pixel lower.
+    # (docs/design.md#conventions) puts pixel centres at integers, so the same camera's is half a pixel lower.
     np.testing.assert_allclose(K[:2, 2], K_rs[:2, 2] - 0.5)
 
 

@@ -11,26 +11,17 @@ from assets.resources import Hydra, Storage
 from workflows.definitions import build_definitions
 
 RESULT_MODELS = ("dexbev", "dexbev_bev", "ablation_2d", "state")
-#: The result experiments, the fixed-camera test (trained on official demos) and the single-change probes of
-#: docs/results.md.
+#: The result experiments, the fixed-camera test (trained on official demos), the baselines, the demo's and the
+#: suite's; the single-change probes of docs/results/ are archived (conf/archive/experiment/), out of the graph.
 RESULT_EXPERIMENTS = (
     *(f"result_{m}" for m in RESULT_MODELS),
     "official_dexbev",
     "official_dexbev_bev",
     "official_ablation_2d",
-    "probe_dexbev_no_bev",
-    "probe_ablation_bev_frame",
-    "probe_ablation_strided",
-    "probe_ablation_no_wrist",
-    "probe_dexbev_no_wrist",
-    "probe_dexbev_all_views",
-    "probe_dexbev_drawn",
-    "probe_dexbev_no_wrist_drawn",
     "result_lerobot_act",
     "result_lerobot_diffusion",
     "result_lerobot_act_long",
     "result_lerobot_diffusion_long",
-    "probe_lerobot_act_lr",
     "demo_dexbev",
     "renderer_dexbev",
     *(
@@ -262,3 +253,14 @@ def test_data_chain_checks_and_results_db_materialise(sim_storage, tmp_path):
         assert con.sql("SELECT count(*) FROM alignment").fetchall()[0][0] == 2
         assert con.sql("SELECT samples FROM datasets WHERE dataset = 'sim_lift_panda'").fetchall()[0][0] > 100
         assert con.sql("SELECT count(*) FROM real_robot").fetchall()[0][0] == 0
+
+
+def test_the_archive_joins_the_graph_only_when_asked(tmp_path, monkeypatch):
+    from dexbev.config import ARCHIVE, config_names
+
+    archived = {f"{stage}/{e}" for e in config_names(ARCHIVE) for stage in ("training_run", "sim_evaluation")}
+    live = {k.to_user_string() for k in _defs(tmp_path).get_repository_def().asset_graph.get_all_asset_keys()}
+    assert len(archived) == 18 and not archived & live
+    monkeypatch.setenv("DEXBEV_ARCHIVE", "1")
+    every = {k.to_user_string() for k in _defs(tmp_path).get_repository_def().asset_graph.get_all_asset_keys()}
+    assert every == live | archived

@@ -26,7 +26,7 @@ class PolicyConfig:
     #: The frame of proprioception and actions: ``bev`` (the shared BEV frame) or ``base`` (each robot's base
     #: frame, the 2D ablation's convention; chunks are turned back into the BEV frame for the controller).
     frame: str = "bev"
-    #: Actions per chunk (M) and per-step state size (20-D, two arm slots, docs/geometry.md#conventions).
+    #: Actions per chunk (M) and per-step state size (20-D, two arm slots, docs/design.md#conventions).
     chunk_steps: int = 16
     state_dim: int = 20
     #: Entries of the privileged object state (9 per object: position + 6D rotation); 0 without objects.

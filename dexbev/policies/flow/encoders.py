@@ -52,7 +52,7 @@ class BevEncoder(nn.Module):
         h = torch.where(occupied, (h - lo) / (hi - lo), torch.zeros_like(h))
         R = h.shape[-1]
         axis = torch.linspace(-1.0, 1.0, R, device=h.device)
-        y, x = torch.meshgrid(-axis, axis, indexing="ij")  # +y points up the image (docs/geometry.md#conventions)
+        y, x = torch.meshgrid(-axis, axis, indexing="ij")  # +y points up the image (docs/design.md#conventions)
         pos = torch.stack([x.expand_as(h), y.expand_as(h), h, occupied.float()], dim=1)
         f = self.backbone(self.stem(rgb) + self.pos_embed(pos)).mean(dim=(2, 3))
         return self.proj(torch.cat([f, obs["proprio"].float()], dim=-1))

@@ -10,7 +10,7 @@ from dexbev.layout import ARM_DIM, ARM_SLOTS
 
 
 def rot6d_to_matrix(r6: torch.Tensor) -> torch.Tensor:
-    """(..., 6) ``[r11, r21, r31, r12, r22, r32]`` -> (..., 3, 3) by Gram-Schmidt (docs/geometry.md#conventions)."""
+    """(..., 6) ``[r11, r21, r31, r12, r22, r32]`` -> (..., 3, 3) by Gram-Schmidt (docs/design.md#conventions)."""
     a, b = r6[..., :3], r6[..., 3:6]
     x = a / a.norm(dim=-1, keepdim=True).clamp_min(1e-9)
     y = b - (x * b).sum(-1, keepdim=True) * x

@@ -4,7 +4,7 @@
 # fell to 12% / 20% under camera+layout (run 6, whose BEV still held the robot's own points: 32% / 60%).
 #   DEXBEV_STORAGE=outputs/result OMP_NUM_THREADS=1 .venv/bin/python -m dexbev.train probe_dexbev_no_wrist_drawn
 defaults:
-  - /experiment/probe_dexbev_no_wrist
+  - /archive/experiment/probe_dexbev_no_wrist
   - _self_
 
 name: probe_dexbev_no_wrist_drawn

@@ -1,7 +1,7 @@
 """The first control steps of every committed checkpoint in one fixed Lift episode, through the evaluation's own
 controller (``job_controller``): the reference that a move of the policy code must not change.
 
-    python -m tests.policy.committed_actions     # rewrites tests/policy/data/committed_actions.json
+    python -m tests.policies.committed_actions     # rewrites tests/policies/data/committed_actions.json
 
 Each checkpoint runs on its experiment's Panda cell (``result_dexbev``'s where its experiment is archived or gone),
 seed ``SEED``, condition ``official``, for ``STEPS`` control steps (two replans of a flow policy; one to two

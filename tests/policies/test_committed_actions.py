@@ -1,4 +1,4 @@
-"""Every committed checkpoint acts as it did when the reference was written (tests/policy/committed_actions.py,
+"""Every committed checkpoint acts as it did when the reference was written (tests/policies/committed_actions.py,
 at the commit the reference records, before the policy code moved into its families): the same robosuite actions
 for the first control steps of one fixed Lift episode, through the evaluation's own controller."""
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from tests.policy.committed_actions import REFERENCE, ROOT, committed_checkpoints, first_actions
+from tests.policies.committed_actions import REFERENCE, ROOT, committed_checkpoints, first_actions
 
 SAVED = json.loads(REFERENCE.read_text())
 
