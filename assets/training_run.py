@@ -9,6 +9,7 @@ from omegaconf import DictConfig, OmegaConf
 from assets.bev_cache import bev_cache
 from assets.lib import DATA_STAGE, png_markdown
 from assets.resources import Hydra, Storage, Wandb
+from dexbev.config import TrainConfig
 from dexbev.results import write_rows
 
 GROUP = "experiments"
@@ -64,13 +65,13 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
         wandb_dir = None
         if cfg.get("restore_from"):  # a committed run, copied: no data, no training
             result = restore_run(cfg, storage.training(name))
-        elif int(cfg.train.get("nproc_per_node", 1)) > 1:  # data-parallel: torchrun, rank 0 writes the outputs
+        elif TrainConfig.of(cfg).nproc_per_node > 1:  # data-parallel: torchrun, rank 0 writes the outputs
             result = train_distributed(
                 name,
                 hydra.experiment_overrides,
                 caches,
                 storage.training(name),
-                int(cfg.train.nproc_per_node),
+                TrainConfig.of(cfg).nproc_per_node,
                 hydra.conf,
             )
         else:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
@@ -192,3 +193,91 @@ def check_experiment_names(cfg: DictConfig, where: str) -> None:
             check_name(dataset, "dataset", f"{where}: {prefix}.{robot}")
     for i, cam in enumerate((cfg.get("model") or {}).get("cameras") or []):
         check_name(cam, "camera", f"{where}: model.cameras[{i}]")
+
+
+#: The flow's starting-noise scale at evaluation and deployment (a sampling temperature: 1 as trained, 0
+#: deterministic), chosen on tuning seeds (run 6 in docs/results/2026-12-16_lift-result-runs-1-6.md).
+NOISE_SCALE = 0.5
+
+
+def _typed(cls, section: DictConfig | dict | None, where: str):
+    """``cls`` from a config section, every key one of its fields (a misspelt key is an error, not a default)."""
+    import dataclasses
+
+    data = OmegaConf.to_container(section, resolve=True) if isinstance(section, DictConfig) else dict(section or {})
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {unknown}; known: {sorted(fields)}")
+    missing = sorted(
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.name not in data and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    )
+    if missing:
+        raise ValueError(f"{where}: missing {missing}")
+    return cls(**data)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """An experiment's ``train`` section (``conf/train/*.yaml``), every default here. The flow family reads all of
+    it; a LeRobot policy takes its optimiser and schedule from its own presets."""
+
+    steps: int
+    batch_size: int
+    lr: float | None = None  # the flow family needs one; LeRobot's presets set their own
+    weight_decay: float = 0.0
+    warmup_steps: int | None = None  # linear warmup, then cosine decay to 0; None: min(500, steps // 10)
+    ema_decay: float = 0.999  # the checkpoint holds the exponential moving average of the weights
+    augment: dict = field(default_factory=dict)  # dexbev.policies.flow.augment
+    seed: int = 0
+    workers: int = 0  # DataLoader worker processes (0: in the training process)
+    nproc_per_node: int = 1  # > 1: `torchrun --nproc-per-node N -m dexbev.train` (DDP)
+    max_minutes: float | None = None  # a CPU-time budget; the schedule shortens itself to fit it
+    checkpoint_every: int = 200  # steps between resume states (<out>/resume.pt); 0: none
+    log_images_every: int = 1000  # steps between BEV inputs logged to wandb; 0: none
+    init_checkpoint: str | None = None  # fine-tune from this checkpoint (repo-relative path)
+
+    @classmethod
+    def of(cls, exp: DictConfig) -> TrainConfig:
+        return _typed(cls, exp.get("train"), f"experiment {exp.get('name')!r}: train")
+
+    def flow_lr(self) -> float:
+        if self.lr is None:
+            raise ValueError("train.lr: the flow family's AdamW needs a peak learning rate")
+        return float(self.lr)
+
+    @property
+    def warmup(self) -> int:
+        return min(500, self.steps // 10) if self.warmup_steps is None else int(self.warmup_steps)
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """An experiment's ``eval`` section (``conf/eval/*.yaml``), every default here: the cells (``task`` with
+    ``robots``, robot -> dataset; or ``tasks``, task -> robot -> dataset), the episodes, and how the policy is
+    driven."""
+
+    episodes: int
+    task: str | None = None
+    robots: dict | None = None
+    tasks: dict | None = None
+    seed: int = 1000  # the first evaluation seed (dexbev.protocol.EVALUATION)
+    replan_steps: int = 8  # control steps executed from each chunk before replanning
+    noise_scale: float = NOISE_SCALE
+    workers: int = 1  # episodes run in this many processes (one per core)
+    control: dict | None = None  # ChunkTracker overrides (dexbev.policies.control)
+
+    @classmethod
+    def of(cls, exp: DictConfig) -> EvalConfig:
+        ev = _typed(cls, exp.get("eval"), f"experiment {exp.get('name')!r}: eval")
+        if (ev.tasks is None) == (ev.task is None or ev.robots is None):
+            raise ValueError(f"experiment {exp.get('name')!r}: eval needs either task and robots, or tasks")
+        return ev
+
+    def cells(self) -> list[tuple[str, str, str]]:
+        """(task, robot, dataset) of every cell."""
+        if self.tasks:
+            return [(str(t), str(r), str(d)) for t, robots in self.tasks.items() for r, d in robots.items()]
+        return [(str(self.task), str(r), str(d)) for r, d in self.robots.items()]

@@ -19,6 +19,8 @@ import time
 
 import numpy as np
 
+from dexbev.config import NOISE_SCALE
+
 log = logging.getLogger("dexbev.serve")
 
 
@@ -139,7 +141,7 @@ def main(argv=None) -> int:
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, default=8000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--noise-scale", type=float, default=0.5, help="the flow's starting noise (conf/eval)")
+    parser.add_argument("--noise-scale", type=float, default=NOISE_SCALE, help="the flow's starting noise (conf/eval)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)  # its open/close lines: ours say who and how many

@@ -40,3 +40,28 @@ def test_archived_experiments_load_by_name_and_stay_out_of_the_live_graph():
     base = load_experiment_config("probe_dexbev_no_wrist")
     assert cfg.name == "probe_dexbev_no_wrist_drawn" and cfg.model.draw_robot == "under"
     assert list(cfg.model.cameras) == list(base.model.cameras) and base.model.get("draw_robot") != "under"
+
+
+def test_train_and_eval_sections_are_typed_with_one_home_per_default():
+    import pytest
+
+    from dexbev.config import NOISE_SCALE, EvalConfig, TrainConfig, experiment_names, load_experiment_config
+
+    for name in experiment_names(archived=True):  # every shipped experiment reads as the typed configs
+        exp = load_experiment_config(name)
+        TrainConfig.of(exp), EvalConfig.of(exp)
+    exp = OmegaConf.create({"name": "x", "train": {"steps": 100, "batch_size": 8, "lr": 1e-3, "warmup_step": 5}})
+    with pytest.raises(ValueError, match=r"experiment 'x': train: unknown keys \['warmup_step'\]"):
+        TrainConfig.of(exp)
+    train = TrainConfig.of(OmegaConf.create({"name": "x", "train": {"steps": 100, "batch_size": 8}}))
+    assert train.warmup == 10 and train.ema_decay == 0.999 and train.checkpoint_every == 200
+    with pytest.raises(ValueError, match="train.lr: the flow family's AdamW needs a peak learning rate"):
+        train.flow_lr()
+    ev = EvalConfig.of(
+        OmegaConf.create({"name": "x", "eval": {"episodes": 5, "task": "lift", "robots": {"panda": "d"}}})
+    )
+    assert ev.noise_scale == NOISE_SCALE and ev.cells() == [("lift", "panda", "d")] and ev.seed == 1000
+    with pytest.raises(ValueError, match="eval needs either task and robots, or tasks"):
+        EvalConfig.of(OmegaConf.create({"name": "x", "eval": {"episodes": 5, "task": "lift"}}))
+    suite = EvalConfig.of(load_experiment_config("suite_dexbev"))
+    assert list(load_experiment_config("suite_dexbev").datasets) == [d for _, _, d in suite.cells()]

@@ -4,7 +4,7 @@
 # is the privileged-state one (object pose + proprio; the same flow-matching head and controller as the
 # vision policies), fine-tuned on the demo's own demos from checkpoints/run6/result_state.pt: that checkpoint
 # is `python -m dexbev.train result_state` on the result's 100 demos per robot (checkpoints/README.md).
-# A vision policy needs about an hour of CPU to train (conf/experiment/result_*.yaml, docs/results.md).
+# A vision policy needs about an hour of CPU to train (conf/experiment/result_*.yaml).
 defaults:
   - /model@model: state
   - /train@train: demo
@@ -18,6 +18,7 @@ eval:
   episodes: 10                               # per robot and condition
   seed: 1000                                 # evaluation seeds: 1000.. (dexbev/protocol/seeds.py)
   replan_steps: 8                            # control steps executed from each predicted chunk before replanning
+  noise_scale: 1.0                           # the flow's starting noise as trained (conf/eval's lower temperature is for the result)
   workers: 2                                 # episodes run in this many processes (one per core)
   control:                                   # the ChunkTracker (dexbev/policies/control.py): how a chunk is followed
     rate: 0.1                                # normalised seconds of chunk per control step (2x v_std in real time)

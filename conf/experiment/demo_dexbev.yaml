@@ -1,6 +1,6 @@
 # @package _global_
 # `make demo`'s vision policy: the committed `result_dexbev` checkpoint (checkpoints/result_dexbev/, the Lift grid's
-# Dex-BEV policy, run 9 in docs/results.md) evaluated through the same assets on 10 episodes per robot under
+# Dex-BEV policy) evaluated through the same assets on 10 episodes per robot under
 # `official` and `camera+layout`. `make demo` restores the checkpoint instead of training it (an hour of CPU), and
 # reports the restore as the training run's materialisation, with the checkpoint's lineage.
 defaults:

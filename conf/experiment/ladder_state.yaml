@@ -15,6 +15,7 @@ eval:
   episodes: 50                               # per robot and condition
   seed: 1000                                 # evaluation seeds: 1000.. (dexbev/protocol/seeds.py)
   replan_steps: 8
+  noise_scale: 1.0                           # the flow's starting noise as trained (conf/eval's lower temperature is for the result)
   workers: 2
   control: {rate: 0.1, lag_m: 0.01, grip_margin: 0.1}
   robots:

@@ -1,8 +1,7 @@
 # @package _global_
 # The fixed-camera test (like the paper's "official checkpoint" row of Tab. 2) for the BEV branch alone:
 # result_dexbev_bev trained on 100 official demos per robot (fixed cameras and bases), evaluated under `camera` and
-# `official`. It separates the BEV branch from the view branch in official_dexbev's collapse under moved cameras
-# (docs/results.md, run 5).
+# `official`. It separates the BEV branch from the view branch in official_dexbev's collapse under moved cameras.
 #   DEXBEV_STORAGE=outputs/result OMP_NUM_THREADS=1 .venv/bin/python -m dexbev.train official_dexbev_bev
 #   DAGSTER_HOME=.dagster_home DEXBEV_STORAGE=outputs/result .venv/bin/dagster asset materialize \
 #     -m workflows.definitions --select sim_evaluation/official_dexbev_bev --partition camera      # then official

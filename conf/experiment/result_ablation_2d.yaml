@@ -1,5 +1,6 @@
 # @package _global_
-# The result (issue 10, docs/results.md): The paper's 2D ablation: camera images with a learned 2D positional embedding, proprio and actions in each robot's base frame.
+# A Lift result row: The paper's 2D ablation: camera images with a learned 2D positional embedding, proprio and actions in
+# each robot's base frame.
 # Trained on 100 camera+layout demos per robot (Panda, UR5e), evaluated under the four conditions.
 #   .venv/bin/python -m workflows.demo --experiment result_ablation_2d --storage outputs/result
 defaults:

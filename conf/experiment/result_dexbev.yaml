@@ -1,5 +1,6 @@
 # @package _global_
-# The result (issue 10, docs/results.md): The Dex-BEV policy: camera-view tokens and BEV tokens with 3D positional embeddings, proprio and actions in the BEV frame.
+# A Lift result row: The Dex-BEV policy: camera-view tokens and BEV tokens with 3D positional embeddings, proprio and
+# actions in the BEV frame.
 # Trained on 100 camera+layout demos per robot (Panda, UR5e), evaluated under the four conditions.
 #   .venv/bin/python -m workflows.demo --experiment result_dexbev --storage outputs/result
 defaults:
@@ -13,16 +14,15 @@ datasets: [sim_lift_panda_100, sim_lift_ur5e_100]
 automation: on_demand                        # an hour of CPU: trained when asked, not on every data change
 model:
   bev_patch: 8                               # 128² BEV over 0.6 m -> 16x16 tokens of 3.75 cm
-  # Run 3: the latents read the view tokens and the BEV tokens by one cross-attention each, so the 256 BEV
-  # tokens do not dilute the 128 view tokens' softmax (docs/results.md, probes: without the BEV branch the
-  # same model fits like the 2D ablation).
+  # The latents read the view tokens and the BEV tokens by one cross-attention each, so the 256 BEV tokens do not
+  # dilute the 128 view tokens' softmax.
   fusion_per_branch: true
-  # Run 8 (docs/results.md): the third-person camera reaches the policy through the BEV alone, which a moved camera
-  # does not change; only the wrist camera, which rides on the hand, becomes view tokens, embedded in the TCP frame
-  # as well as the BEV frame, and the BEV tokens are embedded in the TCP frame too. Run 7c's agentview tokens
-  # took official_dexbev from 64% / 74% under `official` to 16% / 20% under `camera`.
+  # The third-person camera reaches the policy through the BEV alone, which a moved camera does not change; only
+  # the wrist camera, which rides on the hand, becomes view tokens, embedded in the TCP frame as well as the BEV
+  # frame, and the BEV tokens are embedded in the TCP frame too (third-person view tokens break under a moved
+  # camera: docs/results/).
   cameras: [robot0_eye_in_hand]
   tcp_embedding: true
   bev_tcp_embedding: true
 train:
-  max_minutes: 60                            # one thread: its 6000 steps take ~60 min (run 4: 59.7 min)
+  max_minutes: 60                            # one thread: its 6000 steps take about an hour

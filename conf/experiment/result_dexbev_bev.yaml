@@ -1,5 +1,6 @@
 # @package _global_
-# The result (issue 10, docs/results.md): Dex-BEV with the BEV branch only: BEV tokens with their 3D positional embedding, language and proprio tokens.
+# A Lift result row: Dex-BEV with the BEV branch only: BEV tokens with their 3D positional embedding, language and proprio
+# tokens.
 # Trained on 100 camera+layout demos per robot (Panda, UR5e), evaluated under the four conditions.
 #   .venv/bin/python -m workflows.demo --experiment result_dexbev_bev --storage outputs/result
 defaults:

@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 20 §1: LeRobot's ACT (conf/model/lerobot_act.yaml) on the Lift result demos, the baseline a LeRobot user would
+# LeRobot's ACT (conf/model/lerobot_act.yaml) on the Lift result demos, the baseline a LeRobot user would
 # train, under the equal CPU budget: one hour of one core, like the result experiments. Evaluated on the Lift grid.
 #   scripts/result_runs.sh outputs/result result_lerobot_act
 defaults:

@@ -1,8 +1,8 @@
 # @package _global_
-# Issue 20 §1's longer row: result_lerobot_diffusion (LeRobot's Diffusion Policy on the Lift result demos) with only its budget
+# The longer row: result_lerobot_diffusion (LeRobot's Diffusion Policy on the Lift result demos) with only its budget
 # changed, from one hour of one core to eight, so its loss can plateau. The rate of the budget fits the schedule
-# (lerobot_loop: timed on the first steps); the run keeps a resume state every train.checkpoint_every steps and goes on
-# from it in a later session (the clock counts across resumes). Evaluated on the Lift grid, beside the equal-budget row.
+# (dexbev/policies/lerobot/training.py: timed on the first steps); the run keeps a resume state every train.checkpoint_every steps and goes on
+# from it in a later run (the clock counts across resumes). Evaluated on the Lift grid, beside the equal-budget row.
 #   scripts/result_runs.sh outputs/result result_lerobot_diffusion_long
 defaults:
   - /experiment/result_lerobot_diffusion

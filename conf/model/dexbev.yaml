@@ -11,7 +11,7 @@ frame: bev
 channels: [16, 32, 64]
 patch: 16                  # 128² views -> 8x8 tokens each
 bev_patch: 16              # 224² BEV -> 14x14 tokens
-# The BEV as issue 19 left it (docs/results.md, runs 7 and 8): the robot's own pixels left out (the cache's robot
+# The BEV: the robot's own pixels left out (the cache's robot
 # masks) and every cell no camera saw filled as the ground (dexbev/policies/flow/bev_input.py), so the BEV is the same under
 # every camera. No extra channels: the robot layer as channels cost 8-11 of 30 tuning episodes, and `observed` would
 # still show each camera's shadow. The BEV-only model (dexbev_bev.yaml) draws the robot in, under what the cameras saw.
@@ -19,7 +19,7 @@ bev_layers: []
 draw_robot: false
 bev_fill: ground
 # Each camera's tokens are left out of the fusion for a quarter of the training samples (one camera always kept),
-# so the view branch cannot lean on one view's appearance (issue 19: a moved camera or wrist mount).
+# so the view branch cannot lean on one view's appearance (a moved camera or wrist mount).
 view_dropout: 0.25
 width: 128
 heads: 4

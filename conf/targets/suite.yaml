@@ -1,11 +1,7 @@
-# Issue 20 §5, "Dex-BEV ahead", on the multi-task suite's table (docs/results.md), checked from the results file:
+# "Dex-BEV ahead" on the multi-task suite's table, checked from the results file:
 #   python -m dexbev.results outputs/result/results/results.duckdb --targets conf/targets/suite.yaml
-# A cell counts once its 50 episodes are in (conf/eval/suite.yaml).
-episodes: 50
-cells:
-  lift: [panda, ur5e]
-  stack: [panda, ur5e]
-  pick_place: [panda, ur5e]
+episodes: 50                 # a complete cell's episodes
+cells: eval/suite            # the cells of conf/eval/suite.yaml (its tasks: task -> robot -> dataset)
 targets:
   - name: all cameras, at or above the best other model
     model: suite_dexbev

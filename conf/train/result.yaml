@@ -1,17 +1,17 @@
-# Training of the result experiments (conf/experiment/result_*.yaml) on one CPU core, within the issue's
-# budget of one hour of CPU per model: `max_minutes` caps the run and, if `steps` would not fit, the
+# Training of the result experiments (conf/experiment/result_*.yaml) on one CPU core, within a budget of one
+# hour of CPU per model: `max_minutes` caps the run and, if `steps` would not fit, the
 # cosine schedule is shortened to the budget after timing the first steps (dexbev/policies/flow/training.py).
 steps: 6000               # the same for every result model (benchmarks/policy.py: about 0.2-0.45 s a step on one core)
 batch_size: 32
-lr: 1.0e-3                 # run 4 (docs/results.md): at 3e-4 every vision model's loss was still falling at step 6000
+lr: 1.0e-3                 # at 3e-4 every vision model's loss was still falling at step 6000
 weight_decay: 1.0e-4
 warmup_steps: 300          # linear warmup, then cosine decay to 0
 ema_decay: 0.999           # the checkpoint holds the exponential moving average of the weights
 augment:
   bev_shift_m: 0.03        # the scene moved in the BEV plane by whole cells, with proprio, actions and poses
   view_shift_px: 4         # camera images shifted (edge-padded), their vertex maps and principal points with them
-  # BEV cells hidden as no camera saw them (dexbev/policies/flow/occlusion.py): off, since model.bev_fill fills them as
-  # the ground anyway; run 7a's setting was {shadow_p: 0.5, crop_p: 0.25, occluder_p: 0.25}.
+  # BEV cells hidden as no camera saw them (dexbev/policies/flow/occlusion.py), e.g. {shadow_p: 0.5, crop_p: 0.25,
+  # occluder_p: 0.25}: off, since model.bev_fill fills them as the ground anyway.
   occlusion: null
 max_minutes: 45
 checkpoint_every: 500      # steps between resume states (<out>/resume.pt)

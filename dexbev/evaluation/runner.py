@@ -24,6 +24,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.align.stage import configured_bev_frame
+from dexbev.config import EvalConfig
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.store import EpisodeStore, StoreError
 from dexbev.io import KeptResults, file_sha256
@@ -45,9 +46,9 @@ class EvalJob:
     seeds: tuple[int, ...]
     bev: dict = field(hash=False)  # the dataset's BEV frame settings (``frame``, ``roi``, and the raster's keys)
     image_size: tuple[int, int] | None = None  # the dataset's camera size (default: the benchmark's)
-    replan_steps: int = 8
+    replan_steps: int = EvalConfig.replan_steps
     control: dict | None = field(default=None, hash=False)  # ``ChunkTracker`` overrides (``eval.control``)
-    noise_scale: float = 1.0  # the flow's starting-noise scale (sampling temperature)
+    noise_scale: float = EvalConfig.noise_scale  # the flow's starting-noise scale (sampling temperature)
     dataset: str = ""  # the dataset whose frame and cameras the job uses, recorded in each row
 
 
@@ -104,14 +105,6 @@ def episode_key(job: EvalJob, seed: int) -> str:
     return f"{job.task}-{job.robot}-{int(seed):07d}"
 
 
-def eval_cells(ev: DictConfig) -> list[tuple[str, str, str]]:
-    """(task, robot, dataset) of every cell an evaluation covers: ``eval.task`` with ``eval.robots`` (robot ->
-    dataset), or for a multi-task checkpoint ``eval.tasks`` (task -> robot -> dataset)."""
-    if ev.get("tasks"):
-        return [(str(t), str(r), str(d)) for t, robots in ev.tasks.items() for r, d in robots.items()]
-    return [(str(ev.task), str(r), str(d)) for r, d in ev.robots.items()]
-
-
 def bev_frame_for(cfg: DictConfig, aligned_root) -> dict:
     """The BEV frame an evaluation in dataset ``cfg``'s frame uses: its aligned store's record, or, with no aligned
     store, the same record from a config whose RoI is configured (so a committed checkpoint is evaluated on a fresh
@@ -132,27 +125,16 @@ def eval_jobs(exp: DictConfig, checkpoint: str, condition: str, dataset_config=N
     """The experiment's episodes under ``condition`` as jobs: per task and robot, its seeds split over
     ``eval.workers``."""
     dataset_config = dataset_config or load_dataset_config
-    ev = exp.eval
-    control = OmegaConf.to_container(ev.control, resolve=True) if ev.get("control") else None
-    workers = max(1, int(ev.get("workers", 1)))
-    seeds = list(range(int(ev.seed), int(ev.seed) + int(ev.episodes)))
+    ev = EvalConfig.of(exp)
+    workers = max(1, ev.workers)
+    seeds = list(range(ev.seed, ev.seed + ev.episodes))
     jobs = []
-    for task, robot, dataset in eval_cells(ev):
+    for task, robot, dataset in ev.cells():
         cfg = dataset_config(dataset)
         bev = dict(bev_for(dataset)) if bev_for else OmegaConf.to_container(cfg.bev, resolve=True)
         size = tuple(cfg.source.image_size) if cfg.source.get("image_size") else None
         job = EvalJob(
-            str(checkpoint),
-            task,
-            robot,
-            condition,
-            (),
-            bev,
-            size,
-            int(ev.replan_steps),
-            control,
-            float(ev.get("noise_scale", 1.0)),
-            dataset,
+            str(checkpoint), task, robot, condition, (), bev, size, ev.replan_steps, ev.control, ev.noise_scale, dataset
         )
         for part in np.array_split(np.array(seeds), min(workers, len(seeds))) if seeds else []:
             jobs.append(replace(job, seeds=tuple(int(s) for s in part)))
@@ -178,7 +160,7 @@ def evaluate(
     """
     jobs = eval_jobs(exp, checkpoint, condition, dataset_config, bev_for)
     kept = kept_episodes(keep, jobs) if keep is not None else None
-    workers = max(1, int(exp.eval.get("workers", 1)))
+    workers = max(1, EvalConfig.of(exp).workers)
     rows = []
     bar = progress_bar(
         total=sum(len(j.seeds) for j in jobs), desc=f"eval {exp.name} {condition}", unit="episode", disable=not progress

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from dexbev.results.queries import failure_modes, format_table, success_grid, suite_summary
-from dexbev.results.targets import check_targets
+from dexbev.results.targets import check_targets, load_targets
 
 
 def main(argv=None) -> int:
@@ -39,12 +39,10 @@ def main(argv=None) -> int:
         print()
         print(format_table(*failure_modes(args.db_file, args.like)))
     if args.targets:
-        from omegaconf import OmegaConf
-
         if not args.targets.is_file():
             parser.error(f"{args.targets}: no such targets file (conf/targets/ holds them)")
 
-        checked = check_targets(args.db_file, OmegaConf.to_container(OmegaConf.load(args.targets), resolve=True))
+        checked = check_targets(args.db_file, load_targets(args.targets))
         columns = ["target", "model", "condition", "required", "cells", "value", "status"]
         print()
         print(format_table(columns, [tuple(row[c] for c in columns) for row in checked]))

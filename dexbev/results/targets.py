@@ -5,6 +5,22 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
+from dexbev.paths import conf_dir
+
+
+def load_targets(path: str | Path) -> dict:
+    """A targets file as ``check_targets`` reads it. Its ``cells`` may name an evaluation config (``eval/suite``):
+    the cells are then that config's ``tasks`` (task -> robot -> dataset), the suite's one map."""
+    from omegaconf import OmegaConf
+
+    spec = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    if isinstance(spec.get("cells"), str):
+        source = conf_dir() / f"{spec['cells']}.yaml"
+        if not source.is_file():
+            raise ValueError(f"{path}: cells names {spec['cells']!r}, but {source} does not exist")
+        spec["cells"] = {str(t): list(robots) for t, robots in OmegaConf.load(source).tasks.items()}
+    return spec
+
 
 def check_targets(db_file: str | Path, spec: dict) -> list[dict]:
     """Each target of ``spec`` (``conf/targets/*.yaml``) checked against ``sim_success``: one dict per target with

@@ -232,14 +232,14 @@ def test_targets_are_met_missed_or_pending_from_the_complete_cells(tmp_path):
 def test_the_suite_targets_file_names_the_suite_experiments():
     from omegaconf import OmegaConf
 
-    from dexbev.config import conf_dir, experiment_names, load_experiment_config
-    from dexbev.evaluation.runner import eval_cells
+    from dexbev.config import EvalConfig, conf_dir, experiment_names, load_experiment_config
+    from dexbev.results.targets import load_targets
 
-    spec = OmegaConf.load(conf_dir() / "targets" / "suite.yaml")
+    spec = OmegaConf.create(load_targets(conf_dir() / "targets" / "suite.yaml"))
     ev = load_experiment_config("suite_dexbev").eval
     assert int(spec.episodes) == int(ev.episodes)
     assert sorted((t, r) for t, robots in spec.cells.items() for r in robots) == sorted(
-        (t, r) for t, r, _ in eval_cells(ev)
+        (t, r) for t, r, _ in EvalConfig.of(load_experiment_config("suite_dexbev")).cells()
     )
     names = set(experiment_names())
     for target in spec.targets:

@@ -13,7 +13,7 @@ from dagster._core.definitions.data_version import DATA_VERSION_TAG
 
 from assets.resources import Hydra
 from dexbev.config import conf_dir
-from dexbev.sim.perturbation import CONDITIONS
+from dexbev.protocol import CONDITIONS
 from workflows.definitions import build_definitions
 
 
@@ -204,13 +204,13 @@ def test_a_config_edit_that_changes_no_stage_hash_triggers_nothing(settled, conf
     defs, instance, cursor, sensor_cursor = settled
     path = conf / "dataset" / "sim_lift_panda.yaml"
     text = path.read_text()
-    path.write_text("# a comment\n" + text.replace("cameras: {}", "cameras: {}\ncache:\n  workers: 1"))
+    assert text.endswith("\n") and "\ncache:" not in text and "\nbev:" not in text  # both come from the template
+    path.write_text("# a comment\n" + text + "cache:\n  workers: 1\n")
     sync = _sync_partitions(instance, defs, sensor_cursor)
     assert not sync.run_requests  # the number of workers changes how the cache is built, not what it holds
     assert _requested(dg.evaluate_automation_conditions(defs=defs, instance=instance, cursor=cursor), defs) == {}
     # the BEV raster's hole filling is read by the cache alone: the chain from the cache down reruns
-    assert "\nbev:\n" in text
-    path.write_text(text.replace("\nbev:\n", "\nbev:\n  fill: 1\n", 1))
+    path.write_text(text + "bev:\n  fill: 1\n")
     sync = _sync_partitions(instance, defs, sync.cursor)
     assert [r.partition_key for r in sync.run_requests] == ["sim_lift_panda"]
 
@@ -237,9 +237,9 @@ def test_appending_an_episode_to_a_lerobot_source_reruns_exactly_its_chain(conf,
     root = tmp_path / "lab_pick"
     features = {"observation.state": {"dtype": "float32", "shape": (7,), "names": None}}
     _lerobot_episode(LeRobotDataset.create("lab/pick", fps=10, features=features, root=root, use_videos=False), 3)
-    text = (conf / "dataset" / "sim_lift_panda.yaml").read_text().split("\nname:")[0]
+    groups = "".join(f"  - /{g}@{g}: default\n" for g in ("bev", "temporal", "alignment", "cache"))
     (conf / "dataset" / "lab_pick.yaml").write_text(
-        text
+        f"# @package _global_\ndefaults:\n  - /robot@robot: panda\n{groups}  - _self_\n"
         + f"\nname: lab_pick\nsource: {{type: lerobot, root: '{root}', "
         + "fields: {joint_positions: observation.state}}\n"
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from dexbev.config import TrainConfig
 from dexbev.io import file_sha256
 from dexbev.paths import project_path
 from dexbev.policies.checkpoint import read_checkpoint, write_checkpoint
@@ -46,7 +47,7 @@ def load_policy(checkpoint: str | Path) -> tuple[FlowPolicy, dict]:
 def initial_checkpoint(exp, policy_cfg: PolicyConfig) -> dict | None:
     """The checkpoint named by ``train.init_checkpoint`` (relative paths from the project root), checked against
     the policy this experiment would build; None when training starts from scratch."""
-    name = exp.train.get("init_checkpoint")
+    name = TrainConfig.of(exp).init_checkpoint
     if not name:
         return None
     path = project_path(name)

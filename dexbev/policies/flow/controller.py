@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from dexbev.config import NOISE_SCALE
 from dexbev.policies.control import ChunkController, ChunkTracker
 from dexbev.policies.flow.observation import PolicyChunks
 from dexbev.policies.frames import bev_frame
@@ -18,7 +19,7 @@ def policy_controller(
     control: dict | None = None,
     objects: list[str] = (),
     grid: dict | None = None,
-    noise_scale: float = 1.0,
+    noise_scale: float = NOISE_SCALE,
 ):
     """The evaluation controller: policy chunks through a ``ChunkTracker`` (``control`` overrides its defaults).
     ``bev`` gives the BEV frame (``frame``, ``roi``); ``grid`` the raster (default: ``bev``'s own keys);

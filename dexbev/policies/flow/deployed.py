@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dexbev.config import NOISE_SCALE
 from dexbev.geometry import check_transform, invert_transform
 from dexbev.io import file_sha256
 from dexbev.layout import unpack_state
@@ -43,7 +44,9 @@ class BadObservation(ValueError):
 class DeployedPolicy:
     """A flow-policy checkpoint with its robot and BEV frame: ``act(observation) -> chunk``."""
 
-    def __init__(self, checkpoint: str | Path, robot: str, T_world_bev=None, seed: int = 0, noise_scale: float = 0.5):
+    def __init__(
+        self, checkpoint: str | Path, robot: str, T_world_bev=None, seed: int = 0, noise_scale: float = NOISE_SCALE
+    ):
         state = read_checkpoint(checkpoint)
         self.model = flow_policy(state)
         self.robot = load_robot(robot)

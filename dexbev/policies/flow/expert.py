@@ -11,6 +11,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from dexbev.config import NOISE_SCALE
 from dexbev.policies.flow.configuration import PolicyConfig
 
 
@@ -49,7 +50,7 @@ class FlowExpert(nn.Module):
 
     @torch.inference_mode()
     def sample(
-        self, c: torch.Tensor, generator: torch.Generator | None = None, noise_scale: float = 1.0
+        self, c: torch.Tensor, generator: torch.Generator | None = None, noise_scale: float = NOISE_SCALE
     ) -> torch.Tensor:
         """Euler integration of the flow from ``noise_scale`` times Gaussian noise (1: as trained; 0: from the
         noise's mean, a deterministic chunk; in between, a lower sampling temperature)."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from dexbev.config import NOISE_SCALE
 from dexbev.layout import ARM_DIM
 from dexbev.policies.flow.configuration import PolicyConfig
 from dexbev.policies.flow.encoders import ENCODER_CLASSES
@@ -81,7 +82,9 @@ class FlowPolicy(nn.Module):
         return self.expert.loss(a1, self.encode(batch), weight)
 
     @torch.inference_mode()
-    def sample(self, obs: dict, generator: torch.Generator | None = None, noise_scale: float = 1.0) -> torch.Tensor:
+    def sample(
+        self, obs: dict, generator: torch.Generator | None = None, noise_scale: float = NOISE_SCALE
+    ) -> torch.Tensor:
         """(B, M, 20) absolute action chunks in the BEV frame, by Euler integration of the flow from Gaussian noise
         (scaled by ``noise_scale``: ``FlowExpert.sample``)."""
         x = self.in_policy_frame(obs)

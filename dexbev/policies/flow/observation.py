@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from dexbev.config import NOISE_SCALE
 from dexbev.data.cache import bev_cell_template, bev_vertex_map, object_state, view_sample
 from dexbev.data.robot_layer import DEFAULT_MASKING, RobotMasking, SceneBev, scene_bev
 from dexbev.geometry import BevGrid, CameraView, invert_transform, transforms_to_poses
@@ -54,7 +55,7 @@ class PolicyChunks:
         robot,
         objects: list[str] = (),
         seed: int = 0,
-        noise_scale: float = 1.0,
+        noise_scale: float = NOISE_SCALE,
     ):
         self.model, self.tasks, self.robot, self.objects = model, tasks, robot, list(objects)
         self.noise_scale = float(noise_scale)

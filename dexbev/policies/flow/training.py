@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
+from dexbev.config import TrainConfig
 from dexbev.data.cache import load_cache_index
 from dexbev.data.loader import BevCacheDataset, make_dataloader, prefetched
 from dexbev.io import write_json
@@ -93,7 +94,7 @@ def train(
     ``out_dir`` with the same model, training settings and caches is returned as it is (``reused``), so
     rerunning the graph after its training finished does not train again.
     """
-    torch.manual_seed(int(exp.train.seed))
+    torch.manual_seed(TrainConfig.of(exp).seed)
     rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
     if world > 1 and not torch.distributed.is_initialized():
         torch.distributed.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
@@ -119,12 +120,13 @@ def train(
 def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path, rank: int, world: int) -> TrainingRun:
     """The policy (fitted normalisation, or a fine-tuning start), its EMA, optimiser and data loader, and
     the resume state when one of this run exists."""
+    settings = TrainConfig.of(exp)
     policy_cfg = policy_config(exp, indexes)
     init = initial_checkpoint(exp, policy_cfg)
     if init is not None:
         policy_cfg = PolicyConfig.from_dict(init["policy"])
     fields, bev_vertex, embodiment = training_fields(FlowPolicy(policy_cfg))
-    augment = OmegaConf.to_container(exp.train.augment, resolve=True) if exp.train.get("augment") else {}
+    augment = settings.augment
     shared = set.intersection(*(set(idx["fields"]) for idx in indexes))
     fields = sorted(set(fields) | augment_fields(augment, fields, policy_cfg.tcp_cameras, shared))
     ds = BevCacheDataset(cache_roots, fields=fields, bev_vertex=bev_vertex, embodiment=embodiment)
@@ -135,18 +137,16 @@ def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path
     if init is not None:
         model.load_state_dict(init["state_dict"])
     ema = torch.optim.swa_utils.AveragedModel(
-        model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(float(exp.train.get("ema_decay", 0.999)))
+        model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(settings.ema_decay)
     )
     trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
-    optimiser = torch.optim.AdamW(
-        model.parameters(), lr=float(exp.train.lr), weight_decay=float(exp.train.weight_decay)
-    )
-    seed = int(exp.train.seed)
+    optimiser = torch.optim.AdamW(model.parameters(), lr=settings.flow_lr(), weight_decay=settings.weight_decay)
+    seed = settings.seed
     sampler = torch.utils.data.DistributedSampler(ds, world, rank, seed=seed) if world > 1 else None
     loader = make_dataloader(
-        ds, batch_size=int(exp.train.batch_size), num_workers=int(exp.train.workers), seed=seed, sampler=sampler
+        ds, batch_size=settings.batch_size, num_workers=settings.workers, seed=seed, sampler=sampler
     )
-    steps = int(exp.train.steps)
+    steps = settings.steps
     run = TrainingRun(
         exp,
         list(cache_roots),
@@ -167,7 +167,7 @@ def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path
         None,
         [],
         steps,
-        int(exp.train.get("warmup_steps", min(500, steps // 10))),
+        settings.warmup,
     )
     run.resumed = load_resume(run.resume_path, run.key)
     if run.resumed is not None:
@@ -185,14 +185,14 @@ def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path
 
 def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
     """Optimise until ``run.steps`` steps are done or the time budget is spent (then True: stopped early)."""
-    cfg = run.exp.train
-    peak = float(cfg.lr)
-    augment = OmegaConf.to_container(cfg.augment, resolve=True) if cfg.get("augment") else {}
+    cfg = TrainConfig.of(run.exp)
+    peak = cfg.flow_lr()
+    augment = cfg.augment
     grid = run.ds.indexes[0]["grid"]
     cell_size = float(grid["extent"]) / int(grid["resolution"])
-    every = int(cfg.get("checkpoint_every", 500) or 0)
-    max_seconds = 60.0 * float(cfg.max_minutes) if cfg.get("max_minutes") else math.inf
-    image_every = int(cfg.get("log_images_every", 1000) or 0)
+    every = int(cfg.checkpoint_every or 0)
+    max_seconds = 60.0 * float(cfg.max_minutes) if cfg.max_minutes else math.inf
+    image_every = int(cfg.log_images_every or 0)
     losses = run.losses
     bar = progress_bar(
         total=run.steps,
@@ -268,7 +268,7 @@ def save_run(run: TrainingRun, start: tuple[float, float], stopped_early: bool) 
         key=run.key,
         experiment=str(exp.name),
         steps=len(losses),
-        planned_steps=int(exp.train.steps),
+        planned_steps=TrainConfig.of(exp).steps,
         weights="ema",
         grid=dict(ds.indexes[0]["grid"]),
         chunk_spacing=float(ds.indexes[0]["chunk"]["spacing_s"]),

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from dexbev.config import config_hash
+from dexbev.config import TrainConfig, config_hash
 from dexbev.data.export import export_lerobot
 from dexbev.data.sources.hf_scratch import scratch_hf_cache
 from dexbev.data.store import EpisodeStore
@@ -99,7 +99,8 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
     from lerobot.datasets.factory import resolve_delta_timestamps
     from lerobot.datasets.sampler import EpisodeAwareSampler
 
-    torch.manual_seed(int(exp.train.seed))
+    settings = TrainConfig.of(exp)
+    torch.manual_seed(settings.seed)
     repo_id, root, meta, dataset_cls = training_dataset(exp, stores, storage)
     config = baseline_config(OmegaConf.to_container(exp.model, resolve=True), meta.features)
     dataset = dataset_cls(repo_id, root=root, delta_timestamps=resolve_delta_timestamps(config, meta))
@@ -107,7 +108,7 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
     preprocessor, _ = make_processors(config, meta.stats)
     optimiser_preset, scheduler_preset = config.get_optimizer_preset(), config.get_scheduler_preset()
     optimiser = optimiser_preset.build(policy.get_optim_params())
-    total = int(exp.train.steps)
+    total = settings.steps
     resume = load_resume(out / "resume.pt", key)
     losses, seconds = [], 0.0
     if resume is not None:
@@ -116,15 +117,15 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
         losses, seconds, total = list(resume["losses"]), float(resume["seconds"]), int(resume["total_steps"])
         torch.set_rng_state(resume["rng"])
     scheduler = _scheduler(scheduler_preset, optimiser, total, len(losses))
-    budget = 60.0 * float(exp.train.max_minutes) if exp.train.get("max_minutes") else math.inf
-    every = int(exp.train.get("checkpoint_every", 200) or 0)
+    budget = 60.0 * float(settings.max_minutes) if settings.max_minutes else math.inf
+    every = int(settings.checkpoint_every or 0)
     bar = progress_bar(total=total, initial=len(losses), desc=f"train {exp.name}", unit="step", disable=not progress)
     policy.train()
     # The budget is CPU time of this (one-threaded) process, so a machine shared with other work gives the same steps.
     started, wall_started, stopped_early = time.process_time(), time.perf_counter(), False
     while len(losses) < total and not stopped_early:
-        seed = int(exp.train.seed) + len(losses)  # a resumed run reshuffles, seeded by its step
-        loader = _loader(dataset, config, int(exp.train.batch_size), seed, EpisodeAwareSampler)
+        seed = settings.seed + len(losses)  # a resumed run reshuffles, seeded by its step
+        loader = _loader(dataset, config, settings.batch_size, seed, EpisodeAwareSampler)
         for batch in loader:
             loss, _ = policy.forward(preprocessor(batch))
             loss.backward()
@@ -212,7 +213,7 @@ def _save(exp, out, key, config, policy, meta, stores, losses, total, times, sto
         "key": key,
         "experiment": str(exp.name),
         "steps": len(losses),
-        "planned_steps": int(exp.train.steps),
+        "planned_steps": TrainConfig.of(exp).steps,
         "seconds": float(seconds),
         "tasks": tasks,
         "cameras": list(exp.model.cameras),
