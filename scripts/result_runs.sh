@@ -109,15 +109,15 @@ from pathlib import Path
 
 import duckdb
 
-from dexbev.config import load_experiment_config
-from dexbev.evaluation.runner import eval_cells
+from dexbev.config import EvalConfig, load_experiment_config
 
 conditions = dict(line.split(":") for line in os.environ["CONDITIONS"].splitlines())
 db = Path(os.environ["DEXBEV_STORAGE"]) / "results" / "results.duckdb"
 with duckdb.connect(str(db), read_only=True) as con:
     for name in sys.argv[1:]:
         exp = load_experiment_config(name)
-        wanted = int(exp.eval.episodes) * len(eval_cells(exp.eval))
+        ev = EvalConfig.of(exp)
+        wanted = ev.episodes * len(ev.cells())
         q = "SELECT count(*) FROM sim_evaluation WHERE experiment = ? AND condition = ?"
         try:
             pending = [c for c in conditions[name].split() if con.execute(q, [name, c]).fetchone()[0] < wanted]

@@ -49,7 +49,8 @@ from dexbev.sim.benchmark import BenchmarkEnv
 from dexbev.sim.experts import ScriptedExpert
 
 SEED_BASE = TUNING.start
-CONDITIONS = ("official", "camera")
+#: The pair of conditions compared by default: only the third-person camera moves between them.
+COMPARED = ("official", "camera")
 #: A cell counts as changed where its colour differs by more than this in some channel (of 255).
 CHANGED_LEVELS = 32
 
@@ -99,7 +100,7 @@ def camera_invariance(
     steps: int = 8,
     image_size: tuple[int, int] | None = None,
     task: str = "lift",
-    conditions: tuple[str, str] = CONDITIONS,
+    conditions: tuple[str, str] = COMPARED,
 ) -> dict:
     """Measurements at every ``steps``-th step of the scripted expert's episode of each seed, under ``conditions``
     (a, b): ``{"records": [{seed, step, tcp_to_object_m, bev_plain / bev: BevConsistency dicts, chunks:
@@ -232,7 +233,7 @@ def _difference(a, b) -> np.ndarray:
     return diff
 
 
-def save_pictures(pictures, path: str | Path, conditions: tuple[str, str] = CONDITIONS) -> None:
+def save_pictures(pictures, path: str | Path, conditions: tuple[str, str] = COMPARED) -> None:
     """One row per state: before (the plain BEV under each condition, and where each saw), then after (the scene
     BEV with its robot layer, and where each saw)."""
     import matplotlib

@@ -17,10 +17,11 @@ from dexbev.config import TrainConfig
 from dexbev.data.cache import load_cache_index
 from dexbev.data.loader import BevCacheDataset, make_dataloader, prefetched
 from dexbev.io import write_json
-from dexbev.policies.flow import FlowPolicy, PolicyConfig
 from dexbev.policies.flow.augment import augment_batch, augment_fields
 from dexbev.policies.flow.cache_inputs import policy_config, training_fields
 from dexbev.policies.flow.checkpoint import initial_checkpoint, save_checkpoint
+from dexbev.policies.flow.configuration import PolicyConfig
+from dexbev.policies.flow.modeling import FlowPolicy
 from dexbev.policies.report import bev_images, plot_losses
 from dexbev.policies.runs import TIMING_STEPS, finished_run, load_resume, resume_key, save_resume
 from dexbev.progress import progress_bar
