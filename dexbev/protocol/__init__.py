@@ -3,7 +3,17 @@ the diagnostics name tasks and conditions one way: the tasks (one ``conf/benchma
 perturbations and the conditions that combine them (what each atom moves: ``dexbev.sim.perturbation``), and the
 seed ranges of demos, evaluation and tuning."""
 
-from dexbev.protocol.conditions import ATOMS, CONDITIONS, HEADLINE_CONDITIONS, OFFICIAL, atoms, check_condition
+from dexbev.protocol.conditions import (
+    ATOMS,
+    CONDITIONS,
+    HEADLINE_CONDITIONS,
+    LAYOUT_PART_CONDITIONS,
+    LAYOUT_PARTS,
+    OFFICIAL,
+    atoms,
+    check_condition,
+    layout_part,
+)
 from dexbev.protocol.seeds import EVALUATION, TUNING, demo_seed, demo_seeds
 from dexbev.protocol.tasks import check_task, task_names
 
@@ -13,10 +23,13 @@ __all__ = [
     "TUNING",
     "CONDITIONS",
     "HEADLINE_CONDITIONS",
+    "LAYOUT_PARTS",
+    "LAYOUT_PART_CONDITIONS",
     "OFFICIAL",
     "atoms",
     "check_condition",
     "check_task",
+    "layout_part",
     "demo_seed",
     "demo_seeds",
     "task_names",

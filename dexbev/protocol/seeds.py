@@ -1,6 +1,7 @@
 """Where each use of the simulator's seeds lives, so that no demo is ever evaluated on and no reported number is
-tuned on: evaluation episodes (reported), tuning and screening episodes (never reported), and demos, each
-dataset's own block computed from what it generates (``demo_seed``; ``tests/test_seeds.py`` checks every config)."""
+tuned on: evaluation episodes (reported), tuning and screening episodes (never reported), held-out checks, and
+demos, each dataset's own block computed from what it generates (``demo_seed``; ``tests/protocol/test_seeds.py``
+checks every config)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import zlib
 #: Reported evaluation episodes (``conf/eval/*.yaml``: ``seed`` .. ``seed + episodes``).
 EVALUATION = range(1_000, 5_000)
 #: Screens and tuning (noise scales, probes, diagnostics): never reported.
-TUNING = range(5_000, 1_000_000)
+TUNING = range(5_000, 10_000)
+#: Fresh seeds for a check that no tuning has seen (a reviewer's held-out cells, e.g. 33000..): never tuned on.
+HELD_OUT = range(10_000, 1_000_000)
 #: Demos: a dataset's seeds are one block of ``DEMO_BLOCK`` from ``DEMO_START`` on (a generator gives up after
 #: ``n_episodes * max_attempts_per_episode`` seeds, which must fit the block).
 DEMO_START, DEMO_BLOCK, DEMO_BLOCKS = 1_000_000, 1_000, 100_000

@@ -19,7 +19,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from dexbev.config import conf_dir
-from dexbev.protocol import atoms, check_task
+from dexbev.protocol import atoms, check_task, layout_part
 from dexbev.robots import Robot, load_robot
 from dexbev.sim.cameras import RgbdRenderer
 from dexbev.sim.mutator import SceneMutator, from_mujoco_pose
@@ -35,7 +35,9 @@ def load_benchmark(task: str):
 
 #: Each perturbation atom's draw (``dexbev.protocol``), applied in the order of ``atoms(condition)``.
 MUTATIONS = {
-    "layout": SceneMutator.apply_layout,
+    "layout": lambda mutator, rng, perturbation: mutator.apply_layout(
+        rng, perturbation, layout_part(perturbation.condition)
+    ),
     "camera": SceneMutator.apply_camera,
     "mount": SceneMutator.apply_mount,
 }

@@ -19,6 +19,7 @@ from dexbev.robots import Robot, site_pose
 from dexbev.sim.cameras import R_GL_CV, RgbdRenderer, camera_from_mujoco, camera_id
 from dexbev.sim.perturbation import (
     Perturbation,
+    layout_part_of,
     mutated_camera_pose,
     points_in_roi,
     sample_camera_mutation,
@@ -77,16 +78,19 @@ class SceneMutator:
         self.env.table_offset = np.array(offset)
         self.env.model.mujoco_arena.table_offset = np.array(offset)
 
-    def apply_layout(self, rng, perturbation: Perturbation):
+    def apply_layout(self, rng, perturbation: Perturbation, part: str | None = None):
+        """Move the robot base and the scene (table and objects) by one reachable draw; with ``part``, only that
+        part of the draw (``dexbev.protocol.LAYOUT_PARTS``)."""
         m, d = self.model, self.data
         T_world_tcp0 = self._world_tcp_poses()
         q0 = d.qpos.copy()
         pivot = self.canonical["table_offset"]
         for tries in range(1, 51):
             d.qpos[:] = q0
-            base, scene = (
+            base, scene = layout_part_of(
                 sample_rigid_mutation(rng, self.spec.layout_mutation),
                 sample_rigid_mutation(rng, self.spec.layout_mutation),
+                part,
             )
             T_pivot = make_transform(t=pivot)
             T_scene = T_pivot @ scene.T @ invert_transform(T_pivot)  # about the table-top centre
@@ -100,6 +104,8 @@ class SceneMutator:
             if self._solve_ik(T_world_tcp0):
                 self._set_table_offset((T_scene @ np.r_[pivot, 1.0])[:3])
                 perturbation.base, perturbation.scene, perturbation.layout_tries = base, scene, tries
+                if part is not None:
+                    perturbation.extra["layout_part"] = part
                 return
         raise RuntimeError(
             f"{self.task}/{self.robot.name}: no reachable layout in 50 samples (seed {perturbation.seed})"

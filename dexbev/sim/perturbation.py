@@ -79,6 +79,27 @@ def sample_rigid_mutation(rng: np.random.Generator, cfg) -> RigidMutation:
     )
 
 
+def layout_part_of(base: RigidMutation, scene: RigidMutation, part: str | None) -> tuple[RigidMutation, RigidMutation]:
+    """The base and scene moves of a layout draw with everything but ``part`` (``dexbev.protocol.LAYOUT_PARTS``)
+    undone; ``None`` keeps the whole draw."""
+    if part is None:
+        return base, scene
+    zero = [0.0, 0.0, 0.0]
+    t, r = list(scene.translation_m), list(scene.rotation_deg)
+    kept = {
+        "base_shift": (RigidMutation(list(base.translation_m), zero), None),
+        "base_turn": (RigidMutation(zero, list(base.rotation_deg)), None),
+        "table_shift": (None, RigidMutation(t, zero)),
+        "table_height": (None, RigidMutation([0.0, 0.0, t[2]], zero)),
+        "table_tilt": (None, RigidMutation(zero, [r[0], r[1], 0.0])),
+        "table_turn": (None, RigidMutation(zero, [0.0, 0.0, r[2]])),
+    }
+    if part not in kept:
+        raise ValueError(f"unknown layout part {part!r}; expected one of {sorted(kept)}")
+    new_base, new_scene = kept[part]
+    return new_base or RigidMutation(zero, zero), new_scene or RigidMutation(zero, zero)
+
+
 def mutated_camera_pose(T_world_cam0: np.ndarray, centre, m: CameraMutation, min_distance: float) -> np.ndarray:
     """The canonical camera moved on its orbit around ``centre`` and rolled about its optical axis."""
     centre = np.asarray(centre, dtype=np.float64)

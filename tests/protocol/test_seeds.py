@@ -7,7 +7,7 @@ from itertools import combinations
 from dexbev.config import dataset_names, experiment_names, load_config, load_experiment_config
 from dexbev.data.checks import load_dataset_config
 from dexbev.protocol import EVALUATION, TUNING, demo_seed, demo_seeds
-from dexbev.protocol.seeds import DEMO_BLOCK, DEMO_START
+from dexbev.protocol.seeds import DEMO_BLOCK, DEMO_START, HELD_OUT
 
 
 def _generated() -> dict[str, tuple[tuple, range]]:
@@ -25,7 +25,7 @@ def _generated() -> dict[str, tuple[tuple, range]]:
 
 
 def test_the_seed_ranges_are_apart():
-    assert EVALUATION.stop <= TUNING.start and TUNING.stop <= DEMO_START
+    assert EVALUATION.stop <= TUNING.start and TUNING.stop <= HELD_OUT.start and HELD_OUT.stop <= DEMO_START
 
 
 def test_every_dataset_has_its_own_block_of_demo_seeds():
