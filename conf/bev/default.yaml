@@ -1,6 +1,7 @@
 # The BEV raster (paper Appendix B; conventions in docs/geometry.md): a 1.5 m square at 224 x 224 cells centred on the
 # BEV origin, keeping the highest point per cell with heights in [z_min, z_max) metres.
-# frame: robot_base | roi_bottom_center
+# frame: robot_base | roi_bottom_center | table (the RoI's bottom centre moved onto the observed table plane;
+# needs a configured roi and table_camera)
 frame: roi_bottom_center
 extent: 1.5
 resolution: 224

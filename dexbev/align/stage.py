@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 from dexbev.align.depth import load_depth_estimator, replay_depth
 from dexbev.align.frames import bev_square_box, heading_frame, roi_box_in_bev, roi_frame, suggest_roi
 from dexbev.align.icp import cloud_in_bev, refine_extrinsics
+from dexbev.align.table import table_frame, table_points
 from dexbev.align.timeline import align_timeline, coefficient_of_variation
 from dexbev.data.checks import check_dataset_config
 from dexbev.data.episode import CameraFrames, Episode
@@ -45,7 +46,26 @@ def episode_bev_frame(cfg: DictConfig, ep: Episode, roi: dict | None) -> np.ndar
         return heading_frame(ep.T_ref_base[0])
     if frame == "roi_bottom_center":
         return roi_frame(roi)
-    raise ValueError(f"dataset '{cfg.name}': bev.frame must be robot_base or roi_bottom_center, got {frame!r}")
+    if frame == "table":
+        return observed_table_frame(cfg, ep, roi)
+    raise ValueError(f"dataset '{cfg.name}': bev.frame must be robot_base, roi_bottom_center or table, got {frame!r}")
+
+
+def observed_table_frame(cfg: DictConfig, ep: Episode, roi: dict | None) -> np.ndarray:
+    """``bev.frame: table``: the RoI's bottom centre moved onto the table plane that ``bev.table_camera`` sees in the
+    episode's first frame (``dexbev.align.table``), so the table's height and tilt leave the BEV frame."""
+    camera = cfg.bev.get("table_camera")
+    where = f"dataset '{cfg.name}' episode {ep.index}"
+    if roi is None or camera is None:
+        raise ValueError(f"{where}: bev.frame table needs a configured bev.roi and bev.table_camera")
+    if camera not in ep.cameras or ep.cameras[camera].depth is None:
+        raise ValueError(f"{where}: bev.table_camera {camera!r} is not a camera with depth ({sorted(ep.cameras)})")
+    poses, _ = overridden_extrinsics(cfg, ep)
+    frames = ep.cameras[camera]
+    try:
+        return table_frame(table_points(frames.depth[0], frames.K[0], poses[camera][0], roi), roi_frame(roi))
+    except ValueError as err:
+        raise ValueError(f"{where}, frame 0, camera {camera!r}: {err}") from None
 
 
 def dataset_roi(cfg: DictConfig, first: Episode | None) -> tuple[dict | None, str]:
@@ -75,7 +95,15 @@ def configured_bev_frame(cfg: DictConfig) -> dict | None:
     if roi == "suggest" or (roi is None and cfg.bev.frame == "roi_bottom_center"):
         return None
     roi, roi_origin = dataset_roi(cfg, None)
-    return {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin}
+    return bev_record(cfg, roi, roi_origin)
+
+
+def bev_record(cfg: DictConfig, roi: dict | None, roi_origin: str) -> dict:
+    """The aligned store's BEV frame record (``info.bev``): what evaluation rebuilds each episode's frame from."""
+    record = {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin}
+    if cfg.bev.frame == "table":
+        record["table_camera"] = str(cfg.bev.table_camera)
+    return record
 
 
 def overridden_extrinsics(cfg: DictConfig, ep: Episode) -> tuple[dict[str, np.ndarray], dict]:
@@ -182,7 +210,7 @@ def align(cfg: DictConfig, raw: EpisodeStore, out_root: str | Path, progress: bo
             "has_base": True,
         }
     )
-    info.bev = {"frame": cfg.bev.frame, "roi": roi, "roi_origin": roi_origin}
+    info.bev = bev_record(cfg, roi, roi_origin)
     writer = StoreWriter(out_root, info)
     for i in progress_bar(range(len(raw)), desc=f"align {cfg.name}", unit="episode", disable=not progress):
         index = raw.info.episodes[i]["index"]

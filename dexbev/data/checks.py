@@ -72,6 +72,14 @@ def check_dataset_config(cfg: DictConfig, where: str | None = None) -> DictConfi
         if not isinstance(bev.get("robot_layer", False), bool):
             raise ConfigError(f"{where}: bev.robot_layer must be true or false, got {bev['robot_layer']!r}")
         _number(where, "bev.robot_mask_margin_px", bev.get("robot_mask_margin_px", 1), minimum=0, integer=True)
+        frame = bev.get("frame", "roi_bottom_center")
+        if frame not in ("robot_base", "roi_bottom_center", "table"):
+            raise ConfigError(f"{where}: bev.frame must be robot_base, roi_bottom_center or table, got {frame!r}")
+        if frame == "table" and (not isinstance(bev.get("roi"), dict) or not bev.get("table_camera")):
+            raise ConfigError(
+                f"{where}: bev.frame table moves a configured bev.roi onto the table that bev.table_camera sees: "
+                "give both"
+            )
     temporal = data.get("temporal") or {}
     if temporal:
         _number(where, "temporal.v_std", temporal.get("v_std"), positive=True)

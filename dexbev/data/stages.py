@@ -71,6 +71,8 @@ def aligned_bev(cfg: DictConfig) -> dict:
     changing them rebuilds the cache but not this stage."""
     bev = OmegaConf.to_container(cfg.bev, resolve=True)
     used = {"frame": bev.get("frame"), "roi": bev.get("roi")}
+    if bev.get("frame") == "table":  # the camera whose view of the table places each episode's frame
+        used["table_camera"] = bev.get("table_camera")
     if bev.get("roi") is None:
         used.update({k: bev.get(k) for k in ("extent", "z_min", "z_max")})
     return used

@@ -24,6 +24,7 @@ RESULT_EXPERIMENTS = (
     "result_lerobot_diffusion_long",
     "demo_dexbev",
     "renderer_dexbev",
+    "layout_table_frame",
     *(
         f"suite_{m}"
         for m in (
