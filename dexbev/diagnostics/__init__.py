@@ -6,5 +6,6 @@ studies behind input choices. Each is a command, ``python -m dexbev.diagnostics.
 * ``chunk_fit``: a checkpoint's chunks against the demos', by task phase (step 3);
 * ``camera_invariance``: the BEV and the chunks when only the camera moves;
 * ``noise_screen``: evaluation settings on tuning seeds that no table reports;
-* ``bev_quality``: BEV input quality per camera size, grid and hole filling.
+* ``bev_quality``: BEV input quality per camera size, grid and hole filling;
+* ``layout_parts``: a checkpoint under each part of the layout alone, on tuning seeds.
 """

@@ -26,13 +26,17 @@ from dexbev.io import atomic_path
 from dexbev.protocol import LAYOUT_PART_CONDITIONS, OFFICIAL, TUNING
 from dexbev.results import format_table, wilson_interval
 
+#: Every condition of the screen, in its table's order.
+SCREEN = (OFFICIAL, "layout", *LAYOUT_PART_CONDITIONS)
 
-def screen(experiment: str, checkpoint: str, episodes: int, workers: int, out: Path) -> list[dict]:
-    """Every episode of the screen: ``official``, ``layout`` and each part, per robot of the experiment's cells."""
+
+def screen(experiment: str, checkpoint: str, episodes: int, workers: int, out: Path, conditions=SCREEN) -> list[dict]:
+    """Every episode of the screen under ``conditions`` (default: ``official``, ``layout`` and each part), per
+    robot of the experiment's cells."""
     overrides = [f"eval.seed={TUNING.start}", f"eval.episodes={episodes}", f"eval.workers={workers}"]
     exp = load_experiment_config(experiment, overrides)
     rows = []
-    for condition in (OFFICIAL, "layout", *LAYOUT_PART_CONDITIONS):
+    for condition in conditions:
         done = out / f"{condition}.jsonl"
         if done.is_file():
             rows += [json.loads(line) for line in done.read_text().splitlines() if line]
@@ -50,7 +54,7 @@ def ladder(rows: list[dict], reach_m: float, lift_m: float) -> list[tuple]:
     cells: dict[tuple[str, str], list[dict]] = {}
     for r in rows:
         cells.setdefault((r["condition"], r["robot"]), []).append(r)
-    order = [OFFICIAL, "layout", *LAYOUT_PART_CONDITIONS]
+    order = list(SCREEN)
     out = []
     for (condition, robot), eps in sorted(cells.items(), key=lambda c: (order.index(c[0][0]), c[0][1])):
         n, k = len(eps), sum(bool(e["success"]) for e in eps)
@@ -73,12 +77,17 @@ def main(argv=None) -> int:
     parser.add_argument("--reach", type=float, default=0.03, help="metres: the TCP reached the object")
     parser.add_argument("--lift", type=float, default=0.01, help="metres: the object left the table")
     parser.add_argument("--out", type=Path, default=Path("outputs/layout_parts"))
+    parser.add_argument("--conditions", default=",".join(SCREEN), help="comma-separated, of " + ", ".join(SCREEN))
     args = parser.parse_args(argv)
     checkpoint = args.checkpoint or f"checkpoints/{args.experiment}/checkpoint.pt"
     if not Path(checkpoint).is_file():
         parser.error(f"{checkpoint}: no such checkpoint")
     out = args.out / args.experiment
-    rows = screen(args.experiment, checkpoint, args.episodes, args.workers, out)
+    conditions = args.conditions.split(",")
+    unknown = [c for c in conditions if c not in SCREEN]
+    if unknown:
+        parser.error(f"--conditions: {unknown} are not in the screen {list(SCREEN)}")
+    rows = screen(args.experiment, checkpoint, args.episodes, args.workers, out, conditions)
     columns = [
         "condition",
         "robot",

@@ -1,7 +1,8 @@
 """The first control steps of every committed checkpoint in one fixed Lift episode, through the evaluation's own
 controller (``job_controller``): the reference that a move of the policy code must not change.
 
-    python -m tests.policies.committed_actions     # rewrites tests/policies/data/committed_actions.json
+    python -m tests.policies.committed_actions         # rewrites tests/policies/data/committed_actions.json
+    python -m tests.policies.committed_actions --add   # adds a newly committed checkpoint, keeps the others
 
 Each checkpoint runs on its experiment's Panda cell (``result_dexbev``'s where its experiment is archived or gone),
 seed ``SEED``, condition ``official``, for ``STEPS`` control steps (two replans of a flow policy; one to two
@@ -75,12 +76,18 @@ def first_actions(path: Path) -> list[list[float]]:
     return actions
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    """Write the reference for every committed checkpoint; with ``--add``, add those the reference lacks (a new
+    checkpoint's actions as this commit's code gives them) and keep every other entry as it was."""
+    add = "--add" in (sys.argv[1:] if argv is None else argv)
     commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    out = {"commit": commit, "seed": SEED, "steps": STEPS, "actions": {}}
+    out = json.loads(REFERENCE.read_text()) if add else {"commit": commit, "seed": SEED, "steps": STEPS, "actions": {}}
     for path in committed_checkpoints():
         name = str(path.relative_to(ROOT))
+        if add and name in out["actions"]:
+            continue
         out["actions"][name] = first_actions(path)
+        out.setdefault("added", {})[name] = commit if add else out["commit"]
         print(name, np.round(out["actions"][name][0], 4).tolist(), file=sys.stderr)
     REFERENCE.parent.mkdir(parents=True, exist_ok=True)
     REFERENCE.write_text(json.dumps(out, indent=1) + "\n")

@@ -29,11 +29,11 @@ def test_families_are_found_by_name_and_by_model_config():
 @pytest.mark.parametrize("path", COMMITTED, ids=[str(p.relative_to(CHECKPOINTS)) for p in COMMITTED])
 def test_a_committed_checkpoint_belongs_to_exactly_one_family(path):
     state = read_checkpoint(path)
-    assert "family" not in state  # written before checkpoints named their family: recognised, not rewritten
     owners = [name for name in policies.FAMILIES if family(name).recognises(state)]
     expected = "lerobot" if str(state["experiment"]).startswith("result_lerobot") else "flow"
     assert owners == [expected]
     assert family_of(state).name == expected
+    assert state.get("family", expected) == expected  # older ones name none: recognised, not rewritten
 
 
 def test_a_flow_checkpoint_records_its_family(tmp_path):
