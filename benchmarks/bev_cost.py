@@ -70,7 +70,7 @@ def measure(storage: str, what: str) -> dict:
         with BenchmarkEnv("lift", "panda") as env:
             obs = env.reset(1000, "camera+layout", render=True)
             ckpt = HERE / "checkpoints" / "result_dexbev" / "checkpoint.pt"
-            deployed = deployed_policy(ckpt, env.robot.name, bev_frame_of("sim_lift_panda_100"))
+            deployed = deployed_policy(ckpt, env.robot.name, bev_frame_of("sim_lift_panda_100", ckpt))
             raw = deploy_observation(obs, env.robot)
             for _ in range(5):
                 deployed.act(raw)

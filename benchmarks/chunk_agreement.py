@@ -30,7 +30,7 @@ def dump(out: str, seeds: range) -> None:
     for robot in ("panda", "ur5e"):
         with BenchmarkEnv("lift", robot) as env:
             checkpoint = HERE / "checkpoints" / "result_dexbev" / "checkpoint.pt"
-            policy = deployed_policy(checkpoint, env.robot.name, bev_frame_of(f"sim_lift_{robot}_100"))
+            policy = deployed_policy(checkpoint, env.robot.name, bev_frame_of(f"sim_lift_{robot}_100", checkpoint))
             for seed in seeds:
                 for condition in CONDITIONS:
                     obs = env.reset(seed, condition, render=True)

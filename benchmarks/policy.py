@@ -115,7 +115,7 @@ def serve_rows(obs: dict, robot, repeats: int) -> list[tuple]:
     from dexbev.sim.benchmark import deploy_observation
 
     checkpoint = Path(__file__).resolve().parents[1] / "checkpoints" / "result_dexbev" / "checkpoint.pt"
-    policy = load(checkpoint, robot.name, T_world_bev=bev_frame_of("sim_lift_panda_100"))
+    policy = load(checkpoint, robot.name, T_world_bev=bev_frame_of("sim_lift_panda_100", checkpoint))
     raw = deploy_observation(obs, robot)
     act_ms, wire_ms, pack_ms = [], [], []
     for _ in range(repeats):

@@ -124,10 +124,9 @@ def inference(dexbev_model, dexbev_cache: str, repeats: int) -> dict:
 
     with BenchmarkEnv("lift", "panda") as env:
         obs = env.reset(1000, "camera+layout", render=True)
-        T_world_bev = bev_frame_of("sim_lift_panda_100")
-        deployed = deployed_policy(
-            HERE / "checkpoints" / "result_dexbev" / "checkpoint.pt", env.robot.name, T_world_bev
-        )
+        checkpoint = HERE / "checkpoints" / "result_dexbev" / "checkpoint.pt"
+        T_world_bev = bev_frame_of("sim_lift_panda_100", checkpoint)
+        deployed = deployed_policy(checkpoint, env.robot.name, T_world_bev)
         raw = deploy_observation(obs, env.robot)
         chunks = PolicyChunks(dexbev_model.eval(), index["tasks"], index["grid"], env.robot, index.get("objects", []))
         T_bev_world = invert_transform(T_world_bev)

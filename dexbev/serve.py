@@ -119,15 +119,26 @@ def serve(policy, host: str = "127.0.0.1", port: int = 8000, seed: int = 0, read
         server.serve_forever()
 
 
-def bev_frame_of(dataset: str) -> np.ndarray:
-    """A dataset's configured BEV frame (``bev.frame: roi_bottom_center`` with its RoI) as ``T_world_bev``."""
+def bev_frame_of(dataset: str, checkpoint) -> np.ndarray | None:
+    """``T_world_bev`` for running ``checkpoint`` in dataset ``dataset``'s configured BEV frame, as the checkpoint
+    was trained (``dexbev.policies.frames.trained_bev``): the RoI's bottom centre for ``roi_bottom_center``; None for
+    a frame that follows the table, which the policy places on the table each observation shows."""
     from dexbev.align.frames import roi_frame
     from dexbev.align.stage import configured_bev_frame
     from dexbev.data.checks import load_dataset_config
+    from dexbev.policies.checkpoint import read_checkpoint
+    from dexbev.policies.frames import trained_bev
 
     frame = configured_bev_frame(load_dataset_config(dataset))
-    if frame is None or frame.get("frame") != "roi_bottom_center":
-        raise ValueError(f"dataset {dataset!r} has no fixed BEV frame in its config; pass --T-world-bev")
+    if frame is None:
+        raise ValueError(
+            f"dataset {dataset!r} suggests its BEV RoI from its demos (no fixed frame); pass --T-world-bev"
+        )
+    frame = trained_bev(read_checkpoint(checkpoint), frame)
+    if frame["frame"] == "table":
+        return None
+    if frame["frame"] != "roi_bottom_center":
+        raise ValueError(f"{checkpoint} reads a BEV frame on the robot's base ({frame['frame']}); pass --T-world-bev")
     return roi_frame(frame["roi"])
 
 
@@ -136,7 +147,11 @@ def main(argv=None) -> int:
     parser.add_argument("checkpoint")
     parser.add_argument("--robot", required=True, help="the robot it runs on (a conf/robot/ name)")
     where = parser.add_mutually_exclusive_group(required=True)
-    where.add_argument("--dataset", help="take the deployment's BEV frame from this dataset's config")
+    where.add_argument(
+        "--dataset",
+        help="the deployment's BEV frame from this dataset's config, in the frame the checkpoint was trained in (one "
+        "that follows the table is placed on the table each observation shows)",
+    )
     where.add_argument("--T-world-bev", help="the BEV frame: 16 comma-separated numbers, row-major (or per request)")
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, default=8000)
@@ -148,7 +163,7 @@ def main(argv=None) -> int:
     from dexbev.policies import load
 
     if args.dataset:
-        T_world_bev = bev_frame_of(args.dataset)
+        T_world_bev = bev_frame_of(args.dataset, args.checkpoint)
     else:
         T_world_bev = np.array([float(x) for x in args.T_world_bev.split(",")]).reshape(4, 4)
     policy = load(args.checkpoint, args.robot, T_world_bev=T_world_bev, seed=args.seed, noise_scale=args.noise_scale)

@@ -3,6 +3,7 @@
 #   scripts/result_runs.sh [storage] [experiment ...]      (default outputs/result and every experiment below)
 #   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, evaluate and build; do nothing)
 #   PACK=1 scripts/result_runs.sh ...                       (pack the episodes of unfinished cells for a commit; stop)
+#   CELLS="official layout" scripts/result_runs.sh ...      (evaluate the experiments in these conditions only)
 #   DATA_ONLY=1 scripts/result_runs.sh ...                  (build every dataset the experiments read, trained or not;
 #                                                            print the stages' wall time and bytes; stop)
 #
@@ -52,7 +53,8 @@ export DAGSTER_HOME=${DAGSTER_HOME:-$PWD/.dagster_home}
 mkdir -p "$DAGSTER_HOME"
 PY=.venv/bin/python
 
-conditions() {  # the cells an experiment is evaluated in
+conditions() {  # the cells an experiment is evaluated in (CELLS="official layout ..." evaluates only those)
+  [[ -n ${CELLS:-} ]] && { echo "$CELLS"; return; }
   case " $FIXED " in *" $1 "*) echo "official camera"; return ;; esac
   case " $BASELINES " in *" $1 "*) echo "official camera layout camera+layout"; return ;; esac
   case " $SUITE " in *" $1 "*) echo "official camera+layout camera+layout+mount"; return ;; esac

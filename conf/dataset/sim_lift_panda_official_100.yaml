@@ -10,5 +10,3 @@ name: sim_lift_panda_official_100
 automation: on_demand      # 100 demos, an hour or more of CPU: built when asked (a partition added in the UI or the queue)
 source:
   condition: official
-bev:
-  z_min: -0.05   # without the layout the table top stays at 0 in this frame (the mutated datasets need -0.15)

@@ -85,6 +85,7 @@ def commit_cache(cfg: DictConfig, aligned: EpisodeStore, out_root: str | Path) -
         "tasks": list(spec.tasks),
         "objects": list(aligned.info.objects),
         "grid": spec.grid_record(),
+        "bev_frame": dict(aligned.info.bev),  # the frame the samples are in: a checkpoint records it (evaluation)
         "chunk": {"steps": spec.chunk_steps, "spacing_s": spec.chunk_spacing},
         "cameras": _camera_records(spec, shards.values()),
         "fields": {k: {"dtype": d, "shape": list(s)} for k, (d, s) in spec.fields().items()},

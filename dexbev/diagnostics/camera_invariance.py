@@ -43,7 +43,7 @@ from dexbev.geometry.viz import bev_picture
 from dexbev.io import atomic_path
 from dexbev.policies.flow.checkpoint import load_policy
 from dexbev.policies.flow.observation import PolicyChunks, observation_bev
-from dexbev.policies.frames import bev_frame
+from dexbev.policies.frames import bev_frame, trained_bev
 from dexbev.protocol import TUNING
 from dexbev.sim.benchmark import BenchmarkEnv
 from dexbev.sim.experts import ScriptedExpert
@@ -119,8 +119,11 @@ def camera_invariance(
         "pictures": [],
         "experiments": {c: str(s.get("experiment", Path(c).parent.name)) for c, _, s in policies},
     }
+    frames = {str(trained_bev(s, bev)) for _, _, s in policies}
+    if len(frames) > 1:
+        raise ValueError(f"camera_invariance: the checkpoints were trained in different BEV frames {sorted(frames)}")
     with BenchmarkEnv(task, robot, image_size=image_size) as env:
-        frame = bev_frame(bev)
+        frame = bev_frame(trained_bev(policies[0][2], bev))
         expert = ScriptedExpert(task, env.arm_order)
         chunkers = [
             (c, PolicyChunks(m, s["tasks"], s.get("grid"), env.robot, s.get("objects", []))) for c, m, s in policies

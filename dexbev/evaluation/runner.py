@@ -30,6 +30,7 @@ from dexbev.data.store import EpisodeStore, StoreError
 from dexbev.io import KeptResults, file_sha256
 from dexbev.policies import ControlSettings, family_of
 from dexbev.policies.checkpoint import read_checkpoint
+from dexbev.policies.frames import trained_bev
 from dexbev.progress import progress_bar
 from dexbev.sim.benchmark import BenchmarkEnv, rollout
 from dexbev.sim.render_mesh import RENDER_MESHES, render_identity
@@ -97,7 +98,7 @@ def run_episodes(job: EvalJob, on_episode=None, kept: KeptResults | None = None)
 
 def job_controller(job: EvalJob, state: dict, env: BenchmarkEnv):
     """The controller that evaluates checkpoint ``state`` (``read_checkpoint``) in ``env`` with ``job``'s settings."""
-    settings = ControlSettings(job.bev, job.replan_steps, job.control, job.noise_scale)
+    settings = ControlSettings(trained_bev(state, job.bev), job.replan_steps, job.control, job.noise_scale)
     return family_of(state).controller(state, env, settings)
 
 

@@ -10,6 +10,36 @@ from dexbev.align.table import table_frame, table_points
 from dexbev.geometry import matrix_to_quat
 from dexbev.layout import pack_state
 
+#: The frame of every checkpoint written before checkpoints recorded theirs (``bev_frame``): each was trained on
+#: datasets in the RoI's bottom centre, which stays with the world.
+LEGACY_FRAME = {"frame": "roi_bottom_center"}
+
+
+def frame_record(records: list[dict], where: str = "") -> dict:
+    """The BEV frame a policy trained on data with these frame records (aligned stores' ``info.bev``, caches'
+    ``bev_frame``) is in, as its checkpoint records it: ``frame``, the ``roi`` and, for a frame that follows the
+    table, ``table_camera``. Data in two frames cannot train one policy."""
+    kinds = sorted({(str(r.get("frame")), str(r.get("table_camera"))) for r in records})
+    if len(kinds) > 1:
+        raise ValueError(f"{where}the datasets are in different BEV frames {kinds}: one policy reads one frame")
+    return {k: records[0][k] for k in ("frame", "roi", "table_camera") if records[0].get(k) is not None}
+
+
+def trained_bev(state: dict, bev: dict) -> dict:
+    """The BEV settings to run checkpoint ``state`` with: the dataset's ``bev`` (its RoI, its raster) in the frame the
+    checkpoint was trained in (its ``bev_frame``, else ``LEGACY_FRAME``), so a checkpoint is run in its own frame
+    whatever the dataset's config says today."""
+    trained = state.get("bev_frame") or LEGACY_FRAME
+    if trained["frame"] == bev.get("frame") and trained.get("table_camera") == bev.get("table_camera"):
+        return bev
+    out = {k: v for k, v in bev.items() if k != "table_camera"}
+    out["frame"] = trained["frame"]
+    if trained["frame"] == "table":
+        out["table_camera"] = trained["table_camera"]
+    if not isinstance(out.get("roi"), dict) and isinstance(trained.get("roi"), dict):
+        out["roi"] = trained["roi"]
+    return out
+
 
 def bev_frame(bev: dict):
     """``obs -> T_world_bev`` for a dataset's BEV settings (``frame``, ``roi``, and ``table_camera`` for a frame

@@ -42,9 +42,13 @@ ORPHANED = ORPHANS["experiments"]
 def _cache_index(dataset: str, before_issue_35: bool = False) -> dict:
     """The hashes a cache's index records, from the configs alone (no cache is built); with ``before_issue_35``,
     as they were before a sim dataset's hash covered the generator, the cache format was bumped and each dataset got
-    its own block of demo seeds (issue 36; ``seeds_before``)."""
+    its own block of demo seeds (issue 36; ``seeds_before``) and the result and suite datasets' frame followed the
+    table (issue 37; ``bev_before``)."""
     seed = ORPHANS["seeds_before"].get(dataset) if before_issue_35 else None
-    cfg = load_dataset_config(dataset, [] if seed is None else [f"source.seed={seed}"])
+    overrides = [] if seed is None else [f"source.seed={seed}"]
+    if before_issue_35:  # and before issue 37's table frame
+        overrides += ORPHANS["bev_before"].get(dataset, [])
+    cfg = load_dataset_config(dataset, overrides)
     files = source_fingerprint(cfg)
     if not before_issue_35:
         return {"config_hash": dataset_version(cfg, files), "aligned_hash": aligned_hash(cfg, raw_hash(cfg, files))}

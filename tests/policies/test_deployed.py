@@ -21,7 +21,7 @@ def scene():
 
     with BenchmarkEnv("lift", "panda") as env:
         obs = env.reset(1000, "camera+layout")
-        yield env, obs, bev_frame_of("sim_lift_panda_100")
+        yield env, obs, bev_frame_of("sim_lift_panda_100", CHECKPOINT)
 
 
 def test_act_gives_the_benchmark_adapters_chunk_as_base_frame_tcp_poses(scene):

@@ -395,14 +395,23 @@ def test_a_state_policy_on_two_tasks_reads_each_object_in_its_own_slot(sim_stora
     from dexbev.sim.benchmark import BenchmarkEnv
 
     storage, _ = sim_storage
-    stack = run("sim_stack_panda_100", tmp_path / "store", ["source.n_episodes=1"], progress=False)
+    exp = load_experiment_config("ladder_state", ["train.steps=4", "train.batch_size=8", "train.warmup_steps=1"])
+    table = run("sim_stack_panda_100", tmp_path / "table", ["source.n_episodes=1"], progress=False)
+    with pytest.raises(ValueError, match=r"'ladder_state': the datasets are in different BEV frames"):
+        train(
+            exp,
+            [storage / "cache" / "sim_lift_panda", tmp_path / "table" / "cache" / table["cache"]["name"]],
+            tmp_path / "mixed",
+            progress=False,
+        )
+    world = ["source.n_episodes=1", "bev.frame=roi_bottom_center", "bev.table_camera=null"]  # sim_lift_panda's frame
+    stack = run("sim_stack_panda_100", tmp_path / "store", world, progress=False)
     caches = [storage / "cache" / "sim_lift_panda", tmp_path / "store" / "cache" / "sim_stack_panda_100"]
     ds = BevCacheDataset(caches, fields=["object_state", "task_id"])
     assert ds.objects == ["cube", "cubeA", "cubeB"]
     lift, last = ds[0]["object_state"], ds[len(ds) - 1]["object_state"]
     assert lift.shape == last.shape == (27,) and lift[:9].any() and not lift[9:].any()
     assert not last[:9].any() and last[9:18].any() and last[18:].any()
-    exp = load_experiment_config("ladder_state", ["train.steps=4", "train.batch_size=8", "train.warmup_steps=1"])
     model, state = load_policy(train(exp, caches, tmp_path / "train", progress=False)["checkpoint"])
     assert state["objects"] == ["cube", "cubeA", "cubeB"] and model.cfg.object_dim == 27
     with BenchmarkEnv("stack", "panda") as env:

@@ -102,7 +102,7 @@ def _drive(relay: Relay, condition: str, seed: int, steps: int = 24):
     from dexbev.sim.benchmark import BenchmarkEnv
 
     sent, replies = [], []
-    T_world_bev = bev_frame_of("sim_lift_panda_100")
+    T_world_bev = bev_frame_of("sim_lift_panda_100", CHECKPOINT)
     with BenchmarkEnv("lift", "panda") as env:
 
         def plan(obs, _):
@@ -127,7 +127,7 @@ def _in_process(sent):
     from dexbev.policies import load
     from dexbev.serve import bev_frame_of
 
-    policy = load(CHECKPOINT, "panda", T_world_bev=bev_frame_of("sim_lift_panda_100"), seed=SEED)
+    policy = load(CHECKPOINT, "panda", T_world_bev=bev_frame_of("sim_lift_panda_100", CHECKPOINT), seed=SEED)
     return [policy.act(obs) for obs in sent]
 
 

@@ -7,12 +7,15 @@ import time
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 import dexbev.policies.flow.training as train_loop
 from dexbev.config import load_experiment_config
+from dexbev.data.checks import load_dataset_config
 from dexbev.policies.flow.checkpoint import load_policy
 from dexbev.policies.flow.training import learning_rate, train
 from dexbev.policies.runs import load_resume, resume_key
+from tests.conftest import SIM_OVERRIDES
 
 
 def test_warmup_then_cosine():
@@ -52,6 +55,8 @@ def test_a_crashed_training_run_resumes_from_its_resume_state(sim_storage, tmp_p
     assert again["reused"] and again["losses"] == pytest.approx(resumed["losses"])
     _, state = load_policy(resumed["checkpoint"])
     assert state["steps"] == 12 and state["grid"]["resolution"] > 0
+    bev = load_dataset_config("sim_lift_panda", SIM_OVERRIDES).bev  # the frame its data is in
+    assert state["bev_frame"] == {"frame": bev.frame, "roi": OmegaConf.to_container(bev.roi)}
     # Other settings: the resume state is not used.
     other = load_experiment_config("ladder_state", ["train.steps=12", "train.batch_size=8", "train.lr=1e-4"])
     assert load_resume(tmp_path / "whole" / "missing.pt", "x") is None

@@ -25,6 +25,7 @@ RESULT_EXPERIMENTS = (
     "demo_dexbev",
     "renderer_dexbev",
     "layout_table_frame",
+    "layout_world_frame",
     *(
         f"suite_{m}"
         for m in (

@@ -17,6 +17,11 @@ bev:
   extent: 0.6
   resolution: 128
   fill: 1
-  # The layout moves the table by up to 10 cm and 5° (docs/benchmark.md) while this frame stays with the world, so the
-  # table top lies between -13 and +13 cm here; a floor above that leaves the table off the raster.
-  z_min: -0.15
+  # The frame follows the table (dexbev/align/table.py): the RoI's bottom centre moved onto the table plane the
+  # third-person camera sees in each episode, so the layout's table height and tilt (up to 10 cm and 5°,
+  # docs/benchmark.md) leave the frame and the table top is z = 0 in every episode. In the world's frame it lay
+  # anywhere between -13 and +13 cm and the drawn Dex-BEV kept 0.84 / 0.74 of its success under the layout
+  # (docs/results/2026-12-24_layout-parts.md).
+  frame: table
+  table_camera: agentview
+  z_min: -0.05

@@ -16,6 +16,11 @@ The observation (numpy arrays; keys as in docs/deploy.md):
     instruction   str                                  one of the checkpoint's tasks
     T_world_bev   (4, 4)                               optional: overrides the deployment's BEV frame
 
+With no ``T_world_bev`` from ``load()`` or the observation, a checkpoint trained in a frame that follows the table
+(``bev.frame: table``) places it on the table its ``table_camera`` sees in each observation, as its training data
+were placed (``dexbev.policies.frames.ObservedTableFrame``): that camera's depth, ``K`` and ``T_world_cam`` are then
+required.
+
 The policy builds its BEV image, vertex maps and spectra itself (``dexbev.policies.flow.observation``), exactly as the
 benchmark does, and samples the chunk from its own seeded generator: the same seed and observations give the same
 chunks.
@@ -34,6 +39,7 @@ from dexbev.layout import unpack_state
 from dexbev.policies.checkpoint import read_checkpoint
 from dexbev.policies.flow.checkpoint import flow_policy
 from dexbev.policies.flow.observation import PolicyChunks
+from dexbev.policies.frames import LEGACY_FRAME, ObservedTableFrame
 from dexbev.robots import load_robot
 
 
@@ -56,6 +62,10 @@ class DeployedPolicy:
         self.checkpoint, self.sha256, self.state = str(checkpoint), file_sha256(checkpoint), state
         self.tasks = list(state["tasks"])
         self.T_world_bev = None if T_world_bev is None else _transform(T_world_bev, "T_world_bev")
+        self.trained_frame = state.get("bev_frame") or LEGACY_FRAME
+        self.follow_table = None
+        if self.T_world_bev is None and self.trained_frame["frame"] == "table":
+            self.follow_table = ObservedTableFrame(self.trained_frame["roi"], self.trained_frame["table_camera"])
         self.seed, self.noise_scale = int(seed), float(noise_scale)
         self.chunks = PolicyChunks(
             self.model, self.tasks, state.get("grid"), self.robot, state.get("objects", ()), seed, noise_scale
@@ -75,11 +85,15 @@ class DeployedPolicy:
         twin = copy.copy(self)
         twin.chunks = copy.copy(self.chunks)
         twin.chunks.generator = torch.Generator().manual_seed(self.seed if seed is None else int(seed))
+        if self.follow_table is not None:  # each client's table is its own
+            twin.follow_table = ObservedTableFrame(self.follow_table.roi, self.follow_table.camera)
         return twin
 
     def reset(self, seed: int | None = None) -> None:
         """Start the chunks' noise again from ``seed`` (default: the policy's own)."""
         self.chunks.reset(self.seed if seed is None else seed)
+        if self.follow_table is not None:
+            self.follow_table.last = None
 
     @property
     def metadata(self) -> dict:
@@ -124,7 +138,7 @@ class DeployedPolicy:
             if raw.get(key) is not None and not isinstance(raw[key], dict):
                 raise BadObservation(f"{key} must be a dict camera -> array, got {type(raw[key]).__name__}")
         T_world_bev = _transform(raw["T_world_bev"], "T_world_bev") if "T_world_bev" in raw else self.T_world_bev
-        if T_world_bev is None:
+        if T_world_bev is None and self.follow_table is None:
             raise BadObservation("no BEV frame: give T_world_bev to load() or in the observation")
         n_arms = len(self.robot.arms)
         obs = {"T_world_base": _transform(raw.get("T_world_base", np.eye(4)), "T_world_base")}
@@ -148,6 +162,8 @@ class DeployedPolicy:
         cameras = list(self.view_cameras)
         if self.reads_bev:
             cameras += [c for c in (self.chunks.bev_cameras or raw.get("images", {}) or []) if c not in cameras]
+        if T_world_bev is None and self.follow_table.camera not in cameras:
+            cameras.append(self.follow_table.camera)
         obs.update(images={}, depth={}, K={}, T_world_cam={})
         for cam in cameras:
             for key in ("images", "K", "T_world_cam"):
@@ -166,7 +182,18 @@ class DeployedPolicy:
                 obs["depth"][cam] = _array(raw["depth"], cam, image.shape[:2], "depth", finite=False)
         if self.reads_bev and not obs["images"]:
             raise BadObservation("this checkpoint builds a BEV image: the observation has no cameras")
+        if T_world_bev is None:
+            T_world_bev = self._table_frame(obs)
         return obs, T_world_bev
+
+    def _table_frame(self, obs: dict) -> np.ndarray:
+        camera = self.follow_table.camera
+        if camera not in obs["depth"]:
+            raise BadObservation(f"camera {camera!r}: missing depth[{camera!r}] (the BEV frame follows its table)")
+        try:
+            return self.follow_table(obs)
+        except ValueError as err:
+            raise BadObservation(f"the BEV frame follows the table camera {camera!r} sees: {err}") from None
 
 
 def _array(raw: dict, key: str, shape: tuple, name: str | None = None, finite: bool = True) -> np.ndarray:

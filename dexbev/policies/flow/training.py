@@ -22,6 +22,7 @@ from dexbev.policies.flow.cache_inputs import policy_config, training_fields
 from dexbev.policies.flow.checkpoint import initial_checkpoint, save_checkpoint
 from dexbev.policies.flow.configuration import PolicyConfig
 from dexbev.policies.flow.modeling import FlowPolicy
+from dexbev.policies.frames import frame_record
 from dexbev.policies.report import bev_images, plot_losses
 from dexbev.policies.runs import TIMING_STEPS, finished_run, load_resume, resume_key, save_resume
 from dexbev.progress import progress_bar
@@ -122,6 +123,7 @@ def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path
     """The policy (fitted normalisation, or a fine-tuning start), its EMA, optimiser and data loader, and
     the resume state when one of this run exists."""
     settings = TrainConfig.of(exp)
+    _frame_entry(indexes, str(exp.name))  # data in two frames is refused before any step, not at the save
     policy_cfg = policy_config(exp, indexes)
     init = initial_checkpoint(exp, policy_cfg)
     if init is not None:
@@ -257,6 +259,13 @@ def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
     return False
 
 
+def _frame_entry(indexes: list[dict], experiment: str) -> dict:
+    """The checkpoint's ``bev_frame`` (``frames.frame_record``) from the caches' records; none from caches built
+    before they recorded it."""
+    records = [idx["bev_frame"] for idx in indexes if "bev_frame" in idx]
+    return {"bev_frame": frame_record(records, f"experiment {experiment!r}: ")} if records else {}
+
+
 def save_run(run: TrainingRun, start: tuple[float, float], stopped_early: bool) -> dict:
     """Write the EMA checkpoint with its lineage, the losses and their plot; returns the run's result."""
     exp, ds, init, losses = run.exp, run.ds, run.init, run.losses
@@ -272,6 +281,7 @@ def save_run(run: TrainingRun, start: tuple[float, float], stopped_early: bool) 
         planned_steps=TrainConfig.of(exp).steps,
         weights="ema",
         grid=dict(ds.indexes[0]["grid"]),
+        **_frame_entry(ds.indexes, str(exp.name)),
         chunk_spacing=float(ds.indexes[0]["chunk"]["spacing_s"]),
         objects=list(ds.objects),
         caches=[

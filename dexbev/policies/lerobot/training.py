@@ -28,6 +28,7 @@ from dexbev.data.export import export_lerobot
 from dexbev.data.sources.hf_scratch import scratch_hf_cache
 from dexbev.data.store import EpisodeStore
 from dexbev.io import atomic_path, write_json
+from dexbev.policies.frames import frame_record
 from dexbev.policies.lerobot.configuration import (
     baseline_config,
     baseline_state,
@@ -87,6 +88,7 @@ def train_baseline(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stores = [EpisodeStore(r) for r in aligned_roots]
+    frame_record([dict(s.info.bev) for s in stores], f"experiment {exp.name!r}: ")  # one frame, before any step
     key = baseline_key(exp, [s.info.config_hash for s in stores])
     done = finished_run(out, key)
     if done is not None:
@@ -221,6 +223,7 @@ def _save(exp, out, key, config, policy, meta, stores, losses, total, times, sto
         "action": "source",
         "fps": float(meta.fps),
         "datasets": [{"root": str(s.root), "config_hash": s.info.config_hash} for s in stores],
+        "bev_frame": frame_record([dict(s.info.bev) for s in stores], f"experiment {exp.name!r}: "),
     }
     with atomic_path(checkpoint) as tmp:
         torch.save(record, tmp)
