@@ -62,10 +62,10 @@ class DeployedPolicy:
         self.checkpoint, self.sha256, self.state = str(checkpoint), file_sha256(checkpoint), state
         self.tasks = list(state["tasks"])
         self.T_world_bev = None if T_world_bev is None else _transform(T_world_bev, "T_world_bev")
-        self.trained_frame = state.get("bev_frame") or LEGACY_FRAME
+        trained = state.get("bev_frame") or LEGACY_FRAME
         self.follow_table = None
-        if self.T_world_bev is None and self.trained_frame["frame"] == "table":
-            self.follow_table = ObservedTableFrame(self.trained_frame["roi"], self.trained_frame["table_camera"])
+        if self.T_world_bev is None and trained["frame"] == "table":
+            self.follow_table = ObservedTableFrame(trained["roi"], trained["table_camera"])
         self.seed, self.noise_scale = int(seed), float(noise_scale)
         self.chunks = PolicyChunks(
             self.model, self.tasks, state.get("grid"), self.robot, state.get("objects", ()), seed, noise_scale
