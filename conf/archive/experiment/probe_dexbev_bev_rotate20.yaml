@@ -13,3 +13,4 @@ name: probe_dexbev_bev_rotate20
 train:
   augment:
     bev_rotate_deg: 20
+  steps: 6000                 # as result_dexbev_bev had then (it now trains 9000)
