@@ -1,7 +1,7 @@
 # Training of the result experiments (conf/experiment/result_*.yaml) on one CPU core, within a budget of one
 # hour of CPU per model: `max_minutes` caps the run and, if `steps` would not fit, the
 # cosine schedule is shortened to the budget after timing the first steps (dexbev/policies/flow/training.py).
-steps: 6000               # the same for every result model (benchmarks/policy.py: about 0.2-0.45 s a step on one core)
+steps: 6000               # every result model but result_dexbev_bev (9000 in the same CPU budget); about 0.2-0.45 s a step on one core
 batch_size: 32
 lr: 1.0e-3                 # at 3e-4 every vision model's loss was still falling at step 6000
 weight_decay: 1.0e-4
