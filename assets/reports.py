@@ -19,12 +19,14 @@ def reports(context: dg.AssetExecutionContext, storage: Storage, results: Result
     """Tab. 1 (official, cross-embodiment), Tab. 2 (mutated camera and layout), Tab. 3 (real robot) as Markdown,
     and three plots: success vs condition, success per task and robot, the training-loss overlay."""
     from dexbev.results import has_view, query
-    from dexbev.results.reports import read_losses, write_reports
+    from dexbev.results.reports import read_losses, read_samples_per_step, write_reports
 
     trained = has_view(results.path, "training")
     _, rows = query(results.path, "SELECT DISTINCT experiment FROM training") if trained else ([], [])
-    losses = read_losses(storage.path / "training", sorted(r[0] for r in rows))
-    out = write_reports(results.path, storage.path / "reports", losses)
+    experiments = sorted(r[0] for r in rows)
+    losses = read_losses(storage.path / "training", experiments)
+    per_step = read_samples_per_step(storage.path / "training", experiments)
+    out = write_reports(results.path, storage.path / "reports", losses, per_step)
     images = {k: png_markdown(p, k.replace("_", " ")) for k, p in out.files.items() if p.suffix == ".png"}
     tables = {k: dg.MetadataValue.md(out.files[k].read_text()) for k in ("tab1", "tab2", "tab3")}
     numbers = {f"success_pct.{e}.{c}": dg.MetadataValue.float(v) for (e, c), v in out.mean_success.items()}

@@ -1,7 +1,11 @@
 #!/bin/bash
 # The result campaign (docs/results.md) as a resumable queue on one 2-core machine: rerunning skips what is done.
 #   scripts/result_runs.sh [storage] [experiment ...]      (default outputs/result and every experiment below)
-#   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, evaluate and build; do nothing)
+#   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, evaluate and build; do nothing;
+#                                                            every run prints this plan first)
+#   COMMIT=1 scripts/result_runs.sh ...                     (git-commit each published checkpoint and each evaluated cell
+#                                                            as it finishes, so a session's end loses none of them)
+#   STOP_AT="22:40" scripts/result_runs.sh ...              (one session's share: no training or cell starts after it)
 #   PACK=1 scripts/result_runs.sh ...                       (pack the episodes of unfinished cells for a commit; stop)
 #   CELLS="official layout" scripts/result_runs.sh ...      (evaluate the experiments in these conditions only)
 #   DATA_ONLY=1 scripts/result_runs.sh ...                  (build every dataset the experiments read, trained or not;
@@ -41,7 +45,7 @@ shift || true
 GRID="result_dexbev result_dexbev_bev result_ablation_2d probe_dexbev_no_wrist"
 FIXED="official_dexbev_bev official_dexbev"
 BASELINES="result_lerobot_act result_lerobot_diffusion result_lerobot_act_long result_lerobot_diffusion_long"
-SUITE="suite_dexbev suite_ablation_2d suite_lerobot_act suite_lerobot_diffusion suite_dexbev_head suite_ablation_2d_head suite_state"
+SUITE="suite_dexbev suite_dexbev_bev suite_ablation_2d suite_lerobot_act suite_lerobot_diffusion suite_dexbev_head suite_ablation_2d_head suite_state"
 EXPERT=suite_expert  # the scripted expert's row of the suite's table: episodes, no checkpoint (dexbev.sim.expert_success)
 EXPERIMENTS=${*:-$FIXED $GRID $BASELINES $SUITE}
 LOGS=$STORAGE/logs
@@ -61,6 +65,23 @@ conditions() {  # the cells an experiment is evaluated in (CELLS="official layou
   echo "official camera layout camera+layout mount camera+layout+mount"
 }
 RECORD=${RECORD:-checkpoints}  # committed: finished trainings and their evaluation rows
+STOP=$([[ -n ${STOP_AT:-} ]] && date -d "$STOP_AT" +%s || echo "")
+late() {  # past STOP_AT: start nothing new
+  [[ -n $STOP ]] && (($(date +%s) >= STOP))
+}
+record() {  # COMMIT=1: commit these published files of $RECORD (only them: the rest of the index is left alone)
+  [[ -n ${COMMIT:-} ]] || return 0
+  local message=$1 repo path paths=()
+  shift
+  repo=$(git -C "$RECORD" rev-parse --show-toplevel)
+  for path in "$@"; do  # a file written, or a committed one deleted (a cell's packed episodes, once it is whole)
+    [[ -e $path ]] || git -C "$repo" ls-files --error-unmatch -- "$(realpath -m "$path")" >/dev/null 2>&1 && paths+=("$(realpath -m "$path")")
+  done
+  (
+    flock 9
+    git -C "$repo" add -- "${paths[@]}" && git -C "$repo" commit -q -m "$message" -- "${paths[@]}"
+  ) 9>"$STORAGE/.record_commit.lock" || echo "== could not commit ${paths[*]} (commit them by hand)" >&2
+}
 trained() { [[ -f $STORAGE/training/$1/checkpoint.pt && -f $STORAGE/training/$1/result.json ]]; }
 for e in $EXPERIMENTS $EXPERT; do  # restore what earlier machines committed
   if [[ -f $RECORD/$e/checkpoint.pt ]] && ! trained "$e"; then
@@ -104,7 +125,8 @@ db $PY -c "from dexbev.results import refresh_views as r; r('$STORAGE/results')"
 # Per experiment: its datasets, and the conditions whose episodes are not all in the results database yet.
 CONDITIONS=$(for e in $EXPERIMENTS; do echo "$e:$(conditions "$e")"; done)
 declare -A DATASETS PENDING
-while read -r e ds pending; do DATASETS[$e]=${ds//,/ }; PENDING[$e]=${pending//,/ }; done < <(
+declare -A STEPS
+while read -r e ds pending steps; do DATASETS[$e]=${ds//,/ }; PENDING[$e]=${pending//,/ }; STEPS[$e]=$steps; done < <(
   CONDITIONS=$CONDITIONS db $PY - $EXPERIMENTS <<'EOF'
 import os, sys
 from pathlib import Path
@@ -125,7 +147,7 @@ with duckdb.connect(str(db), read_only=True) as con:
             pending = [c for c in conditions[name].split() if con.execute(q, [name, c]).fetchone()[0] < wanted]
         except duckdb.Error:  # no evaluation rows yet
             pending = conditions[name].split()
-        print(name, ",".join(exp.datasets), ",".join(pending) or "-")
+        print(name, ",".join(exp.datasets), ",".join(pending) or "-", exp.train.get("steps") or "-")
 EOF
 )
 for e in $EXPERIMENTS; do [[ ${PENDING[$e]} == - ]] && PENDING[$e]=""; done
@@ -140,6 +162,9 @@ publish_training() {  # $1: a finished experiment
   if (($(stat -c %s "$out/checkpoint.pt") <= CHECKPOINT_LIMIT)); then cp "$out/checkpoint.pt" "$RECORD/$1/"
   else echo "== $1's checkpoint is over $CHECKPOINT_LIMIT bytes: not published" >&2; fi
   echo "scripts/result_runs.sh $STORAGE $1    # commit $(git rev-parse --short HEAD), $(date -u +%F)" >"$RECORD/$1/command.txt"
+  local files=("$RECORD/$1/"{result.json,losses.json,loss_curve.png,command.txt})
+  [[ -f $RECORD/$1/checkpoint.pt ]] && files+=("$RECORD/$1/checkpoint.pt")
+  record "$1: its checkpoint, trained by the result queue" "${files[@]}"
 }
 
 # The data each untrained experiment needs (every stage; each is reused by its config hash). Evaluation needs none:
@@ -170,23 +195,23 @@ for name in sys.argv[1:]:
 EOF
 )
 DATA=$(for d in "${!STORES[@]}"; do [[ ${BUILT[$d]} == 1 ]] || echo "$d"; done | sort)
-if [[ -n ${PLAN:-} ]]; then  # PLAN=1: print what a run would do, and stop
-  for e in $EXPERIMENTS; do
-    cells=""
-    for c in ${PENDING[$e]}; do  # with the episodes an interrupted run has kept
-      kept=$STORAGE/results/sim_evaluation/.${e}__${c//+/_}.episodes
-      n=$( (ls "$kept" 2>/dev/null || true) | grep -c '\.pkl\.z$' || true)
-      cells+=" $c$( ((n == 0)) || echo " ($n episodes kept)")"
-    done
-    echo "$e: $(trained "$e" && echo trained || echo "to train"); to evaluate:${cells:- nothing}"
+# The plan, printed on every start (PLAN=1: and nothing else done).
+echo "== plan ($(date -u '+%F %H:%M') UTC, commit $(git rev-parse --short HEAD)${STOP_AT:+, nothing starts after $STOP_AT})"
+for e in $EXPERIMENTS; do
+  cells=""
+  for c in ${PENDING[$e]}; do  # with the episodes an interrupted run has kept
+    kept=$STORAGE/results/sim_evaluation/.${e}__${c//+/_}.episodes
+    n=$( (ls "$kept" 2>/dev/null || true) | grep -c '\.pkl\.z$' || true)
+    cells+=" $c$( ((n == 0)) || echo " ($n episodes kept)")"
   done
-  for d in $(printf '%s\n' "${!STORES[@]}" | sort); do
-    if [[ ${BUILT[$d]} == 1 ]]; then echo "dataset $d: built"
-    elif [[ ${STORES[$d]} == "$d" ]]; then echo "dataset $d: to build (raw, aligned, cache)"
-    else echo "dataset $d: to build (its cache, on ${STORES[$d]}'s raw and aligned stores)"; fi
-  done
-  exit 0
-fi
+  echo "$e: $(trained "$e" && echo trained || echo "to train (${STEPS[$e]} steps)"); to evaluate:${cells:- nothing}"
+done
+for d in $(printf '%s\n' "${!STORES[@]}" | sort); do
+  if [[ ${BUILT[$d]} == 1 ]]; then echo "dataset $d: built"
+  elif [[ ${STORES[$d]} == "$d" ]]; then echo "dataset $d: to build (raw, aligned, cache)"
+  else echo "dataset $d: to build (its cache, on ${STORES[$d]}'s raw and aligned stores)"; fi
+done
+[[ -z ${PLAN:-} ]] || exit 0
 # Two datasets at a time, each through the graph: its steps (shards of 25 episodes) run two at a time, and the two
 # datasets' serial steps (writing the generated dataset, alignment, the commits) overlap. Generation keeps each
 # simulated episode, so a rerun after a session's end simulates only the rest.
@@ -241,19 +266,23 @@ fi
 # rerun after a session's end runs only the rest. A second queue training the same experiment waits for the first
 # (dexbev.train's lock) and then reuses its run.
 evaluate() {  # $1: an experiment; its pending cells, one `sim_evaluation` partition each
-  local c part
+  local c part pack
   for c in ${PENDING[$1]}; do
+    if late; then echo "== past STOP_AT: $1 $c left for the next session"; return 0; fi
     echo "== evaluate $1 $c"
     .venv/bin/dagster asset materialize -m workflows.definitions --select "sim_evaluation/$1" --partition "$c" \
       >"$LOGS/eval_${1}_$c.log" 2>&1 || { echo "evaluation $1 $c failed: see $LOGS/eval_${1}_$c.log" >&2; return 1; }
     db .venv/bin/dagster asset materialize -m workflows.definitions --select results_db >>"$LOGS/results_db.log" 2>&1
     part=$STORAGE/results/sim_evaluation/${1}__${c//+/_}.parquet
     mkdir -p "$RECORD/$1/sim_evaluation" && cp "$part" "$RECORD/$1/sim_evaluation/"
-    rm -f "$RECORD/$1/sim_evaluation/partial/$(basename "$part" .parquet).json.gz"
+    pack=$RECORD/$1/sim_evaluation/partial/$(basename "$part" .parquet).json.gz
+    rm -f "$pack"
+    record "$1: its $c cell's episodes, evaluated by the result queue" "$RECORD/$1/sim_evaluation/$(basename "$part")" "$pack"
   done
 }
 campaign() {  # $1: an experiment: train it unless trained, publish it unless published, evaluate what is pending
   if ! trained "$1"; then
+    if late; then echo "== past STOP_AT: $1's training left for the next session"; return 0; fi
     echo "== train $1"
     OMP_NUM_THREADS=1 $PY -m dexbev.train "$1" >"$LOGS/train_$1.log" 2>&1 ||
       { echo "training $1 failed: see $LOGS/train_$1.log" >&2; return 1; }

@@ -145,10 +145,10 @@ def _print_results(defs, exp, report, failed_checks, seconds, storage) -> None:
         f"\nWhat the rows mean: `{exp.name}` is the privileged-state policy. It reads the object's pose, not a "
         "camera,\nso its `camera` and `mount` rows equal `official` by construction (a moved camera changes nothing "
         "it sees);\nonly `layout` tests it. "
-        f"`{VISION}` is the committed vision policy (checkpoints/result_dexbev/: Dex-BEV, the BEV of the\n"
-        "third-person camera and the wrist camera's tokens), restored, not retrained (its training row is the "
-        "committed run's),\non seeds 1000-1009 of the 50 in docs/results.md: its camera+layout rows are what the "
-        "method is for."
+        f"`{VISION}` is the committed vision policy (checkpoints/result_dexbev/: Dex-BEV, the BEV of both\n"
+        "cameras with the robot drawn in and the wrist camera's tokens), restored, not retrained (its training row "
+        "is the committed run's),\non seeds 1000-1009 of the 50 in docs/results.md: its camera+layout rows are "
+        "what the method is for."
     )
     print("\nFailed checks:" if failed_checks else "\nEvery asset check passed.")
     for line in failed_checks:

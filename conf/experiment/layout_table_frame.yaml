@@ -6,6 +6,7 @@
 #   python -m dexbev.diagnostics.layout_parts layout_table_frame --checkpoint checkpoints/layout_table_frame/checkpoint.pt
 defaults:
   - /experiment/result_dexbev
+  - override /train@train: result_6000_steps   # the recipe it was trained with (conf/train/result_6000_steps.yaml)
   - _self_
 
 name: layout_table_frame

@@ -7,6 +7,7 @@
 #     -m workflows.definitions --select sim_evaluation/official_ablation_2d --partition camera      # then official
 defaults:
   - /experiment/result_ablation_2d
+  - override /train@train: result_6000_steps   # the recipe it was trained with (conf/train/result_6000_steps.yaml)
   - _self_
 
 name: official_ablation_2d

@@ -7,6 +7,7 @@
 #     -m workflows.definitions --select sim_evaluation/official_dexbev --partition camera      # then official
 defaults:
   - /experiment/result_dexbev
+  - override /train@train: result_6000_steps   # the recipe it was trained with (conf/train/result_6000_steps.yaml)
   - _self_
 
 name: official_dexbev
@@ -15,3 +16,5 @@ eval:
   robots:
     panda: sim_lift_panda_official_100
     ur5e: sim_lift_ur5e_official_100
+model:
+  draw_robot: false                          # trained before the drawn robot was dexbev's default

@@ -9,7 +9,7 @@
 # after this checkpoint (issue 37), and this row is trained on fixed cameras and bases.
 defaults:
   - /model@model: dexbev_bev
-  - /train@train: result
+  - /train@train: result_6000_steps
   - /eval@eval: result
   - _self_
 

@@ -24,5 +24,3 @@ model:
   cameras: [robot0_eye_in_hand]
   tcp_embedding: true
   bev_tcp_embedding: true
-train:
-  max_minutes: 60                            # one thread: its 6000 steps take about an hour

@@ -4,7 +4,7 @@
 #   scripts/result_runs.sh outputs/result suite_ablation_2d_head
 defaults:
   - /model@model: ablation_2d
-  - /train@train: result
+  - /train@train: result_6000_steps
   - /experiment/templates/suite
   - _self_
 

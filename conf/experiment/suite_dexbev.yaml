@@ -5,7 +5,7 @@
 #   scripts/result_runs.sh outputs/result suite_dexbev
 defaults:
   - /model@model: dexbev
-  - /train@train: result
+  - /train@train: result_6000_steps
   - /experiment/templates/suite
   - _self_
 

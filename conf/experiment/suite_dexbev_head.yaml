@@ -5,7 +5,7 @@
 #   scripts/result_runs.sh outputs/result suite_dexbev_head
 defaults:
   - /model@model: dexbev_bev
-  - /train@train: result
+  - /train@train: result_6000_steps
   - /experiment/templates/suite
   - override /eval@eval: suite_head
   - _self_

@@ -5,5 +5,6 @@ defaults:
   - dexbev
   - _self_
 bev: false
+draw_robot: false         # no BEV to draw it in (and the key its checkpoints were made with)
 positional: 2d
 frame: base

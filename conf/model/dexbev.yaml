@@ -11,12 +11,13 @@ frame: bev
 channels: [16, 32, 64]
 patch: 16                  # 128² views -> 8x8 tokens each
 bev_patch: 16              # 224² BEV -> 14x14 tokens
-# The BEV: the robot's own pixels left out (the cache's robot
-# masks) and every cell no camera saw filled as the ground (dexbev/policies/flow/bev_input.py), so the BEV is the same under
-# every camera. No extra channels: the robot layer as channels cost 8-11 of 30 tuning episodes, and `observed` would
-# still show each camera's shadow. The BEV-only model (dexbev_bev.yaml) draws the robot in, under what the cameras saw.
+# The BEV: the robot's own pixels left out (the cache's robot masks), every cell no camera saw filled as the ground,
+# and the robot drawn in from its forward kinematics under what the cameras saw (dexbev/policies/flow/bev_input.py),
+# so the BEV is the same under every camera and every wrist mount (run 9's probe_dexbev_drawn: 11 / 15 -> 21 / 20 of
+# 30 tuning episodes under camera+layout+mount; the default since issue 38). No extra channels: the robot layer as
+# channels cost 8-11 of 30 tuning episodes, and `observed` would still show each camera's shadow.
 bev_layers: []
-draw_robot: false
+draw_robot: under
 bev_fill: ground
 # Each camera's tokens are left out of the fusion for a quarter of the training samples (one camera always kept),
 # so the view branch cannot lean on one view's appearance (a moved camera or wrist mount).

@@ -196,19 +196,29 @@ def plot_success_by_task_robot(cells: list[dict], path: Path) -> None:
     _save(fig, path)
 
 
-def plot_training_loss(losses: dict[str, list[float]], path: Path) -> None:
+def plot_training_loss(losses: dict[str, list[float]], path: Path, per_step: dict[str, int] | None = None) -> None:
+    """Each run's loss against the training samples it had seen (``per_step``: samples per step, where every run's
+    is known), so rows with different batches compare at equal data; against the step otherwise."""
     import matplotlib.pyplot as plt
     import numpy as np
 
+    per_step = per_step or {}
+    by_samples = bool(losses) and all(name in per_step for name in losses)
     fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=110)
     for name, values in sorted(losses.items()):
         y = np.asarray(values, dtype=float)
         window = max(1, len(y) // 50)  # a running mean: per-step losses are noisy
         smooth = np.convolve(y, np.ones(window) / window, mode="valid") if len(y) >= window else y
-        ax.plot(np.arange(len(smooth)) + window - 1, smooth, label=f"{name} ({len(y)} steps)", linewidth=1.2)
+        x = np.arange(len(smooth)) + window
+        if by_samples:
+            x = x * per_step[name]
+        label = f"{name} ({len(y)} steps" + (f" x {per_step[name]})" if by_samples else ")")
+        ax.plot(x, smooth, label=label, linewidth=1.2)
     if losses:
         ax.set_yscale("log")
-    ax.set_xlabel("training step")
+    if by_samples:
+        ax.set_xscale("log")
+    ax.set_xlabel("training samples seen" if by_samples else "training step")
     ax.set_ylabel("loss (running mean; each model's own loss)")
     ax.set_title("Training loss" if losses else "Training loss: no training run in the results yet")
     ax.grid(alpha=0.3, which="both")
@@ -246,8 +256,36 @@ def read_losses(folder: str | Path, experiments: list[str]) -> dict[str, list[fl
     return out
 
 
-def write_reports(db_file: str | Path, out_dir: str | Path, losses: dict[str, list[float]] | None = None) -> Reports:
-    """Write Tab. 1/2/3, the three plots and an index to ``out_dir`` (each file atomically)."""
+def read_samples_per_step(folder: str | Path, experiments: list[str]) -> dict[str, int]:
+    """Training samples per step of each experiment with a ``<folder>/<experiment>/result.json``: as the run recorded
+    it, else its experiment config's batch (times the processes of a data-parallel run)."""
+    from dexbev.config import load_experiment_config
+
+    out = {}
+    for exp in experiments:
+        path = Path(folder) / exp / "result.json"
+        if not path.is_file():
+            continue
+        result = json.loads(path.read_text())
+        if "samples_per_step" in result:
+            out[exp] = int(result["samples_per_step"])
+            continue
+        try:
+            batch = int(load_experiment_config(exp).train.batch_size)
+        except ValueError:  # an experiment no config names any more: the curves stay on steps
+            continue
+        out[exp] = batch * int(result.get("world_size", 1))
+    return out
+
+
+def write_reports(
+    db_file: str | Path,
+    out_dir: str | Path,
+    losses: dict[str, list[float]] | None = None,
+    per_step: dict[str, int] | None = None,
+) -> Reports:
+    """Write Tab. 1/2/3, the three plots and an index to ``out_dir`` (each file atomically); ``per_step`` puts the
+    loss curves on training samples (``read_samples_per_step``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -262,7 +300,7 @@ def write_reports(db_file: str | Path, out_dir: str | Path, losses: dict[str, li
     plots = {
         "success_by_condition": lambda p: plot_success_by_condition(cells, p),
         "success_by_task_robot": lambda p: plot_success_by_task_robot(cells, p),
-        "training_loss": lambda p: plot_training_loss(losses, p),
+        "training_loss": lambda p: plot_training_loss(losses, p, per_step),
     }
     for key, plot in plots.items():
         if key != "training_loss" and not cells:
@@ -296,7 +334,8 @@ def main(argv=None) -> int:
         parser.error(f"{args.db_file}: no such results file (materialise results_db first)")
     experiments = sorted({c["experiment"] for c in _sim_cells(args.db_file)})
     losses = read_losses(args.losses, experiments) if args.losses else {}
-    report = write_reports(args.db_file, args.out, losses)
+    per_step = read_samples_per_step(args.losses, experiments) if args.losses else {}
+    report = write_reports(args.db_file, args.out, losses, per_step)
     for path in report.files.values():
         print(path)
     return 0

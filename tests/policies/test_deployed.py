@@ -28,9 +28,12 @@ def test_act_gives_the_benchmark_adapters_chunk_as_base_frame_tcp_poses(scene):
     from dexbev.policies.flow.checkpoint import load_policy
     from dexbev.policies.flow.observation import PolicyChunks
 
-    env, obs, T_world_bev = scene
-    policy = load(CHECKPOINT, "panda", T_world_bev=T_world_bev, seed=3)
+    env, obs, T_given = scene
+    policy = load(CHECKPOINT, "panda", T_world_bev=T_given, seed=3)
     out = policy.act(deploy_observation(obs, env.robot))
+    # A checkpoint in the table's frame places it on the table the observation shows; one in a fixed frame keeps it.
+    T_world_bev = out["T_world_bev"] if T_given is None else T_given
+    np.testing.assert_array_equal(out["T_world_bev"], T_world_bev)
     model, state = load_policy(CHECKPOINT)
     reference = PolicyChunks(model, state["tasks"], state["grid"], env.robot, state["objects"], 3, 0.5)(
         obs, T_world_bev
@@ -43,7 +46,7 @@ def test_act_gives_the_benchmark_adapters_chunk_as_base_frame_tcp_poses(scene):
         world[:, :3, 3], reference[:, :3] @ T_world_bev[:3, :3].T + T_world_bev[:3, 3], atol=1e-6
     )
     np.testing.assert_allclose(out["gripper"][:, 0], np.clip(reference[:, 9], 0, 1), atol=1e-6)
-    again = load(CHECKPOINT, "panda", T_world_bev=T_world_bev, seed=3).act(deploy_observation(obs, env.robot))
+    again = load(CHECKPOINT, "panda", T_world_bev=T_given, seed=3).act(deploy_observation(obs, env.robot))
     np.testing.assert_array_equal(again["actions"], out["actions"])  # the same seed, the same chunk
 
 

@@ -41,7 +41,9 @@ def test_a_flow_checkpoint_records_its_family(tmp_path):
 
     state = read_checkpoint(CHECKPOINTS / "result_dexbev" / "checkpoint.pt")
     model = flow_policy(state)
-    record = {k: v for k, v in state.items() if k not in ("state_dict", "policy")}
+    record = {
+        k: v for k, v in state.items() if k not in ("state_dict", "policy", "family")
+    }  # save_checkpoint writes it
     save_checkpoint(tmp_path / "checkpoint.pt", model.state_dict(), model.cfg, **record)
     again = read_checkpoint(tmp_path / "checkpoint.pt")
     assert again["family"] == "flow" and family_of(again) is family("flow")

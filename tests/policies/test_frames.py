@@ -68,7 +68,7 @@ def test_a_deployed_table_frame_checkpoint_places_the_frame_on_the_table_it_sees
     from dexbev.serve import bev_frame_of
     from dexbev.sim.benchmark import BenchmarkEnv, deploy_observation
 
-    committed = ROOT / "checkpoints" / "result_dexbev" / "checkpoint.pt"
+    committed = ROOT / "checkpoints" / "run8" / "result_dexbev" / "checkpoint.pt"  # trained in the world frame
     state = torch.load(committed, weights_only=True)
     assert "bev_frame" not in state and bev_frame_of("sim_lift_panda_100", committed) is not None  # legacy: world
     state["bev_frame"] = {"frame": "table", "roi": ROI, "table_camera": "agentview"}

@@ -97,12 +97,19 @@ def server(server_log):
 def _drive(relay: Relay, condition: str, seed: int, steps: int = 24):
     """A sim episode's first ``steps`` control steps with the server's chunks through the benchmark's tracker;
     returns the observations sent and the replies."""
+    from dexbev.align.stage import configured_bev_frame
+    from dexbev.data.checks import load_dataset_config
+    from dexbev.policies.checkpoint import read_checkpoint
     from dexbev.policies.control import ChunkController, ChunkTracker
-    from dexbev.serve import bev_frame_of
+    from dexbev.policies.frames import bev_frame, trained_bev
     from dexbev.sim.benchmark import BenchmarkEnv
 
     sent, replies = [], []
-    T_world_bev = bev_frame_of("sim_lift_panda_100", CHECKPOINT)
+    # The benchmark's frame for the checkpoint: fixed, or placed on the table each observation shows, as the server
+    # places it from the same depth.
+    T_world_bev_of = bev_frame(
+        trained_bev(read_checkpoint(CHECKPOINT), configured_bev_frame(load_dataset_config("sim_lift_panda_100")))
+    )
     with BenchmarkEnv("lift", "panda") as env:
 
         def plan(obs, _):
@@ -114,7 +121,7 @@ def _drive(relay: Relay, condition: str, seed: int, steps: int = 24):
             return reply["reply"]["actions"]
 
         tracker = ChunkTracker(chunk_spacing=relay.metadata["chunk_spacing"], rate=0.1, lag_m=0.01, grip_margin=0.1)
-        controller = ChunkController(env.robot, env.arm_order, lambda obs: T_world_bev, tracker, 8, plan=plan)
+        controller = ChunkController(env.robot, env.arm_order, T_world_bev_of, tracker, 8, plan=plan)
         controller.reset(seed)
         obs = env.reset(seed, condition)
         while env.steps < steps:

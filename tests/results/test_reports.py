@@ -8,8 +8,9 @@ import pytest
 from PIL import Image
 from scipy.stats import binomtest
 
+from dexbev.config import load_experiment_config
 from dexbev.results import refresh_views, write_rows
-from dexbev.results.reports import FILES, read_losses, write_reports
+from dexbev.results.reports import FILES, read_losses, read_samples_per_step, write_reports
 from dexbev.results.trials import read_trial_log
 from tests.results.test_trials import EXAMPLE
 
@@ -52,7 +53,12 @@ def test_tables_plots_and_index(tmp_path):
         (training / exp / "losses.json").write_text(json.dumps([2.0 / (1 + i / 10) for i in range(n)]))
     losses = read_losses(training, ["suite_dexbev", "suite_ablation_2d", "never_trained"])
     assert sorted(losses) == ["suite_ablation_2d", "suite_dexbev"]
-    out = write_reports(db, tmp_path / "reports", losses)
+    (training / "suite_dexbev" / "result.json").write_text(json.dumps({"samples_per_step": 64, "world_size": 2}))
+    (training / "suite_ablation_2d" / "result.json").write_text(json.dumps({"world_size": 2}))  # before it was kept
+    per_step = read_samples_per_step(training, ["suite_dexbev", "suite_ablation_2d", "never_trained"])
+    batch = load_experiment_config("suite_ablation_2d").train.batch_size
+    assert per_step == {"suite_dexbev": 64, "suite_ablation_2d": 2 * batch}  # recorded, else the config's x processes
+    out = write_reports(db, tmp_path / "reports", losses, per_step)
     assert {k: p.name for k, p in out.files.items()} == FILES
 
     tab1 = out.files["tab1"].read_text()

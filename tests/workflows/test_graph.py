@@ -30,6 +30,7 @@ RESULT_EXPERIMENTS = (
         f"suite_{m}"
         for m in (
             "dexbev",
+            "dexbev_bev",
             "ablation_2d",
             "lerobot_act",
             "lerobot_diffusion",

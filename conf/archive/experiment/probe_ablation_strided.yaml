@@ -7,7 +7,7 @@
 #     -m workflows.definitions --select training_run/probe_ablation_strided
 defaults:
   - /model@model: ablation_2d
-  - /train@train: result
+  - /train@train: result_6000_steps
   - /eval@eval: result
   - _self_
 

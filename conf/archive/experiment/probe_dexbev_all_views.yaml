@@ -5,10 +5,12 @@
 #   DEXBEV_STORAGE=outputs/result OMP_NUM_THREADS=1 .venv/bin/python -m dexbev.train probe_dexbev_all_views
 defaults:
   - /experiment/result_dexbev
+  - override /train@train: result_6000_steps   # the recipe it was trained with (conf/train/result_6000_steps.yaml)
   - _self_
 
 name: probe_dexbev_all_views
 model:
+  draw_robot: false                          # trained before the drawn robot was dexbev's default
   cameras: [agentview, robot0_eye_in_hand]
 train:
   # Trained beside a 2-worker evaluation on 2 cores, so about 2/3 of a core: 90 min of wall clock is the same hour of

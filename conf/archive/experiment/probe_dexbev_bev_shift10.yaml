@@ -8,7 +8,7 @@
 # result_dexbev_bev as it was then (before its turn and its 9000 steps), spelled out.
 defaults:
   - /model@model: dexbev_bev
-  - /train@train: result
+  - /train@train: result_6000_steps
   - /eval@eval: result
   - _self_
 

@@ -6,6 +6,7 @@
 #   DEXBEV_STORAGE=outputs/result OMP_NUM_THREADS=1 .venv/bin/python -m dexbev.train probe_dexbev_drawn
 defaults:
   - /experiment/result_dexbev
+  - override /train@train: result_6000_steps   # the recipe it was trained with (conf/train/result_6000_steps.yaml)
   - _self_
 
 name: probe_dexbev_drawn

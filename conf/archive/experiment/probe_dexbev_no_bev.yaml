@@ -6,7 +6,7 @@
 #     -m workflows.definitions --select training_run/probe_dexbev_no_bev
 defaults:
   - /model@model: dexbev
-  - /train@train: result
+  - /train@train: result_6000_steps
   - /eval@eval: result
   - _self_
 
@@ -15,3 +15,4 @@ datasets: [sim_lift_panda_100, sim_lift_ur5e_100]
 automation: on_demand
 model:
   bev: false
+  draw_robot: false                          # no BEV to draw it in

@@ -7,8 +7,10 @@
 #   .venv/bin/python -m workflows.demo --experiment probe_dexbev_no_wrist --storage outputs/result
 defaults:
   - /experiment/result_dexbev
+  - override /train@train: result_6000_steps   # the recipe it was trained with (conf/train/result_6000_steps.yaml)
   - _self_
 
 name: probe_dexbev_no_wrist
 model:
+  draw_robot: false                          # trained before the drawn robot was dexbev's default
   cameras: [agentview]

@@ -310,6 +310,7 @@ def save_run(run: TrainingRun, start: tuple[float, float], stopped_early: bool) 
         "seconds": run.cpu_seconds(start[0]),  # CPU time, the budget's clock, across resumes
         "wall_seconds": time.perf_counter() - start[1],
         "samples": len(ds),
+        "samples_per_step": int(TrainConfig.of(exp).batch_size) * run.world,  # every process's batch
         "tasks": ds.tasks,
         "world_size": run.world,
     }

@@ -241,6 +241,7 @@ def _save(exp, out, key, config, policy, meta, stores, losses, total, times, sto
         "seconds": seconds,
         "wall_seconds_last_session": wall,
         "samples": int(samples),
+        "samples_per_step": int(TrainConfig.of(exp).batch_size),
         "tasks": tasks,
         "world_size": 1,
     }
