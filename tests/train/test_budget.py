@@ -24,7 +24,8 @@ def test_the_steps_a_budget_buys_in_closed_form():
     assert slow["passes"] == pytest.approx(10.0) and fast["passes"] == pytest.approx(20.0)
     assert fast["samples_per_second"] == pytest.approx(128.0)
     table = markdown([slow, fast], minutes)
-    assert "| `slow` | 32 | 0.500 | 64.0 | 16,000 | 5,000 | 10.0 |" in table and table.startswith("Budget: 41.7 CPU-min")
+    assert table.startswith("Budget: 41.7 CPU-min")
+    assert "| `slow` | 32 | 0.500 | 64.0 | 16,000 | 5,000 | 10.0 |" in table
 
 
 def test_a_real_training_is_timed_by_two_short_runs(sim_storage):
