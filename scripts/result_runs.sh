@@ -297,7 +297,7 @@ for e in $EXPERIMENTS; do  # the next one starts as soon as either core is free
 done
 wait
 # The expert's row, once per storage: the suite's cells and seeds, as the policies are evaluated.
-if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT"/sim_evaluation/*.parquet 2>/dev/null | wc -l) < 3)); then
+if [[ " $EXPERIMENTS " == *" suite_"* ]] && (($(ls "$RECORD/$EXPERT"/sim_evaluation/*.parquet 2>/dev/null | wc -l) < 3)) && ! late; then
   echo "== evaluate $EXPERT"
   $PY -m dexbev.sim.expert_success tasks=[lift,stack,pick_place] robots=[panda,ur5e] n_episodes=50 seed=1000 \
     conditions=[official,camera+layout,camera+layout+mount] out="$STORAGE/results/$EXPERT.jsonl" \
