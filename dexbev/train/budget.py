@@ -104,6 +104,9 @@ def main(argv=None) -> int:
     import torch
 
     torch.set_num_threads(1)  # the queue trains each model on one thread
+    reference = args.reference or args.experiments[0]
+    if args.passes is not None and reference not in args.experiments:  # before minutes of timing, not after
+        parser.error(f"--reference {reference} is not one of the experiments timed")
     storage = default_storage()
     steps = tuple(int(s) for s in args.steps.split(","))
     costs = {}
@@ -112,9 +115,6 @@ def main(argv=None) -> int:
         datasets = [dataset_paths(storage, load_dataset_config(d)) for d in exp.datasets]
         costs[name] = cost_per_step(exp, datasets, steps)
         print(f"{name}: {costs[name]['seconds_per_step']:.3f} CPU-s per step", file=sys.stderr)
-    reference = args.reference or args.experiments[0]
-    if args.passes is not None and reference not in costs:
-        parser.error(f"--reference {reference} is not one of the experiments timed")
     minutes = args.minutes if args.minutes is not None else budget_minutes(costs[reference], args.passes)
     print(markdown(budget_rows(costs, minutes), minutes))
     return 0

@@ -40,7 +40,7 @@ def test_a_real_training_is_timed_by_two_short_runs(sim_storage):
         cost_per_step(exp, [paths], steps=(6, 2))
 
 
-def test_the_reference_must_be_timed(capsys):
+def test_a_budget_is_minutes_or_passes_not_both(capsys):
     with pytest.raises(SystemExit):
         main(["result_state", "--passes", "1", "--minutes", "3"])  # one of the two, not both
     assert "not allowed with argument" in capsys.readouterr().err
