@@ -21,6 +21,23 @@ def test_a_noisy_tilted_plane_among_clutter_is_found(rng):
     assert inliers[: len(table)].mean() > 0.99
 
 
+def test_a_wall_that_fills_more_of_the_view_than_the_table_is_passed_over(rng):
+    # A camera just above the table, a bin's side 5 cm before it: the wall has more points than the table top.
+    R = Rotation.from_euler("xy", [3.0, -4.0], degrees=True).as_matrix()
+    table = np.c_[rng.uniform(-0.4, 0.4, (3000, 2)), rng.normal(0, 0.001, 3000)] @ R.T + [0.0, 0.0, 0.9]
+    wall = np.c_[np.full(8000, 0.397), rng.uniform(-0.4, 0.4, 8000), rng.uniform(0.87, 0.97, 8000)]
+    cloud = np.r_[wall, table]
+    n, _, _ = fit_plane(cloud)  # the dominant plane: the wall
+    assert abs(n[0]) > 0.99
+    n, d, inliers = fit_plane(cloud, max_tilt_deg=60)
+    assert np.degrees(np.arccos(n @ R[:, 2])) < 0.1 and abs(n @ [0.0, 0.0, 0.9] + d) < 5e-4
+    assert inliers[len(wall) :].mean() > 0.99 and inliers[: len(wall)].mean() < 0.15  # the wall where it meets it
+    T = table_frame(cloud, roi_frame(ROI))  # the BEV frame takes the table, not the wall
+    assert np.allclose(T[:3, 2], n)
+    with pytest.raises(ValueError, match=r"no plane within 60 deg of level; the camera sees planes tilted 90 deg"):
+        fit_plane(wall, max_tilt_deg=60)
+
+
 def test_the_frame_sits_on_the_plane_under_the_reference():
     R = Rotation.from_euler("xyz", [2.0, -3.0, 10.0], degrees=True).as_matrix()
     n, p0 = R[:, 2], np.array([0.1, 0.2, 0.8])
