@@ -61,7 +61,6 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
         from dexbev.train.experiment import restore_run
 
         cfg = hydra.experiment(name)
-        caches = [storage.dataset(hydra.dataset(d)).cache for d in cfg.datasets]
         wandb_dir = None
         if cfg.get("restore_from"):  # a committed run, copied: no data, no training
             result = restore_run(cfg, storage.training(name))
@@ -69,7 +68,7 @@ def training_run_asset(exp: DictConfig) -> dg.AssetsDefinition:
             result = train_distributed(
                 name,
                 hydra.experiment_overrides,
-                caches,
+                storage.path,
                 storage.training(name),
                 TrainConfig.of(cfg).nproc_per_node,
                 hydra.conf,

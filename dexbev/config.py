@@ -233,7 +233,7 @@ class TrainConfig:
     augment: dict = field(default_factory=dict)  # dexbev.policies.flow.augment
     seed: int = 0
     workers: int = 0  # DataLoader worker processes (0: in the training process)
-    nproc_per_node: int = 1  # > 1: `torchrun --nproc-per-node N -m dexbev.train` (DDP)
+    nproc_per_node: int = 1  # > 1: `torchrun --nproc-per-node N -m dexbev.train` (DDP), batch_size split over them
     max_minutes: float | None = None  # a CPU-time budget; the schedule shortens itself to fit it
     checkpoint_every: int = 200  # steps between resume states (<out>/resume.pt); 0: none
     log_images_every: int = 1000  # steps between BEV inputs logged to wandb; 0: none
@@ -247,6 +247,13 @@ class TrainConfig:
         if self.lr is None:
             raise ValueError("train.lr: the flow family's AdamW needs a peak learning rate")
         return float(self.lr)
+
+    def batch_per_process(self, world: int) -> int:
+        """``batch_size`` is one step's batch over every data-parallel process, so ``nproc_per_node`` changes where a
+        step runs, not the schedule (it is no part of a run's key): each of ``world`` processes takes its share."""
+        if self.batch_size % world:
+            raise ValueError(f"train.batch_size {self.batch_size} does not split over {world} processes")
+        return self.batch_size // world
 
     @property
     def warmup(self) -> int:

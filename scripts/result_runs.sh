@@ -8,6 +8,8 @@
 #   STOP_AT="22:40" scripts/result_runs.sh ...              (one session's share: no training or cell starts after it)
 #   PACK=1 scripts/result_runs.sh ...                       (pack the episodes of unfinished cells for a commit; stop)
 #   CELLS="official layout" scripts/result_runs.sh ...      (evaluate the experiments in these conditions only)
+#   JOBS=1 scripts/result_runs.sh ...                       (experiments at a time, default 2: one where each trains
+#                                                            on both cores, train.nproc_per_node: 2, as the suite's)
 #   DATA_ONLY=1 scripts/result_runs.sh ...                  (build every dataset the experiments read, trained or not;
 #                                                            print the stages' wall time and bytes; stop)
 #
@@ -15,9 +17,9 @@
 #     executor: each dataset's shards on both cores), two datasets at a time (every stage is reused by its config
 #     hash; a *_head dataset builds only its cache, on its demos' stores), then the generated demos are deleted (the
 #     raw stores hold them);
-#  2. two experiments at a time (the next in line starts as soon as either finishes), each trained (one thread;
-#     dexbev.train: a finished run is reused by its resume key, an interrupted one resumes from its last resume
-#     state) and then evaluated through the graph, one
+#  2. two experiments at a time (JOBS; the next in line starts as soon as either finishes), each trained (one
+#     thread, or the suite's two data-parallel processes; dexbev.train: a finished run is reused by its resume key,
+#     an interrupted one resumes from its last resume state) and then evaluated through the graph, one
 #     `sim_evaluation/<experiment>` partition per condition, 50 episodes per robot (conf/eval/result.yaml), beside its
 #     partner's training; a cell whose episodes are already in the results database is skipped, and an interrupted
 #     one runs only the episodes it had not finished;
@@ -259,8 +261,9 @@ if [[ -n ${DATA_ONLY:-} ]]; then  # DATA_ONLY=1: the stages' cost, and stop
   exit 0
 fi
 
-# Two experiments at a time, the next in line starting as soon as either finishes: each trains (one thread: its
-# budget is CPU time of one core), is published, and then evaluates its cells through the graph, while its partner
+# Two experiments at a time (JOBS), the next in line starting as soon as either finishes: each trains (one thread,
+# or train.nproc_per_node data-parallel processes of one thread), is published, and then evaluates its cells through
+# the graph, while its partner
 # may still be training (the partner's steps are fixed, so sharing the cores lengthens its wall clock, not its
 # schedule). An evaluation keeps each finished episode, so a
 # rerun after a session's end runs only the rest. A second queue training the same experiment waits for the first
@@ -292,7 +295,7 @@ campaign() {  # $1: an experiment: train it unless trained, publish it unless pu
 }
 for e in $EXPERIMENTS; do  # the next one starts as soon as either core is free
   [[ -n ${PENDING[$e]} ]] || continue
-  while (($(jobs -pr | wc -l) >= 2)); do wait -n || true; done  # a failed one has said why; the others go on
+  while (($(jobs -pr | wc -l) >= ${JOBS:-2})); do wait -n || true; done  # a failed one has said why; the others go on
   campaign "$e" &
 done
 wait

@@ -57,6 +57,9 @@ def test_train_and_eval_sections_are_typed_with_one_home_per_default():
     assert train.warmup == 10 and train.ema_decay == 0.999 and train.checkpoint_every == 200
     with pytest.raises(ValueError, match="train.lr: the flow family's AdamW needs a peak learning rate"):
         train.flow_lr()
+    assert train.batch_per_process(1) == 8 and train.batch_per_process(4) == 2  # one step's batch, shared out
+    with pytest.raises(ValueError, match="train.batch_size 8 does not split over 3 processes"):
+        train.batch_per_process(3)
     ev = EvalConfig.of(
         OmegaConf.create({"name": "x", "eval": {"episodes": 5, "task": "lift", "robots": {"panda": "d"}}})
     )

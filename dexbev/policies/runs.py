@@ -1,5 +1,6 @@
 """What makes a training run the same run: its resume key, the resume state written every
-``train.checkpoint_every`` steps, a finished run found again, and the checkpoint a fine-tuning run starts from."""
+``train.checkpoint_every`` steps, a finished run found again, the checkpoint a fine-tuning run starts from, and
+the processes of a data-parallel run."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from dexbev.config import config_hash
+from dexbev.config import TrainConfig, config_hash
 from dexbev.io import atomic_path, file_sha256
 from dexbev.paths import project_path
 
@@ -21,6 +22,31 @@ from dexbev.paths import project_path
 EXECUTION_KEYS = ("workers", "nproc_per_node", "checkpoint_every", "max_minutes", "log_images_every")
 #: Steps timed before a run with a time budget (``train.max_minutes``) shortens its schedule to fit it.
 TIMING_STEPS = 50
+
+
+def process_group(exp: DictConfig) -> tuple[int, int]:
+    """This process's rank and the number of processes (``torchrun``'s environment; 0 and 1 without it), their
+    group started (gloo on CPUs). A data-parallel run's schedule is its steps: ``train.max_minutes`` is refused, as
+    each process would time its own budget and they would part ways."""
+    rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
+    if world > 1:
+        if TrainConfig.of(exp).max_minutes:
+            raise ValueError(
+                f"experiment {exp.name!r}: train.max_minutes under torchrun ({world} processes) would let each process "
+                "time its own schedule; set train.steps and max_minutes: null"
+            )
+        if not torch.distributed.is_initialized():
+            torch.distributed.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return rank, world
+
+
+def seconds_of_every_process(seconds: float, world: int) -> float:
+    """``seconds`` of CPU time of this process summed over the ``world`` processes of the run."""
+    if world == 1:
+        return float(seconds)
+    total = torch.tensor([float(seconds)], dtype=torch.float64)
+    torch.distributed.all_reduce(total)
+    return float(total)
 
 
 def model_identity(model_cfg) -> dict:

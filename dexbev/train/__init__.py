@@ -3,9 +3,11 @@
     python -m dexbev.train demo                     # conf/experiment/demo.yaml, caches under outputs/store
     torchrun --standalone --nproc-per-node 2 -m dexbev.train demo    # data-parallel (DDP), one process per GPU/core
 
-Under ``torchrun`` (``WORLD_SIZE`` > 1) each process trains on its shard of every epoch
-(``DistributedSampler``), gradients are averaged by DDP (gloo on CPU, NCCL on GPUs), and rank 0
-writes the outputs. The ``training_run`` asset launches exactly this when ``train.nproc_per_node`` > 1.
+Under ``torchrun`` (``WORLD_SIZE`` > 1) each process trains on its shard of every epoch and takes its share of
+every step's ``train.batch_size`` (the batch is the step's, over all processes, so ``train.nproc_per_node`` changes
+where a run's steps are computed, not its schedule or key), gradients are averaged by DDP (gloo on CPU, NCCL on
+GPUs), and rank 0 writes the outputs. Both families train so; ``python -m dexbev.train`` and the ``training_run``
+asset start ``torchrun`` themselves when ``train.nproc_per_node`` > 1.
 
 Writes ``<out>/checkpoint.pt`` (a plain dict of tensors and config, loadable with
 ``torch.load(..., weights_only=True)``), ``losses.json`` and ``loss_curve.png``, and logs the loss, the

@@ -1,4 +1,4 @@
-"""``python -m dexbev.train <experiment>``, and the same under ``torchrun`` for the asset's data-parallel runs."""
+"""``python -m dexbev.train <experiment>``, and the same under ``torchrun`` for data-parallel runs."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import torch
 
-from dexbev.config import load_experiment_config
+from dexbev.config import TrainConfig, load_experiment_config
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.stages import dataset_paths
 from dexbev.paths import default_storage
@@ -21,15 +21,10 @@ from dexbev.train.experiment import train_experiment
 
 
 def train_distributed(
-    exp_name: str,
-    overrides: list[str],
-    cache_roots: list[str | Path],
-    out_dir: str | Path,
-    nproc: int,
-    conf: Path | None = None,
+    exp_name: str, overrides: list[str], storage: str | Path, out_dir: str | Path, nproc: int, conf: Path | None = None
 ) -> dict:
-    """Run ``train`` under ``torchrun`` with ``nproc`` processes (what the asset does for
-    ``train.nproc_per_node`` > 1)."""
+    """Train ``exp_name`` on its datasets under ``storage`` with ``torchrun`` and ``nproc`` processes (DDP, of
+    either family), as ``python -m dexbev.train`` does for ``train.nproc_per_node`` > 1."""
     cmd = [
         sys.executable,
         "-m",
@@ -41,8 +36,8 @@ def train_distributed(
         exp_name,
         "--out",
         str(out_dir),
-        "--caches",
-        ",".join(map(str, cache_roots)),
+        "--storage",
+        str(storage),
         *overrides,
     ]
     env = {**os.environ, **({"DEXBEV_CONF_DIR": str(conf)} if conf else {})}
@@ -60,15 +55,19 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default <storage>/training/<experiment>)"
     )
+    parser.add_argument("--storage", type=Path, default=None, help="storage root (default $DEXBEV_STORAGE)")
     parser.add_argument(
-        "--caches", default=None, help="comma-separated BEV cache folders (default: the experiment's datasets)"
+        "--caches", default=None, help="comma-separated BEV cache folders of a flow model (default: its datasets')"
     )
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train.steps=100")
     args = parser.parse_intermixed_args(sys.argv[1:] if argv is None else argv)
     exp = load_experiment_config(args.experiment, args.overrides)
-    storage = default_storage()
+    storage = args.storage or default_storage()
     out = args.out or storage / "training" / exp.name
-    if args.caches:
+    nproc = TrainConfig.of(exp).nproc_per_node
+    if nproc > 1 and "WORLD_SIZE" not in os.environ and not args.caches:  # not yet under torchrun: start it
+        result = train_distributed(exp.name, args.overrides, storage, out, nproc)
+    elif args.caches:
         with one_training_at_a_time(out, int(os.environ.get("RANK", 0))):
             result = train(exp, args.caches.split(","), out)
     else:

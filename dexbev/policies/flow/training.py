@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +23,15 @@ from dexbev.policies.flow.configuration import PolicyConfig
 from dexbev.policies.flow.modeling import FlowPolicy
 from dexbev.policies.frames import frame_record
 from dexbev.policies.report import bev_images, plot_losses
-from dexbev.policies.runs import TIMING_STEPS, finished_run, load_resume, resume_key, save_resume
+from dexbev.policies.runs import (
+    TIMING_STEPS,
+    finished_run,
+    load_resume,
+    process_group,
+    resume_key,
+    save_resume,
+    seconds_of_every_process,
+)
 from dexbev.progress import progress_bar
 
 
@@ -78,8 +85,14 @@ class TrainingRun:
     seconds_before: float = 0.0  # CPU seconds the run used before this process resumed it
 
     def cpu_seconds(self, start: float) -> float:
-        """CPU time the run has used in all: before its resume, and in this process since ``start``."""
-        return self.seconds_before + time.process_time() - start
+        """CPU time the run has used in all: before its resume, and since ``start`` (every process's, as this one's:
+        data-parallel processes run in step; ``count_every_process`` makes it exact)."""
+        return self.seconds_before + self.world * (time.process_time() - start)
+
+    def count_every_process(self, start: float) -> None:
+        """From here on ``cpu_seconds`` counts what every data-parallel process has used since ``start``."""
+        own = time.process_time() - start
+        self.seconds_before += seconds_of_every_process(own, self.world) - self.world * own
 
     @property
     def resume_path(self) -> Path:
@@ -97,9 +110,7 @@ def train(
     rerunning the graph after its training finished does not train again.
     """
     torch.manual_seed(TrainConfig.of(exp).seed)
-    rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
-    if world > 1 and not torch.distributed.is_initialized():
-        torch.distributed.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    rank, world = process_group(exp)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     indexes = [load_cache_index(r) for r in cache_roots]
@@ -109,6 +120,7 @@ def train(
     run = setup_run(exp, cache_roots, indexes, out, rank, world)
     start, wall_start = time.process_time(), time.perf_counter()  # the budget is CPU time, as the baselines'
     stopped_early = run_loop(run, start, progress, wandb_run)
+    run.count_every_process(start)
     if world > 1:
         mean = torch.tensor(run.losses)
         torch.distributed.all_reduce(mean)
@@ -147,7 +159,7 @@ def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path
     seed = settings.seed
     sampler = torch.utils.data.DistributedSampler(ds, world, rank, seed=seed) if world > 1 else None
     loader = make_dataloader(
-        ds, batch_size=settings.batch_size, num_workers=settings.workers, seed=seed, sampler=sampler
+        ds, batch_size=settings.batch_per_process(world), num_workers=settings.workers, seed=seed, sampler=sampler
     )
     steps = settings.steps
     run = TrainingRun(
@@ -310,7 +322,7 @@ def save_run(run: TrainingRun, start: tuple[float, float], stopped_early: bool) 
         "seconds": run.cpu_seconds(start[0]),  # CPU time, the budget's clock, across resumes
         "wall_seconds": time.perf_counter() - start[1],
         "samples": len(ds),
-        "samples_per_step": int(TrainConfig.of(exp).batch_size) * run.world,  # every process's batch
+        "samples_per_step": int(TrainConfig.of(exp).batch_size),  # over every process (batch_per_process)
         "tasks": ds.tasks,
         "world_size": run.world,
     }

@@ -9,7 +9,10 @@ gradient clip, optimiser and scheduler of the policy's own presets; episodes are
 ``EpisodeAwareSampler`` where the policy drops the last frames. What differs from ``lerobot-train`` is what a
 CPU budget needs: ``train.max_minutes`` of CPU time of the one-threaded process in all (so a machine shared with other
 work gives the same steps; the schedule is fitted to it after timing the first steps, and it counts across resumes,
-so a long run can go on over several sessions), and resume states every ``train.checkpoint_every`` steps.
+so a long run can go on over several sessions), and resume states every ``train.checkpoint_every`` steps. Under
+``torchrun`` (``train.nproc_per_node`` > 1, DDP over gloo on CPUs) each process takes its share of every step's
+``train.batch_size`` and of every epoch's samples; the schedule is then steps (``train.max_minutes`` must be unset,
+as the processes would each time their own budget), and process 0 writes the outputs.
 """
 
 from __future__ import annotations
@@ -37,7 +40,15 @@ from dexbev.policies.lerobot.configuration import (
     save_pretrained,
 )
 from dexbev.policies.report import plot_losses
-from dexbev.policies.runs import EXECUTION_KEYS, TIMING_STEPS, finished_run, load_resume, model_identity
+from dexbev.policies.runs import (
+    EXECUTION_KEYS,
+    TIMING_STEPS,
+    finished_run,
+    load_resume,
+    model_identity,
+    process_group,
+    seconds_of_every_process,
+)
 from dexbev.progress import progress_bar
 
 #: Bumped when the export of a baseline's training data changes what it holds.
@@ -102,11 +113,14 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
     from lerobot.datasets.sampler import EpisodeAwareSampler
 
     settings = TrainConfig.of(exp)
+    rank, world = process_group(exp)
     torch.manual_seed(settings.seed)
     repo_id, root, meta, dataset_cls = training_dataset(exp, stores, storage)
     config = baseline_config(OmegaConf.to_container(exp.model, resolve=True), meta.features)
     dataset = dataset_cls(repo_id, root=root, delta_timestamps=resolve_delta_timestamps(config, meta))
     policy = make_baseline(config)
+    # Unused parameters: ACT's VAE encoder, e.g., is skipped where a policy's config turns it off.
+    trained = torch.nn.parallel.DistributedDataParallel(policy, find_unused_parameters=True) if world > 1 else policy
     preprocessor, _ = make_processors(config, meta.stats)
     optimiser_preset, scheduler_preset = config.get_optimizer_preset(), config.get_scheduler_preset()
     optimiser = optimiser_preset.build(policy.get_optim_params())
@@ -121,23 +135,25 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
     scheduler = _scheduler(scheduler_preset, optimiser, total, len(losses))
     budget = 60.0 * float(settings.max_minutes) if settings.max_minutes else math.inf
     every = int(settings.checkpoint_every or 0)
-    bar = progress_bar(total=total, initial=len(losses), desc=f"train {exp.name}", unit="step", disable=not progress)
+    bar = progress_bar(
+        total=total, initial=len(losses), desc=f"train {exp.name}", unit="step", disable=not progress or rank != 0
+    )
     policy.train()
-    # The budget is CPU time of this (one-threaded) process, so a machine shared with other work gives the same steps.
+    # The budget is CPU time of the (one-threaded) process, so a machine shared with other work gives the same steps.
     started, wall_started, stopped_early = time.process_time(), time.perf_counter(), False
     while len(losses) < total and not stopped_early:
         seed = settings.seed + len(losses)  # a resumed run reshuffles, seeded by its step
-        loader = _loader(dataset, config, settings.batch_size, seed, EpisodeAwareSampler)
+        loader = _loader(dataset, config, settings.batch_per_process(world), seed, EpisodeAwareSampler, rank, world)
         for batch in loader:
-            loss, _ = policy.forward(preprocessor(batch))
+            loss, _ = trained(preprocessor(batch))
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), float(optimiser_preset.grad_clip_norm))
             optimiser.step()
             optimiser.zero_grad()
             if scheduler is not None:
                 scheduler.step()
-            losses.append(float(loss.item()))
-            elapsed = seconds + time.process_time() - started
+            losses.append(_mean_over_processes(loss.detach(), world))
+            elapsed = seconds + world * (time.process_time() - started)  # every process's, as process 0's
             if len(losses) == TIMING_STEPS and resume is None and math.isfinite(budget):
                 fits = int(0.97 * budget / (elapsed / TIMING_STEPS))
                 if fits < total:  # fit the schedule to the time budget
@@ -149,7 +165,7 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
                 wandb_run.log({"train/loss": losses[-1], "train/lr": lr}, step=len(losses))
             bar.update(1)
             bar.set_postfix(loss=f"{losses[-1]:.3f}")
-            if every and len(losses) % every == 0 and len(losses) < total:
+            if rank == 0 and every and len(losses) % every == 0 and len(losses) < total:
                 _save_resume(out / "resume.pt", key, policy, optimiser, losses, elapsed, total)
             if len(losses) >= total:
                 break
@@ -157,24 +173,46 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
                 stopped_early = True
                 break
     bar.close()
-    seconds += time.process_time() - started
-    wall = time.perf_counter() - wall_started
-    times = (seconds, wall)
-    return _save(exp, out, key, config, policy, meta, stores, losses, total, times, stopped_early, len(dataset))
+    times = (
+        seconds + seconds_of_every_process(time.process_time() - started, world),
+        time.perf_counter() - wall_started,
+    )
+    if rank != 0:
+        torch.distributed.barrier()  # process 0 writes the outputs
+        return {"checkpoint": str(out / "checkpoint.pt"), "losses": losses, "rank": rank}
+    result = _save(exp, out, key, config, policy, meta, stores, losses, total, times, stopped_early, len(dataset))
+    if world > 1:
+        torch.distributed.barrier()
+    return result
 
 
-def _loader(dataset, config, batch_size: int, seed: int, sampler_cls):
-    generator = torch.Generator().manual_seed(seed)
+def _mean_over_processes(loss: torch.Tensor, world: int) -> float:
+    if world > 1:
+        loss = loss.clone()
+        torch.distributed.all_reduce(loss)
+        loss /= world
+    return float(loss.item())
+
+
+def _loader(dataset, config, batch_size: int, seed: int, sampler_cls, rank: int = 0, world: int = 1):
+    """One epoch's batches: shuffled by ``seed`` (the same order in every process), this process's every
+    ``world``-th sample of it."""
     if hasattr(config, "drop_n_last_frames"):  # as lerobot-train: episode-aware, without the policy's last frames
-        torch.manual_seed(seed)  # the sampler shuffles with torch's global generator
-        sampler = sampler_cls(
-            dataset.meta.episodes["dataset_from_index"],
-            dataset.meta.episodes["dataset_to_index"],
-            drop_n_last_frames=config.drop_n_last_frames,
-            shuffle=True,
+        torch.manual_seed(seed)  # LeRobot's sampler shuffles with torch's global generator
+        order = list(
+            sampler_cls(
+                dataset.meta.episodes["dataset_from_index"],
+                dataset.meta.episodes["dataset_to_index"],
+                drop_n_last_frames=config.drop_n_last_frames,
+                shuffle=True,
+            )
         )
-        return torch.utils.data.DataLoader(dataset, batch_size=batch_size, sampler=sampler, num_workers=0)
-    return torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=True, generator=generator, num_workers=0)
+    else:
+        order = torch.randperm(len(dataset), generator=torch.Generator().manual_seed(seed)).tolist()
+    share = order[: len(order) // world * world][rank::world]  # equal shares: every process takes as many steps
+    if world > 1:
+        torch.manual_seed(seed * world + rank)  # the processes' noise and dropout differ, as their samples do
+    return torch.utils.data.DataLoader(dataset, batch_size=batch_size, sampler=share, num_workers=0)
 
 
 def _scheduler(preset, optimiser, total: int, done: int):
@@ -241,9 +279,9 @@ def _save(exp, out, key, config, policy, meta, stores, losses, total, times, sto
         "seconds": seconds,
         "wall_seconds_last_session": wall,
         "samples": int(samples),
-        "samples_per_step": int(TrainConfig.of(exp).batch_size),
+        "samples_per_step": int(TrainConfig.of(exp).batch_size),  # over every process (batch_per_process)
         "tasks": tasks,
-        "world_size": 1,
+        "world_size": torch.distributed.get_world_size() if torch.distributed.is_initialized() else 1,
     }
     write_json(out / "result.json", {k: v for k, v in result.items() if k != "losses"})
     return result
