@@ -16,7 +16,10 @@ ONE_DATASET = ["datasets=[sim_lift_panda]"]
 def test_torchrun_two_processes_write_one_checkpoint(sim_storage, tmp_path):
     storage, _ = sim_storage
     out = tmp_path / "ddp"
-    result = train_distributed("demo", [*ONE_DATASET, "train.steps=6", "train.batch_size=8"], storage, out, nproc=2)
+    # suite_dexbev's model leaves parameters idle on one Lift dataset (the vertex-spectrum MLPs, the task embedding)
+    result = train_distributed(
+        "suite_dexbev", [*ONE_DATASET, "train.steps=6", "train.batch_size=8"], storage, out, nproc=2
+    )
     assert result["world_size"] == 2 and len(result["losses"]) == 6
     assert result["samples_per_step"] == 8  # the step's batch, split over the processes
     model, state = load_policy(out / "checkpoint.pt")

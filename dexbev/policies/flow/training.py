@@ -154,7 +154,9 @@ def setup_run(exp: DictConfig, cache_roots: list, indexes: list[dict], out: Path
     ema = torch.optim.swa_utils.AveragedModel(
         model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(settings.ema_decay)
     )
-    trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    # find_unused_parameters: a model may build what its data leaves idle (the vertex-spectrum MLPs beside depth
+    # cameras, the task embedding on one task).
+    trained = torch.nn.parallel.DistributedDataParallel(model, find_unused_parameters=True) if world > 1 else model
     optimiser = torch.optim.AdamW(model.parameters(), lr=settings.flow_lr(), weight_decay=settings.weight_decay)
     seed = settings.seed
     sampler = torch.utils.data.DistributedSampler(ds, world, rank, seed=seed) if world > 1 else None
