@@ -224,6 +224,10 @@ class EncodedRows:
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_fd": None, "_pid": None}
 
+    def __del__(self):
+        if getattr(self, "_fd", None) is not None and self._pid == os.getpid():  # a forked copy's fd is its parent's
+            os.close(self._fd)
+
 
 def _rows_of(data: bytes, dtype, shape, path: str, row: int) -> np.ndarray:
     size = int(np.prod(shape)) * np.dtype(dtype).itemsize
@@ -265,6 +269,31 @@ def to_float16(array: np.ndarray) -> np.ndarray:
     import torch
 
     return torch.from_numpy(np.ascontiguousarray(array, np.float32)).half().numpy()
+
+
+def files_held(reader) -> int:
+    """The files a row reader of ``open_field`` keeps open once it has read: one, or three for ``VertexRows``."""
+    return 3 if isinstance(reader, VertexRows) else 1
+
+
+def ensure_open_files(needed: int, where: str) -> None:
+    """Make room for ``needed`` more open files in this process: its soft limit raised as far as the hard limit
+    allows (a reader keeps its file open, and a suite's caches hold thousands of files, past the common default of
+    1024), or an error that says what to raise."""
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    fds = Path("/proc/self/fd")
+    want = (len(os.listdir(fds)) if fds.is_dir() else 64) + int(needed) + 256  # 256: everything else the run opens
+    if soft == resource.RLIM_INFINITY or soft >= want:
+        return
+    raised = want if hard == resource.RLIM_INFINITY else min(hard, want)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (raised, hard))
+    if raised < want:
+        raise OSError(
+            f"{where}: reads {needed} files at once, and this process may open {hard} (the hard limit on open files): "
+            f"raise it to at least {want} (ulimit -Hn, or LimitNOFILE= for a service) or train on fewer caches"
+        )
 
 
 def open_field(folder: str | Path, field: str, codec: str):

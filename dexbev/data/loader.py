@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from dexbev.data.cache import bev_cell_template, bev_vertex_map, load_cache_index
-from dexbev.data.cache_rows import open_field
+from dexbev.data.cache_rows import ensure_open_files, files_held, open_field
 from dexbev.geometry.bev import BevGrid
 
 #: The fields of a BEV-only sample.
@@ -68,6 +68,8 @@ class BevCacheDataset(torch.utils.data.Dataset):
                 self._robot_id.append(self.robots.index(idx["robot"]))
                 counts.append(shard["samples"])
         self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        held = sum(files_held(reader) for shard in self._shards for reader in shard.values())
+        ensure_open_files(held, f"a dataset of {len(roots)} BEV caches ({len(self._shards)} shards)")
         # The object state of several tasks: one 9-wide slot per object name (the union), zeros where a task has none.
         self.objects = union_objects(self.indexes)
         slots = [[self.objects.index(o) for o in idx.get("objects", [])] for idx in self.indexes]

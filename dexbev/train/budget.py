@@ -15,6 +15,7 @@ experiment's steps are the budget over its cost per step. The table says what to
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import sys
@@ -44,7 +45,9 @@ def cost_per_step(exp: DictConfig, datasets, steps: tuple[int, int] = TIMED_STEP
         raise ValueError(f"timed steps must be 0 < few < more, got {steps}")
     with tempfile.TemporaryDirectory(prefix=f"budget-{exp.name}-") as tmp:
         a = timed_run(exp, datasets, few, Path(tmp) / "few")
+        gc.collect()  # the first run's datasets and their open files go before the next opens its own
         b = timed_run(exp, datasets, more, Path(tmp) / "more")
+        gc.collect()
     per_step = (float(b["seconds"]) - float(a["seconds"])) / (more - few)
     if not per_step > 0:
         raise RuntimeError(f"{exp.name}: {more} steps took no longer than {few}; time it on an idle core")
