@@ -3,10 +3,10 @@
 #   scripts/result_runs.sh outputs/result suite_ablation_2d
 defaults:
   - /model@model: ablation_2d
-  - /train@train: result_6000_steps
+  - /train@train: suite
   - /experiment/templates/suite
   - _self_
 
 name: suite_ablation_2d
 train:
-  steps: 24000
+  steps: 72130    # the suite's budget (conf/train/suite.yaml)

@@ -4,7 +4,7 @@
 #   scripts/result_runs.sh outputs/result suite_ablation_2d_head
 defaults:
   - /model@model: ablation_2d
-  - /train@train: result_6000_steps
+  - /train@train: suite
   - /experiment/templates/suite
   - _self_
 
@@ -12,4 +12,4 @@ name: suite_ablation_2d_head
 model:
   cameras: [agentview]
 train:
-  steps: 24000
+  steps: 104838    # the suite's budget (conf/train/suite.yaml)

@@ -5,7 +5,7 @@
 #   scripts/result_runs.sh outputs/result suite_dexbev
 defaults:
   - /model@model: dexbev
-  - /train@train: result_6000_steps
+  - /train@train: suite
   - /experiment/templates/suite
   - _self_
 
@@ -18,4 +18,4 @@ model:
   bev_tcp_embedding: true
   draw_robot: under
 train:
-  steps: 24000
+  steps: 23234    # the suite's budget (conf/train/suite.yaml)

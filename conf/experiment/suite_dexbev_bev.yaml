@@ -5,7 +5,7 @@
 #   scripts/result_runs.sh outputs/result suite_dexbev_bev
 defaults:
   - /model@model: dexbev_bev
-  - /train@train: result_6000_steps
+  - /train@train: suite
   - /experiment/templates/suite
   - _self_
 
@@ -13,4 +13,4 @@ name: suite_dexbev_bev
 model:
   bev_patch: 8                               # 128² BEV over 0.6 m -> 16x16 tokens of 3.75 cm
 train:
-  steps: 24000
+  steps: 41711    # the suite's budget (conf/train/suite.yaml)

@@ -5,7 +5,7 @@
 #   scripts/result_runs.sh outputs/result suite_dexbev_head
 defaults:
   - /model@model: dexbev_bev
-  - /train@train: result_6000_steps
+  - /train@train: suite
   - /experiment/templates/suite
   - override /eval@eval: suite_head
   - _self_
@@ -14,4 +14,4 @@ name: suite_dexbev_head
 model:
   bev_patch: 8                               # 128² BEV over 0.6 m -> 16x16 tokens of 3.75 cm
 train:
-  steps: 24000
+  steps: 39305    # the suite's budget (conf/train/suite.yaml)

@@ -4,8 +4,10 @@
 #   scripts/result_runs.sh outputs/result suite_lerobot_act
 defaults:
   - /model@model: lerobot_act
-  - /train@train: lerobot
+  - /train@train: lerobot_suite
   - /experiment/templates/suite
   - _self_
 
 name: suite_lerobot_act
+train:
+  steps: 9696    # the suite's budget (conf/train/lerobot_suite.yaml)

@@ -4,8 +4,10 @@
 #   scripts/result_runs.sh outputs/result suite_lerobot_diffusion
 defaults:
   - /model@model: lerobot_diffusion
-  - /train@train: lerobot
+  - /train@train: lerobot_suite
   - /experiment/templates/suite
   - _self_
 
 name: suite_lerobot_diffusion
+train:
+  steps: 6693    # the suite's budget (conf/train/lerobot_suite.yaml)

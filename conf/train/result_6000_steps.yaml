@@ -1,8 +1,8 @@
 # The result models' training before issue 38 (result.yaml is today's): 6000 steps on one CPU core within 45 min of
 # CPU (`max_minutes` caps the run and, if `steps` would not fit, the cosine schedule is shortened to the budget
 # after timing the first steps: dexbev/policies/flow/training.py), with a 3 cm scene shift. The committed
-# checkpoints trained so (official_*, layout_*_frame, the suite's rows, the archived probes) keep it, so their
-# configs still give their keys.
+# checkpoints trained so (official_*, layout_*_frame, the archived probes) keep it, so their configs still give their
+# keys. Issue 20's suite rows were trained so too; they are a record now (checkpoints/run_issue20/).
 steps: 6000               # about 0.2-0.45 s a step on one core
 batch_size: 32
 lr: 1.0e-3                 # at 3e-4 every vision model's loss was still falling at step 6000

@@ -22,6 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 #: The two short runs each experiment is timed with: their difference is the cost of the steps alone.
@@ -54,6 +55,12 @@ def cost_per_step(exp: DictConfig, datasets, steps: tuple[int, int] = TIMED_STEP
     return {"seconds_per_step": per_step, "batch_size": int(exp.train.batch_size), "samples": int(b["samples"])}
 
 
+def median_cost(timings: list[dict]) -> dict:
+    """One experiment's repeated ``cost_per_step``: the median cost per step, with every timing's in ``timings``."""
+    per_step = sorted(t["seconds_per_step"] for t in timings)
+    return {**timings[0], "seconds_per_step": float(np.median(per_step)), "timings": per_step}
+
+
 def budget_minutes(cost: dict, passes: float) -> float:
     """The CPU minutes that give a run of ``cost`` (``cost_per_step``) ``passes`` passes over its samples."""
     steps = math.ceil(passes * cost["samples"] / cost["batch_size"])
@@ -64,7 +71,7 @@ def budget_rows(costs: dict[str, dict], minutes: float) -> list[dict]:
     """Per experiment: the steps ``minutes`` of CPU buy at its cost per step, and the passes they make."""
     rows = []
     for name, cost in costs.items():
-        steps = int(60.0 * minutes / cost["seconds_per_step"])
+        steps = int(60.0 * minutes / cost["seconds_per_step"] + 1e-6)  # the reference's own steps, not one short
         rows.append(
             {
                 "experiment": name,
@@ -80,9 +87,10 @@ def budget_rows(costs: dict[str, dict], minutes: float) -> list[dict]:
 def markdown(rows: list[dict], minutes: float) -> str:
     from dexbev.results import format_table
 
-    columns = ["experiment", "batch", "s per step", "samples/s", "training samples", "steps", "passes"]
+    columns = ["experiment", "batch", "s per step", "timings", "samples/s", "training samples", "steps", "passes"]
     cells = [
-        (f"`{r['experiment']}`", r["batch_size"], f"{r['seconds_per_step']:.3f}", f"{r['samples_per_second']:.1f}")
+        (f"`{r['experiment']}`", r["batch_size"], f"{r['seconds_per_step']:.3f}")
+        + (" ".join(f"{t:.3f}" for t in r.get("timings", [r["seconds_per_step"]])), f"{r['samples_per_second']:.1f}")
         + (f"{r['samples']:,}", f"{r['steps']:,}", f"{r['passes']:.1f}")
         for r in rows
     ]
@@ -102,6 +110,7 @@ def main(argv=None) -> int:
     how.add_argument("--passes", type=float, help="the budget that gives --reference this many passes")
     parser.add_argument("--reference", help="the experiment --passes is for (default: the first)")
     parser.add_argument("--steps", default=",".join(map(str, TIMED_STEPS)), help="the two timed runs' steps")
+    parser.add_argument("--repeats", type=int, default=1, help="timings per experiment, in turn; the median is kept")
     args = parser.parse_args(argv)
     os.environ.setdefault("WANDB_MODE", "disabled")
     import torch
@@ -112,12 +121,14 @@ def main(argv=None) -> int:
         parser.error(f"--reference {reference} is not one of the experiments timed")
     storage = default_storage()
     steps = tuple(int(s) for s in args.steps.split(","))
-    costs = {}
-    for name in args.experiments:
-        exp = load_experiment_config(name)
-        datasets = [dataset_paths(storage, load_dataset_config(d)) for d in exp.datasets]
-        costs[name] = cost_per_step(exp, datasets, steps)
-        print(f"{name}: {costs[name]['seconds_per_step']:.3f} CPU-s per step", file=sys.stderr)
+    timings: dict[str, list[dict]] = {name: [] for name in args.experiments}
+    for _ in range(args.repeats):  # in turn, so a change in the machine's load falls on every experiment alike
+        for name in args.experiments:
+            exp = load_experiment_config(name)
+            datasets = [dataset_paths(storage, load_dataset_config(d)) for d in exp.datasets]
+            timings[name].append(cost_per_step(exp, datasets, steps))
+            print(f"{name}: {timings[name][-1]['seconds_per_step']:.3f} CPU-s per step", file=sys.stderr)
+    costs = {name: median_cost(runs) for name, runs in timings.items()}
     minutes = args.minutes if args.minutes is not None else budget_minutes(costs[reference], args.passes)
     print(markdown(budget_rows(costs, minutes), minutes))
     return 0

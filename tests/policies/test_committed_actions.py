@@ -19,4 +19,7 @@ def test_the_reference_covers_every_committed_checkpoint():
 @pytest.mark.parametrize("name", sorted(SAVED["actions"]))
 def test_a_committed_checkpoint_gives_the_actions_it_gave_before_the_move(name):
     actions = np.array(first_actions(ROOT / name))
-    np.testing.assert_allclose(actions, np.array(SAVED["actions"][name]), rtol=0, atol=1e-5, err_msg=name)
+    # Deterministic on one machine; across CPUs the float kernels differ (an AMD EPYC with AVX-512 gave up to 9e-5
+    # from the reference's machine, repeat for repeat the same), so the tolerance is 5e-4 of an action in [-1, 1]:
+    # well under what a changed frame, normalisation or controller does to them.
+    np.testing.assert_allclose(actions, np.array(SAVED["actions"][name]), rtol=0, atol=5e-4, err_msg=name)

@@ -8,7 +8,7 @@ import pytest
 from dexbev.config import load_experiment_config
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.stages import dataset_paths
-from dexbev.train.budget import budget_minutes, budget_rows, cost_per_step, main, markdown
+from dexbev.train.budget import budget_minutes, budget_rows, cost_per_step, main, markdown, median_cost
 from tests.conftest import SIM_OVERRIDES
 
 
@@ -25,7 +25,15 @@ def test_the_steps_a_budget_buys_in_closed_form():
     assert fast["samples_per_second"] == pytest.approx(128.0)
     table = markdown([slow, fast], minutes)
     assert table.startswith("Budget: 41.7 CPU-min")
-    assert "| `slow` | 32 | 0.500 | 64.0 | 16,000 | 5,000 | 10.0 |" in table
+    assert "| `slow` | 32 | 0.500 | 0.500 | 64.0 | 16,000 | 5,000 | 10.0 |" in table
+
+
+def test_repeated_timings_keep_the_median():
+    runs = [{"seconds_per_step": s, "batch_size": 32, "samples": 100} for s in (0.30, 0.21, 0.25)]
+    cost = median_cost(runs)
+    assert cost["seconds_per_step"] == 0.25 and cost["timings"] == [0.21, 0.25, 0.30] and cost["samples"] == 100
+    (row,) = budget_rows({"x": cost}, minutes=1.0)
+    assert "| `x` | 32 | 0.250 | 0.210 0.250 0.300 | 128.0 | 100 | 240 | 76.8 |" in markdown([row], 1.0)
 
 
 def test_a_real_training_is_timed_by_two_short_runs(sim_storage):
