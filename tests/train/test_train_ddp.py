@@ -70,8 +70,9 @@ def test_each_process_takes_its_share_of_one_epochs_order(config):
         assert sorted(alone) == list(range(25))
     ranks = [order(0, 2), order(1, 2)]
     assert len(ranks[0]) == len(ranks[1]) == len(alone) // 2
-    assert not set(ranks[0]) & set(ranks[1])
-    assert sorted(ranks[0] + ranks[1]) == sorted(alone[: len(alone) // 2 * 2])  # the same epoch, shared out
+    assert not set(ranks[0]) & set(ranks[1]) and set(ranks[0] + ranks[1]) <= set(alone)
+    if hasattr(config, "drop_n_last_frames"):  # LeRobot's own order, the same in every process, shared out
+        assert sorted(ranks[0] + ranks[1]) == sorted(alone[: len(alone) // 2 * 2])
 
 
 def test_a_time_budget_is_refused_under_torchrun(monkeypatch):

@@ -207,6 +207,9 @@ def _loader(dataset, config, batch_size: int, seed: int, sampler_cls, rank: int 
                 shuffle=True,
             )
         )
+    elif world == 1:  # as before data parallelism: the runs committed so keep their order
+        generator = torch.Generator().manual_seed(seed)
+        return torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=True, generator=generator)
     else:
         order = torch.randperm(len(dataset), generator=torch.Generator().manual_seed(seed)).tolist()
     share = order[: len(order) // world * world][rank::world]  # equal shares: every process takes as many steps
