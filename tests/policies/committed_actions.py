@@ -27,7 +27,7 @@ SEED, STEPS = 7, 12
 
 def committed_checkpoints() -> list[Path]:
     folder = ROOT / "checkpoints"
-    return sorted(p for p in folder.rglob("*.pt"))
+    return sorted(p for p in folder.rglob("*.pt") if p.name != "resume.pt")  # a resume state is no policy yet
 
 
 def panda_job(path: Path, state: dict):

@@ -15,7 +15,7 @@ from dexbev.policies import ControlSettings, family, family_for, family_of
 from dexbev.policies.checkpoint import read_checkpoint, write_checkpoint
 
 CHECKPOINTS = Path(__file__).resolve().parents[2] / "checkpoints"
-COMMITTED = sorted(CHECKPOINTS.rglob("*.pt"))
+COMMITTED = sorted(p for p in CHECKPOINTS.rglob("*.pt") if p.name != "resume.pt")  # a resume state is no policy
 
 
 def test_families_are_found_by_name_and_by_model_config():
