@@ -119,7 +119,7 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
     config = baseline_config(OmegaConf.to_container(exp.model, resolve=True), meta.features)
     dataset = dataset_cls(repo_id, root=root, delta_timestamps=resolve_delta_timestamps(config, meta))
     policy = make_baseline(config)
-    # Unused parameters: ACT's VAE encoder, e.g., is skipped where a policy's config turns it off.
+    # find_unused_parameters: a policy's config may leave some of its parameters out of the loss.
     trained = torch.nn.parallel.DistributedDataParallel(policy, find_unused_parameters=True) if world > 1 else policy
     preprocessor, _ = make_processors(config, meta.stats)
     optimiser_preset, scheduler_preset = config.get_optimizer_preset(), config.get_scheduler_preset()
