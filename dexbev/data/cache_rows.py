@@ -224,9 +224,9 @@ class EncodedRows:
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_fd": None, "_pid": None}
 
-    def __del__(self):
-        if getattr(self, "_fd", None) is not None and self._pid == os.getpid():  # a forked copy's fd is its parent's
-            os.close(self._fd)
+    def __del__(self, _getpid=os.getpid, _close=os.close):  # bound here: at exit the module's ``os`` may be gone
+        if getattr(self, "_fd", None) is not None and self._pid == _getpid():  # a forked copy's fd is its parent's
+            _close(self._fd)
 
 
 def _rows_of(data: bytes, dtype, shape, path: str, row: int) -> np.ndarray:

@@ -30,6 +30,7 @@ def _child(cache, soft: int, hard: int) -> str:
     args = [sys.executable, "-c", CHILD, str(cache), str(soft), str(hard)]
     out = subprocess.run(args, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-2000:]
+    assert "Exception ignored" not in out.stderr, out.stderr[-2000:]  # the rows' files close quietly at exit too
     return out.stdout.strip().splitlines()[-1]
 
 

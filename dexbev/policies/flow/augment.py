@@ -208,10 +208,9 @@ def rotate_scene(scene: dict, theta: torch.Tensor, cell_size: float) -> dict:
         out[key] = T.to(scene[key].dtype) @ scene[key]
     if "object_state" in scene:  # [x, y, z, r6d] per object: each 3-vector turns; an absent object's zeros stay zero
         obj = scene["object_state"].float().reshape(b, -1, 3, 3)
-        out["object_state"] = (T[:, None, None, :3, :3] @ obj[..., None])[..., 0].reshape(b, -1)
-    for key in [k for k in scene if k.endswith(".vertex")]:
-        v = scene[key].float()
-        out[key] = (T[:, None, None, :3, :3] @ v[..., None])[..., 0].to(scene[key].dtype)
+        out["object_state"] = torch.einsum("bij,bosj->bosi", T[:, :3, :3], obj).reshape(b, -1)
+    for key in [k for k in scene if k.endswith(".vertex")]:  # one (H*W, 3) x (3, 3) product per sample, not per pixel
+        out[key] = torch.einsum("bij,bhwj->bhwi", T[:, :3, :3], scene[key].float()).to(scene[key].dtype)
     bev_keys = [k for k in ("bev_rgb", "bev_height", "bev_vertex", "bev_robot") if k in scene]
     if not bev_keys:
         return out
