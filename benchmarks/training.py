@@ -226,7 +226,7 @@ def main(argv=None) -> int:
         f"\none core, CPU ms per sample (old / new), {args.against} against this checkout, median of {args.repeats}\n"
     )
     _common.print_table(
-        ["model", "batch", "augment", "model step", f"samples/CPU-s {args.against}", "samples/CPU-s now", "ratio"], rows
+        ["model", "load", "augment", "model step", f"samples/CPU-s {args.against}", "samples/CPU-s now", "ratio"], rows
     )
     if "inference" in labels and "inference" in found["new"][0]:
         med = {
