@@ -1,8 +1,9 @@
 #!/bin/bash
 # The result campaign (docs/results.md) as a resumable queue on one 2-core machine: rerunning skips what is done.
 #   scripts/result_runs.sh [storage] [experiment ...]      (default outputs/result and every experiment below)
-#   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, evaluate and build; do nothing;
-#                                                            every run prints this plan first)
+#   PLAN=1 scripts/result_runs.sh ...                       (print what it would train, from which step a cut-off
+#                                                            training resumes, evaluate and build; do nothing; every
+#                                                            run prints this plan first)
 #   COMMIT=1 scripts/result_runs.sh ...                     (git-commit each published checkpoint and each evaluated cell
 #                                                            as it finishes, so a session's end loses none of them)
 #   STOP_AT="22:40" scripts/result_runs.sh ...              (one session's share: no training or cell starts after it)
@@ -85,6 +86,12 @@ record() {  # COMMIT=1: commit these published files of $RECORD (only them: the 
   ) 9>"$STORAGE/.record_commit.lock" || echo "== could not commit ${paths[*]} (commit them by hand)" >&2
 }
 trained() { [[ -f $STORAGE/training/$1/checkpoint.pt && -f $STORAGE/training/$1/result.json ]]; }
+resumed() {  # how far an interrupted training's resume state is (nothing where it has none)
+  local state=$STORAGE/training/$1/resume.pt n
+  [[ -f $state ]] || return 0
+  n=$($PY -c "import sys, torch; print(len(torch.load(sys.argv[1], map_location='cpu', weights_only=True)['losses']))" \
+    "$state" 2>/dev/null) && echo ", $n done: it resumes" || echo ", its resume state does not load"
+}
 for e in $EXPERIMENTS $EXPERT; do  # restore what earlier machines committed
   if [[ -f $RECORD/$e/checkpoint.pt ]] && ! trained "$e"; then
     echo "== restore training $e from $RECORD/$e"
@@ -206,7 +213,7 @@ for e in $EXPERIMENTS; do
     n=$( (ls "$kept" 2>/dev/null || true) | grep -c '\.pkl\.z$' || true)
     cells+=" $c$( ((n == 0)) || echo " ($n episodes kept)")"
   done
-  echo "$e: $(trained "$e" && echo trained || echo "to train (${STEPS[$e]} steps)"); to evaluate:${cells:- nothing}"
+  echo "$e: $(trained "$e" && echo trained || echo "to train (${STEPS[$e]} steps$(resumed "$e"))"); to evaluate:${cells:- nothing}"
 done
 for d in $(printf '%s\n' "${!STORES[@]}" | sort); do
   if [[ ${BUILT[$d]} == 1 ]]; then echo "dataset $d: built"
