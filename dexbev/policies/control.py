@@ -29,6 +29,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from dexbev.geometry import invert_transform, rot6d_to_matrix
 from dexbev.layout import ARM_DIM
+from dexbev.policies.frames import start_episode
 
 #: robosuite's OSC_POSE default scaling: an action of 1 moves the goal 5 cm / 0.5 rad.
 OSC_OUTPUT_MAX = (0.05, 0.5)
@@ -146,6 +147,7 @@ class ChunkController:
     def reset(self, seed: int):
         self._since_replan = None
         self.tracker.reset(len(self.arm_order))
+        start_episode(self.T_world_bev_of)
         if hasattr(self._plan, "reset"):
             self._plan.reset(seed)
 

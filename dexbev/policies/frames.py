@@ -54,19 +54,33 @@ def bev_frame(bev: dict):
     return lambda obs: T
 
 
+def start_episode(frame_of) -> None:
+    """A frame of ``bev_frame`` at an episode's start: one that follows the table forgets the last episode's table."""
+    if isinstance(frame_of, ObservedTableFrame):
+        frame_of.reset()
+
+
 class ObservedTableFrame:
     """``bev.frame: table`` in closed loop: the RoI frame moved onto the table plane that the camera sees in each
-    observation with its depth (as the aligned stage places each demo's frame), and the last such frame for the
-    steps between renders."""
+    observation with its depth (as the aligned stage places each demo's frame), and the episode's last such frame
+    for the steps between renders and for a view that shows no table top (the arm in front of a low camera).
+    ``reset()`` starts an episode: its first observation must show the table."""
 
     def __init__(self, roi: dict, camera: str):
         self.roi, self.camera, self.T_ref, self.last = roi, camera, roi_frame(roi), None
+
+    def reset(self) -> None:
+        self.last = None
 
     def __call__(self, obs: dict) -> np.ndarray:
         depth = (obs.get("depth") or {}).get(self.camera)
         if depth is not None:
             points = table_points(depth, obs["K"][self.camera], obs["T_world_cam"][self.camera], self.roi)
-            self.last = table_frame(points, self.T_ref)
+            try:
+                self.last = table_frame(points, self.T_ref)
+            except ValueError as err:
+                if self.last is None:
+                    raise ValueError(f"bev.frame table: the episode's first {self.camera!r} view: {err}") from err
         if self.last is None:
             raise ValueError(f"bev.frame table: the first observation needs depth[{self.camera!r}]")
         return self.last

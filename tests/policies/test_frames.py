@@ -92,3 +92,27 @@ def test_a_deployed_table_frame_checkpoint_places_the_frame_on_the_table_it_sees
             policy.act(raw)
         with pytest.raises(BadObservation, match="no BEV frame"):
             load(committed, "panda").act(raw)
+
+
+def _looking_down(depth_m: float) -> dict:
+    """An observation of a camera 1.5 m up looking straight down (OpenCV axes), its depth map ``depth_m``."""
+    K = np.array([[60.0, 0, 31.5], [0, 60.0, 31.5], [0, 0, 1]])
+    T_world_cam = np.eye(4)
+    T_world_cam[:3, :3], T_world_cam[:3, 3] = np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 1.5]
+    depth = np.full((64, 64), depth_m, np.float32)
+    return {"depth": {"agentview": depth}, "K": {"agentview": K}, "T_world_cam": {"agentview": T_world_cam}}
+
+
+def test_a_view_the_arm_blocks_keeps_the_episodes_table_and_a_new_episode_must_see_its_own():
+    frame = bev_frame({"frame": "table", "roi": ROI, "table_camera": "agentview"})
+    T = frame(_looking_down(1.5 - 0.8))  # the table top 0.7 m below the camera
+    np.testing.assert_allclose(T[:3, 3], [0.0, 0.0, 0.8], atol=1e-6)
+    np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, 1.0], atol=1e-9)
+    blocked = _looking_down(0.1)  # something 10 cm before the lens fills the view: no table point
+    assert frame(blocked) is T
+    from dexbev.policies.frames import start_episode
+
+    start_episode(frame)
+    with pytest.raises(ValueError, match=r"the episode's first 'agentview' view: fit_plane: only 0 valid points"):
+        frame(blocked)
+    np.testing.assert_allclose(frame(_looking_down(1.5 - 0.75))[:3, 3], [0.0, 0.0, 0.75], atol=1e-6)

@@ -93,7 +93,7 @@ class DeployedPolicy:
         """Start the chunks' noise again from ``seed`` (default: the policy's own)."""
         self.chunks.reset(self.seed if seed is None else seed)
         if self.follow_table is not None:
-            self.follow_table.last = None
+            self.follow_table.reset()
 
     @property
     def metadata(self) -> dict:

@@ -21,7 +21,7 @@ import torch
 
 from dexbev.data.cache import view_sample
 from dexbev.geometry import invert_transform
-from dexbev.policies.frames import bev_frame, bev_proprio
+from dexbev.policies.frames import bev_frame, bev_proprio, start_episode
 from dexbev.policies.lerobot.configuration import STATE_KEY, TASK_KEY, image_key, load_baseline
 
 
@@ -47,6 +47,7 @@ class LeRobotController:
         self.policy.reset()
         torch.manual_seed(int(seed))
         self._images = {}
+        start_episode(self.T_world_bev_of)
 
     def _pending(self) -> int:
         """Actions left in the policy's queue: the next observation is read when fewer than ``n_obs_steps``."""
