@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from dexbev.geometry import invert_transform, rot6d_to_matrix
 from dexbev.layout import ARM_DIM
-from dexbev.policies.frames import start_episode
+from dexbev.policies.frames import needs_view, start_episode
 
 #: robosuite's OSC_POSE default scaling: an action of 1 moves the goal 5 cm / 0.5 rad.
 OSC_OUTPUT_MAX = (0.05, 0.5)
@@ -140,9 +140,9 @@ class ChunkController:
 
     @property
     def needs_images(self) -> bool:
-        """Whether the next ``act`` needs camera images: it replans, and the chunk source reads images
-        (the rollout renders the cameras only then)."""
-        return self.replans_next and getattr(self._plan, "needs_images", True)
+        """Whether the next ``act`` needs camera images: it replans, and the chunk source reads images, or the BEV
+        frame has not seen this episode's table yet (the rollout renders the cameras only then)."""
+        return (self.replans_next and getattr(self._plan, "needs_images", True)) or needs_view(self.T_world_bev_of)
 
     def reset(self, seed: int):
         self._since_replan = None

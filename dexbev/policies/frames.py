@@ -60,6 +60,12 @@ def start_episode(frame_of) -> None:
         frame_of.reset()
 
 
+def needs_view(frame_of) -> bool:
+    """Whether a frame of ``bev_frame`` needs the next observation's camera views: one that follows the table, until
+    it has seen this episode's (so a policy that reads no image, the privileged-state one, still gets its frame)."""
+    return isinstance(frame_of, ObservedTableFrame) and frame_of.last is None
+
+
 class ObservedTableFrame:
     """``bev.frame: table`` in closed loop: the RoI frame moved onto the table plane that the camera sees in each
     observation with its depth (as the aligned stage places each demo's frame), and the episode's last such frame

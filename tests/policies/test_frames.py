@@ -104,15 +104,19 @@ def _looking_down(depth_m: float) -> dict:
 
 
 def test_a_view_the_arm_blocks_keeps_the_episodes_table_and_a_new_episode_must_see_its_own():
+    """And an episode's first observation is rendered for the frame, whatever the policy reads."""
+    from dexbev.policies.frames import needs_view, start_episode
+
     frame = bev_frame({"frame": "table", "roi": ROI, "table_camera": "agentview"})
+    assert needs_view(frame)  # a policy that reads no image still has the cameras rendered for its frame
     T = frame(_looking_down(1.5 - 0.8))  # the table top 0.7 m below the camera
+    assert not needs_view(frame)
     np.testing.assert_allclose(T[:3, 3], [0.0, 0.0, 0.8], atol=1e-6)
     np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, 1.0], atol=1e-9)
     blocked = _looking_down(0.1)  # something 10 cm before the lens fills the view: no table point
     assert frame(blocked) is T
-    from dexbev.policies.frames import start_episode
-
     start_episode(frame)
+    assert needs_view(frame)
     with pytest.raises(ValueError, match=r"the episode's first 'agentview' view: fit_plane: only 0 valid points"):
         frame(blocked)
     np.testing.assert_allclose(frame(_looking_down(1.5 - 0.75))[:3, 3], [0.0, 0.0, 0.75], atol=1e-6)
