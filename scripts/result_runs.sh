@@ -134,8 +134,10 @@ db $PY -c "from dexbev.results import refresh_views as r; r('$STORAGE/results')"
 # Per experiment: its datasets, and the conditions whose episodes are not all in the results database yet.
 CONDITIONS=$(for e in $EXPERIMENTS; do echo "$e:$(conditions "$e")"; done)
 declare -A DATASETS PENDING
-declare -A STEPS
-while read -r e ds pending steps; do DATASETS[$e]=${ds//,/ }; PENDING[$e]=${pending//,/ }; STEPS[$e]=$steps; done < <(
+declare -A SCHEDULE  # what training it is: "train (N steps", "train (N CPU-min" or "restore (from <folder>"
+while read -r e ds pending schedule; do
+  DATASETS[$e]=${ds//,/ } PENDING[$e]=${pending//,/ } SCHEDULE[$e]=$schedule
+done < <(
   CONDITIONS=$CONDITIONS db $PY - $EXPERIMENTS <<'EOF'
 import os, sys
 from pathlib import Path
@@ -156,10 +158,18 @@ with duckdb.connect(str(db), read_only=True) as con:
             pending = [c for c in conditions[name].split() if con.execute(q, [name, c]).fetchone()[0] < wanted]
         except duckdb.Error:  # no evaluation rows yet
             pending = conditions[name].split()
-        print(name, ",".join(exp.datasets), ",".join(pending) or "-", exp.train.get("steps") or "-")
+        if exp.get("restore_from"):  # a committed run: nothing trains, so no dataset is needed
+            print(name, "-", ",".join(pending) or "-", f"restore (from {exp.restore_from}")
+        else:
+            budget = exp.train.get("max_minutes")
+            schedule = f"{budget:g} CPU-min" if budget else f"{exp.train.steps} steps"
+            print(name, ",".join(exp.datasets), ",".join(pending) or "-", f"train ({schedule}")
 EOF
 )
-for e in $EXPERIMENTS; do [[ ${PENDING[$e]} == - ]] && PENDING[$e]=""; done
+for e in $EXPERIMENTS; do
+  [[ ${PENDING[$e]} == - ]] && PENDING[$e]=""
+  [[ ${DATASETS[$e]} == - ]] && DATASETS[$e]=""
+done
 # The largest checkpoint committed: the baselines' (float16: ACT 38 MB, Diffusion Policy 59 MB) fit, so a fresh
 # machine evaluates them without their data or a retraining; a submission may carry 512 MiB.
 CHECKPOINT_LIMIT=${CHECKPOINT_LIMIT:-64000000}
@@ -213,7 +223,7 @@ for e in $EXPERIMENTS; do
     n=$( (ls "$kept" 2>/dev/null || true) | grep -c '\.pkl\.z$' || true)
     cells+=" $c$( ((n == 0)) || echo " ($n episodes kept)")"
   done
-  echo "$e: $(trained "$e" && echo trained || echo "to train (${STEPS[$e]} steps$(resumed "$e"))"); to evaluate:${cells:- nothing}"
+  echo "$e: $(trained "$e" && echo trained || echo "to ${SCHEDULE[$e]}$(resumed "$e"))"); to evaluate:${cells:- nothing}"
 done
 for d in $(printf '%s\n' "${!STORES[@]}" | sort); do
   if [[ ${BUILT[$d]} == 1 ]]; then echo "dataset $d: built"

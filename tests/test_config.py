@@ -32,7 +32,7 @@ def test_archived_experiments_load_by_name_and_stay_out_of_the_live_graph():
     from dexbev.config import ARCHIVE, config_names, experiment_names, load_experiment_config
 
     archived = config_names(ARCHIVE)
-    assert len(archived) == 13 and all(name.startswith("probe_") for name in archived)
+    assert len(archived) == 18 and all(name.startswith(("probe_", "screen_")) for name in archived)
     assert not set(archived) & set(experiment_names())
     assert set(experiment_names(archived=True)) == set(experiment_names()) | set(archived)
     # an archived probe of an archived probe: both layers compose

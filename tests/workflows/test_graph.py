@@ -263,7 +263,7 @@ def test_the_archive_joins_the_graph_only_when_asked(tmp_path, monkeypatch):
 
     archived = {f"{stage}/{e}" for e in config_names(ARCHIVE) for stage in ("training_run", "sim_evaluation")}
     live = {k.to_user_string() for k in _defs(tmp_path).get_repository_def().asset_graph.get_all_asset_keys()}
-    assert len(archived) == 26 and not archived & live
+    assert len(archived) == 2 * 18 and not archived & live
     monkeypatch.setenv("DEXBEV_ARCHIVE", "1")
     every = {k.to_user_string() for k in _defs(tmp_path).get_repository_def().asset_graph.get_all_asset_keys()}
     assert every == live | archived

@@ -60,3 +60,22 @@ def test_a_resume_state_that_does_not_load_is_named_in_the_plan(tmp_path):
     out = _plan(storage, record, tmp_path, "suite_dexbev")
 
     assert "suite_dexbev: to train" in out and "its resume state does not load" in out, out
+
+
+def test_the_plan_names_each_schedule_and_a_restore_needs_no_data(tmp_path):
+    """A CPU-time budget is planned as its minutes, not as the 100,000 steps it never reaches; an experiment that
+    evaluates a committed run (``restore_from``) trains nothing and so builds none of its datasets."""
+    storage, record = tmp_path / "storage", tmp_path / "checkpoints"
+
+    out = _plan(storage, record, tmp_path, "screen_lerobot_act_today", "screen_lerobot_act_cpu")
+
+    budget = load_experiment_config("screen_lerobot_act_cpu").train.max_minutes
+    assert f"screen_lerobot_act_cpu: to train ({budget:g} CPU-min)" in out, out
+    source = load_experiment_config("screen_lerobot_act_today").restore_from
+    assert f"screen_lerobot_act_today: to restore (from {source})" in out, out
+    # Every cell is pending on a fresh machine, so its plan lists the six conditions of a probe.
+    assert out.count("to evaluate: official camera layout camera+layout mount camera+layout+mount") == 2, out
+    planned = sorted(line.split()[1].rstrip(":") for line in out.splitlines() if line.startswith("dataset "))
+    assert planned == sorted(load_experiment_config("screen_lerobot_act_cpu").datasets), out
+    alone = _plan(storage, record, tmp_path, "screen_lerobot_act_today")
+    assert "to restore" in alone and not [line for line in alone.splitlines() if line.startswith("dataset ")], alone
