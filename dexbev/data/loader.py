@@ -31,7 +31,9 @@ BEV_FIELDS = ("bev_rgb", "bev_height", "proprio", "arm_mask", "actions", "task_i
 class BevCacheDataset(torch.utils.data.Dataset):
     """Samples of BEV caches. ``views=True`` adds every camera's fields; ``bev_vertex=True`` adds
     the (R, R, 3) BEV vertex map built from the height map and the grid; ``embodiment=True`` adds
-    ``embodiment_id``, the index of the cache's robot in ``robots`` (the sorted union over the caches)."""
+    ``embodiment_id``, the index of the cache's robot in ``robots`` (the sorted union over the caches). ``objects``
+    names the object state's slots (a trained policy's, to read a cache of one of its tasks); by default the union of
+    the caches' objects."""
 
     def __init__(
         self,
@@ -40,6 +42,7 @@ class BevCacheDataset(torch.utils.data.Dataset):
         bev_vertex: bool = False,
         fields: Sequence[str] | None = None,
         embodiment: bool = False,
+        objects: Sequence[str] | None = None,
     ):
         roots = [roots] if isinstance(roots, (str, Path)) else list(roots)
         if not roots:
@@ -71,7 +74,11 @@ class BevCacheDataset(torch.utils.data.Dataset):
         held = sum(files_held(reader) for shard in self._shards for reader in shard.values())
         ensure_open_files(held, f"a dataset of {len(roots)} BEV caches ({len(self._shards)} shards)")
         # The object state of several tasks: one 9-wide slot per object name (the union), zeros where a task has none.
-        self.objects = union_objects(self.indexes)
+        self.objects = union_objects(self.indexes) if objects is None else list(objects)
+        for root, idx in zip(roots, self.indexes):
+            unknown = [o for o in idx.get("objects", []) if o not in self.objects]
+            if unknown:
+                raise ValueError(f"{root}: the cache's objects {unknown} have no slot among {self.objects}")
         slots = [[self.objects.index(o) for o in idx.get("objects", [])] for idx in self.indexes]
         self._object_slots = [  # per shard; None where the cache's objects are the slots in order
             None if own == list(range(len(self.objects))) else np.array(own, np.int64)

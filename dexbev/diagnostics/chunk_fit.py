@@ -7,9 +7,13 @@ For evenly spaced samples of each dataset's BEV cache, the policy samples a chun
 cached inputs (no simulator), and the first ``--steps`` actions (those evaluation executes before it
 replans) are compared with the demo's: the TCP position error, the geodesic rotation error and the
 gripper error, per arm in use. The rows are binned by the distance from the TCP to the first object,
-so a policy that reaches the cube but misplaces the grasp shows up in the near bins. A bad fit here
-predicts closed-loop failure, as the loss does not; a good one is not enough, since the samples follow
-the demos' own states, not the ones the policy drives itself into (``docs/results.md``).
+so a policy that reaches the cube but misplaces the grasp shows up in the near bins; where the task has a target
+(a second object: Stack's cube, pick-and-place's plate), the samples that carry the first object (the TCP within
+3 cm of it) are binned again by its horizontal distance to the target, so the placement has rows of its own. A bad
+fit here predicts closed-loop failure, as the loss does not; a good one is not enough, since the samples follow
+the demos' own states, not the ones the policy drives itself into (``docs/results.md``). Run it on a cache of
+demos the checkpoint never trained on (the same dataset config with another ``source.n_episodes`` generates demos
+of another seed block) to see how far the fit holds on unseen scenes.
 """
 
 from __future__ import annotations
@@ -30,6 +34,35 @@ from dexbev.policies.flow.transforms import rot6d_to_matrix
 
 #: Upper edges (metres) of the TCP-to-object distance bins; the last bin is open.
 DISTANCE_BINS = (0.03, 0.08, 0.15)
+#: Upper edges (metres) of the carried object's horizontal distance to the target, for the carrying samples.
+TARGET_BINS = (0.03, 0.08)
+#: Per object in ``object_state``: its position and its rotation as 6D.
+OBJECT_DIM = 9
+
+
+def _bins(values: np.ndarray, edges: tuple[float, ...], what: str, within: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """(label, selection) per bin of ``values`` with upper ``edges`` (the last bin open), inside ``within``."""
+    lows, highs = (0.0, *edges), (*edges, np.inf)
+    return [
+        (
+            f"{what}≥ {lo * 100:.0f} cm" if hi == np.inf else f"{what}{lo * 100:.0f}–{hi * 100:.0f} cm",
+            within & (values >= lo) & (values < hi),
+        )
+        for lo, hi in zip(lows, highs)
+    ]
+
+
+def phase_selections(tcp: np.ndarray, objects: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """The phase bins of samples with TCP positions ``tcp`` (N, 3) and object states ``objects`` (N, 9 K): by the
+    TCP's distance to the first object, then, with a target (K >= 2), the carrying samples (TCP within the first
+    bin's 3 cm) by the first object's horizontal distance to the second."""
+    every = np.ones(len(tcp), bool)
+    to_object = np.linalg.norm(tcp - objects[:, :3], axis=-1)
+    rows = _bins(to_object, DISTANCE_BINS, "", every)
+    if objects.shape[1] >= 2 * OBJECT_DIM:
+        to_target = np.linalg.norm(objects[:, :2] - objects[:, OBJECT_DIM : OBJECT_DIM + 2], axis=-1)
+        rows += _bins(to_target, TARGET_BINS, "carried, to target ", to_object < DISTANCE_BINS[0])
+    return rows
 
 
 def chunk_errors(predicted: torch.Tensor, target: torch.Tensor, arm_mask: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -68,13 +101,17 @@ def fit_by_phase(
 
     model, state = load_policy(checkpoint)
     fields, bev_vertex, embodiment = training_fields(model)
-    has_objects = "object_state" in load_cache_index(cache_root)["fields"]
+    index = load_cache_index(cache_root)
+    has_objects = "object_state" in index["fields"]
     ds = BevCacheDataset(
         [cache_root],
         fields=sorted(set(fields) | ({"object_state"} if has_objects else set())),
         bev_vertex=bev_vertex,
         embodiment=embodiment,
+        objects=state.get("objects") or None,  # a state policy reads the slots it trained on
     )
+    # The phase bins read the cache's own objects in its order (the first is carried, the second is the target).
+    own = [ds.objects.index(o) for o in index.get("objects", [])]
     unknown = sorted(set(ds.tasks) - set(state["tasks"]))
     if unknown:
         raise ValueError(
@@ -82,7 +119,7 @@ def fit_by_phase(
         )
     ids = np.linspace(0, len(ds) - 1, min(samples, len(ds))).astype(int)
     generator = torch.Generator().manual_seed(seed)
-    errors, distances = [], []
+    errors, tcp, objects = [], [], []
     for start in range(0, len(ids), batch_size):
         batch = [ds[int(i)] for i in ids[start : start + batch_size]]
         obs = {k: torch.stack([s[k] for s in batch]) for k in batch[0]}
@@ -92,15 +129,12 @@ def fit_by_phase(
         chunk = model.sample({k: v for k, v in obs.items() if k != "actions"}, generator)
         errors.append(chunk_errors(chunk[:, :steps], obs["actions"][:, :steps], obs["arm_mask"]))
         if has_objects:
-            distances.append((obs["proprio"][:, :3].float() - obs["object_state"][:, :3].float()).norm(dim=-1))
+            tcp.append(obs["proprio"][:, :3].double().numpy())
+            objects.append(obs["object_state"].double().view(len(obs["object_state"]), -1, OBJECT_DIM)[:, own].numpy())
     err = {k: torch.cat([e[k] for e in errors]).numpy() for k in errors[0]}
     selections = [("all", np.ones(len(ids), bool))]
     if has_objects:
-        dist = torch.cat(distances).numpy()
-        edges = (0.0, *DISTANCE_BINS)
-        for lo, hi in zip(edges, (*DISTANCE_BINS, np.inf)):
-            label = f"≥ {lo * 100:.0f} cm" if hi == np.inf else f"{lo * 100:.0f}–{hi * 100:.0f} cm"
-            selections.append((label, (dist >= lo) & (dist < hi)))
+        selections += phase_selections(np.concatenate(tcp), np.concatenate(objects).reshape(len(ids), -1))
     return [
         {
             "cache": Path(cache_root).name,

@@ -83,7 +83,10 @@ def check_inputs(
         model = probe_model(index)
         tasks, grid = list(model.cfg.tasks), index["grid"]
     fields, bev_vertex, embodiment = training_fields(model)
-    dataset = BevCacheDataset([cache_root], fields=fields, bev_vertex=bev_vertex, embodiment=embodiment)
+    objects = state.get("objects", []) if checkpoint else []
+    dataset = BevCacheDataset(
+        [cache_root], fields=fields, bev_vertex=bev_vertex, embodiment=embodiment, objects=objects or None
+    )
     starts = np.concatenate([[0], np.cumsum([s["samples"] for s in index["shards"]])])
     first_sample = {s["episode_index"]: int(starts[i]) for i, s in enumerate(index["shards"])}
     sim = entries[0]["meta"]["sim"]
@@ -91,7 +94,7 @@ def check_inputs(
     with BenchmarkEnv(
         sim["task"], sim["robot"], image_size=tuple(sim["image_size"]), render_meshes=recorded_render_meshes(sim)
     ) as env:
-        chunks = PolicyChunks(model, tasks, grid, env.robot, state.get("objects", []) if checkpoint else [])
+        chunks = PolicyChunks(model, tasks, grid, env.robot, objects)
         for entry in progress_bar(entries, desc=f"inputs {aligned.info.name}", unit="demo", disable=not progress):
             meta = entry["meta"]
             T_world_bev = np.asarray(meta["T_world_bev"], np.float64)

@@ -414,6 +414,16 @@ def test_a_state_policy_on_two_tasks_reads_each_object_in_its_own_slot(sim_stora
     assert not last[:9].any() and last[9:18].any() and last[18:].any()
     model, state = load_policy(train(exp, caches, tmp_path / "train", progress=False)["checkpoint"])
     assert state["objects"] == ["cube", "cubeA", "cubeB"] and model.cfg.object_dim == 27
+    # One of its tasks' caches alone, read in the policy's slots (the diagnostics do): the same sample as in training.
+    alone = BevCacheDataset(caches[1:], fields=["object_state", "task_id"], objects=state["objects"])
+    assert torch.equal(alone[len(alone) - 1]["object_state"], last)
+    with pytest.raises(ValueError, match=r"the cache's objects \['cubeA', 'cubeB'\] have no slot among \['cube'\]"):
+        BevCacheDataset(caches[1:], fields=["object_state"], objects=["cube"])
+    from dexbev.diagnostics.chunk_fit import fit_by_phase
+
+    rows = {r["tcp_to_object"]: r for r in fit_by_phase(tmp_path / "train" / "checkpoint.pt", caches[1], samples=16)}
+    carried = [r["samples"] for label, r in rows.items() if label.startswith("carried")]
+    assert rows["all"]["samples"] == 16 and sum(carried) == rows["0–3 cm"]["samples"]
     with BenchmarkEnv("stack", "panda") as env:
         obs = env.reset(1000, "official", render=False)
         chunks = PolicyChunks(model, state["tasks"], state["grid"], env.robot, state["objects"])
