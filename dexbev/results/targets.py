@@ -67,7 +67,7 @@ def check_targets(db_file: str | Path, spec: dict) -> list[dict]:
             )
         else:
             rivals, need = [str(x) for x in target["rivals"]], float(target["lead_points"])
-            leads, met, missed = [], 0, 0
+            leads, met, missed, ahead, rivals_in = [], 0, 0, 0, set()
             for t, r in cells:
                 mine = cell(model, t, r)
                 theirs = [(v, x) for v, x in ((cell(x, t, r), x) for x in rivals) if v is not None]
@@ -78,8 +78,14 @@ def check_targets(db_file: str | Path, spec: dict) -> list[dict]:
                 # Behind one rival already is behind the best; ahead of all needs all of them in.
                 missed += mine - best < need
                 met += mine - best >= need and len(theirs) == len(rivals)
+                ahead += mine - best >= need
+                rivals_in |= {x for _, x in theirs}
             worst = min(leads) if leads else None
-            row.update(required=f"lead >= {need:g} points in every cell", cells=f"{met}/{len(cells)} met")
+            # While rivals are missing, say how the cells stand against those in so far.
+            so_far = "" if len(rivals_in) in (0, len(rivals)) or missed else (
+                f" ({ahead} ahead of the {len(rivals_in)} of {len(rivals)} rivals in)"
+            )
+            row.update(required=f"lead >= {need:g} points in every cell", cells=f"{met}/{len(cells)} met{so_far}")
             row["value"] = "–" if worst is None else f"worst {worst[1]} ({worst[0]:+.0f})"
             row["status"] = "missed" if missed else "met" if met == len(cells) else "pending"
         out.append(row)

@@ -222,7 +222,8 @@ def test_targets_are_met_missed_or_pending_from_the_complete_cells(tmp_path):
     assert got["one cell in and missed"]["status"] == "missed"
     # behind one complete rival is missed whatever the others do; ahead of the ones in is not met yet
     assert got["behind one, the other not in"]["status"] == "missed"
-    assert got["ahead of the one in"]["status"] == "pending" and got["ahead of the one in"]["cells"] == "0/2 met"
+    assert got["ahead of the one in"]["status"] == "pending"
+    assert got["ahead of the one in"]["cells"] == "0/2 met (2 ahead of the 1 of 2 rivals in)"
     assert got["nothing in"]["status"] == "pending" and got["nothing in"]["value"] == "–"
     spec["targets"] = [{"name": "half a lead", "model": "ours", "rivals": ["a"], "condition": "official"}]
     with pytest.raises(ValueError, match="target 'half a lead': give either mean_pct, or rivals and lead_points"):
