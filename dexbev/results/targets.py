@@ -82,9 +82,8 @@ def check_targets(db_file: str | Path, spec: dict) -> list[dict]:
                 rivals_in |= {x for _, x in theirs}
             worst = min(leads) if leads else None
             # While rivals are missing, say how the cells stand against those in so far.
-            so_far = "" if len(rivals_in) in (0, len(rivals)) or missed else (
-                f" ({ahead} ahead of the {len(rivals_in)} of {len(rivals)} rivals in)"
-            )
+            partial = 0 < len(rivals_in) < len(rivals) and not missed
+            so_far = f" ({ahead} ahead of the {len(rivals_in)} of {len(rivals)} rivals in)" if partial else ""
             row.update(required=f"lead >= {need:g} points in every cell", cells=f"{met}/{len(cells)} met{so_far}")
             row["value"] = "–" if worst is None else f"worst {worst[1]} ({worst[0]:+.0f})"
             row["status"] = "missed" if missed else "met" if met == len(cells) else "pending"
