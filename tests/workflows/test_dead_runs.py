@@ -24,7 +24,7 @@ def test_a_killed_run_is_marked_failed(tmp_path, monkeypatch):
     env = {**os.environ, "DAGSTER_HOME": str(home), "DEXBEV_STORAGE": str(tmp_path / "store"), "DEXBEV_ENV": "smoke"}
     with dg.DagsterInstance.from_config(str(home)) as instance:
         assert instance.run_monitoring_enabled
-        instance.add_dynamic_partitions("dataset", ["sim_lift_panda"])
+        instance.add_dynamic_partitions("dataset", ["sim_lift_panda_100"])
     cmd = [
         str(Path(sys.executable).parent / "dagster"),
         "asset",
@@ -34,8 +34,8 @@ def test_a_killed_run_is_marked_failed(tmp_path, monkeypatch):
         "--select",
         "raw_episodes",
         "--partition",
-        "sim_lift_panda",
-    ]  # generates sim demos: long enough to kill
+        "sim_lift_panda_100",
+    ]  # generates 100 sim demos: minutes, so the kill lands inside it (3 can finish first)
     proc = subprocess.Popen(
         cmd, cwd=ROOT, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )

@@ -39,7 +39,7 @@ def _ui_processes(wrapper: int) -> set[int]:
 
 
 def test_stopping_the_ui_ends_its_processes_and_cancels_the_run_in_flight(tmp_path):
-    """`make ui` started as a background job (SIGINT ignored), a real run in flight (sim_lift_panda's raw stage,
+    """`make ui` started as a background job (SIGINT ignored), a real run in flight (sim_lift_panda_100's raw stage,
     launched by the daemon from the queue), then `kill <pid>`: the wrapper, `dagster dev`, its webserver, daemon,
     code server and the run worker are all gone within STOP_S, and the run is CANCELED, not left STARTED."""
     import dagster as dg
@@ -69,15 +69,19 @@ def test_stopping_the_ui_ends_its_processes_and_cancels_the_run_in_flight(tmp_pa
         wait_for_server(port, proc, log)
         assert (home / "dagster.yaml").read_text() == (ROOT / "deploy" / "dagster.yaml").read_text()
         instance = dg.DagsterInstance.from_config(str(home))
-        instance.add_dynamic_partitions("dataset", ["sim_lift_panda"])
+        # 100 demos: minutes of work, so the run is still generating when the UI stops (3 demos can finish first)
+        instance.add_dynamic_partitions("dataset", ["sim_lift_panda_100"])
         run_id = DagsterGraphQLClient("127.0.0.1", port_number=port).submit_job_execution(
-            "__ASSET_JOB", asset_selection=[["raw_episodes"]], tags={"dagster/partition": "sim_lift_panda"}
+            "__ASSET_JOB", asset_selection=[["raw_episodes"]], tags={"dagster/partition": "sim_lift_panda_100"}
         )
         deadline = time.time() + 120
         while instance.get_run_by_id(run_id).status != dg.DagsterRunStatus.STARTED:  # the daemon launched it
             assert time.time() < deadline, log.read_text()[-3000:]
             time.sleep(0.5)
-        time.sleep(5)  # into the stage: the run worker is generating demos
+        while not instance.all_logs(run_id, of_type=dg.DagsterEventType.STEP_START):  # into the stage
+            assert time.time() < deadline, log.read_text()[-3000:]
+            time.sleep(0.5)
+        time.sleep(2)  # the run worker is generating demos
         ui = _ui_processes(proc.pid)
         assert len(ui) >= 6, ui  # wrapper, dagster dev, webserver, daemon, code server, run worker...
         stopped = time.time()
