@@ -6,7 +6,9 @@
 #                                                            run prints this plan first)
 #   COMMIT=1 scripts/result_runs.sh ...                     (git-commit each published checkpoint and each evaluated cell
 #                                                            as it finishes, so a session's end loses none of them)
-#   STOP_AT="22:40" scripts/result_runs.sh ...              (one session's share: no training or cell starts after it)
+#   STOP_AT="22:40" scripts/result_runs.sh ...              (one session's share: no training or cell starts after it,
+#                                                            and a training still running stops at its next resume
+#                                                            state, which is published, and committed with COMMIT=1)
 #   PACK=1 scripts/result_runs.sh ...                       (pack the episodes of unfinished cells for a commit; stop)
 #   CELLS="official layout" scripts/result_runs.sh ...      (evaluate the experiments in these conditions only)
 #   JOBS=1 scripts/result_runs.sh ...                       (experiments at a time, default 2: one where each trains
@@ -31,7 +33,7 @@
 # each evaluated cell's episodes to checkpoints/<exp>/sim_evaluation/, both committed; on a fresh machine they are
 # restored into the storage first, so a rerun trains and evaluates only what no commit holds. A restored training
 # needs no data: evaluation runs from the checkpoint and the configs. A training cut off by a session's end goes on
-# from its resume state where one is committed as checkpoints/<exp>/resume.pt (after its caches are rebuilt), and
+# from its resume state, committed as checkpoints/<exp>/resume.pt at STOP_AT (after its caches are rebuilt), and
 # an evaluation from the episodes it had finished where PACK=1 packed them into
 # checkpoints/<exp>/sim_evaluation/partial/<partition>.json.gz.
 #
@@ -86,11 +88,17 @@ record() {  # COMMIT=1: commit these published files of $RECORD (only them: the 
   ) 9>"$STORAGE/.record_commit.lock" || echo "== could not commit ${paths[*]} (commit them by hand)" >&2
 }
 trained() { [[ -f $STORAGE/training/$1/checkpoint.pt && -f $STORAGE/training/$1/result.json ]]; }
-resumed() {  # how far an interrupted training's resume state is (nothing where it has none)
-  local state=$STORAGE/training/$1/resume.pt n
+steps_done() {  # the steps in an interrupted training's resume state (nothing where it has none or it does not load)
+  local state=$STORAGE/training/$1/resume.pt
   [[ -f $state ]] || return 0
-  n=$($PY -c "import sys, torch; print(len(torch.load(sys.argv[1], map_location='cpu', weights_only=True)['losses']))" \
-    "$state" 2>/dev/null) && echo ", $n done: it resumes" || echo ", its resume state does not load"
+  $PY -c "import sys, torch; print(len(torch.load(sys.argv[1], map_location='cpu', weights_only=True)['losses']))" \
+    "$state" 2>/dev/null || true
+}
+resumed() {  # how far an interrupted training's resume state is (nothing where it has none)
+  [[ -f $STORAGE/training/$1/resume.pt ]] || return 0
+  local n
+  n=$(steps_done "$1")
+  [[ -n $n ]] && echo ", $n done: it resumes" || echo ", its resume state does not load"
 }
 for e in $EXPERIMENTS $EXPERT; do  # restore what earlier machines committed
   if [[ -f $RECORD/$e/checkpoint.pt ]] && ! trained "$e"; then
@@ -173,15 +181,45 @@ done
 # The largest checkpoint committed: the baselines' (float16: ACT 38 MB, Diffusion Policy 59 MB) fit, so a fresh
 # machine evaluates them without their data or a retraining; a submission may carry 512 MiB.
 CHECKPOINT_LIMIT=${CHECKPOINT_LIMIT:-64000000}
-publish_training() {  # $1: a finished experiment
-  local out=$STORAGE/training/$1
+thousands() { sed ':a;s/\B[0-9]\{3\}\>/,&/;ta' <<<"$1"; }
+training_part() {  # $1 first step, $2 last step, $3 start (Unix seconds): "steps 0-37,500 at commit c (date hh:mm-hh:mm UTC)"
+  echo "steps $(thousands "$1")-$(thousands "$2") at commit $(git rev-parse --short HEAD)" \
+    "($(date -u -d "@$3" '+%F %H:%M')-$(date -u '+%H:%M') UTC)"
+}
+training_command() {  # $1: the line that reproduces the experiment's training, with the storage as the repo sees it
+  local shown
+  shown=$(realpath -m --relative-to="$(git -C "$RECORD" rev-parse --show-toplevel 2>/dev/null || pwd)" "$STORAGE")
+  echo "${JOBS:+JOBS=$JOBS }scripts/result_runs.sh $shown $1"
+}
+earlier_parts() {  # $1: the parts of a cut-off training that an earlier session's command.txt names
+  [[ -f $RECORD/$1/resume.pt && -f $RECORD/$1/command.txt ]] || return 0
+  sed -n 's/.*    # \(steps .*\), cut off at STOP_AT$/\1/p' "$RECORD/$1/command.txt"
+}
+publish_resume() {  # $1 a training cut off at STOP_AT, $2 its first step this session, $3 its start: for the next machine
+  local n before
+  n=$(steps_done "$1")
+  before=$(earlier_parts "$1")
+  mkdir -p "$RECORD/$1" && cp "$STORAGE/training/$1/resume.pt" "$RECORD/$1/resume.pt"
+  echo "$(training_command "$1")    # $(training_part "$2" "$n" "$3")${before:+, resumed from $before}, cut off at STOP_AT" \
+    >"$RECORD/$1/command.txt"
+  echo "== $1: cut off at STOP_AT after $n steps; its resume state is published to $RECORD/$1/resume.pt"
+  record "$1: its resume state after $(thousands "$n") steps, cut off at the session's end by the result queue" \
+    "$RECORD/$1/resume.pt" "$RECORD/$1/command.txt"
+}
+publish_training() {  # $1 a finished experiment; $2 its first step this session and $3 its start, where it trained here
+  local out=$STORAGE/training/$1 before
   trained "$1" || return 0
+  before=$(earlier_parts "$1")
   mkdir -p "$RECORD/$1" && rm -f "$RECORD/$1/resume.pt"
   cp "$out/result.json" "$out/losses.json" "$out/loss_curve.png" "$RECORD/$1/"
   if (($(stat -c %s "$out/checkpoint.pt") <= CHECKPOINT_LIMIT)); then cp "$out/checkpoint.pt" "$RECORD/$1/"
   else echo "== $1's checkpoint is over $CHECKPOINT_LIMIT bytes: not published" >&2; fi
-  echo "scripts/result_runs.sh $STORAGE $1    # commit $(git rev-parse --short HEAD), $(date -u +%F)" >"$RECORD/$1/command.txt"
-  local files=("$RECORD/$1/"{result.json,losses.json,loss_curve.png,command.txt})
+  local steps
+  steps=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['steps'])" "$out/result.json")
+  if [[ -n ${3:-} ]]; then
+    echo "$(training_command "$1")    # $(training_part "$2" "$steps" "$3")${before:+, resumed from $before}"
+  else echo "$(training_command "$1")    # commit $(git rev-parse --short HEAD), $(date -u +%F)"; fi >"$RECORD/$1/command.txt"
+  local files=("$RECORD/$1/"{result.json,losses.json,loss_curve.png,command.txt,resume.pt})
   [[ -f $RECORD/$1/checkpoint.pt ]] && files+=("$RECORD/$1/checkpoint.pt")
   record "$1: its checkpoint, trained by the result queue" "${files[@]}"
 }
@@ -300,14 +338,19 @@ evaluate() {  # $1: an experiment; its pending cells, one `sim_evaluation` parti
     record "$1: its $c cell's episodes, evaluated by the result queue" "$RECORD/$1/sim_evaluation/$(basename "$part")" "$pack"
   done
 }
+CUT_OFF=75  # python -m dexbev.train's exit status at --stop-at: its resume state holds the steps done
 campaign() {  # $1: an experiment: train it unless trained, publish it unless published, evaluate what is pending
+  local first="" start="" status=0
   if ! trained "$1"; then
     if late; then echo "== past STOP_AT: $1's training left for the next session"; return 0; fi
     echo "== train $1"
-    OMP_NUM_THREADS=1 $PY -m dexbev.train "$1" >"$LOGS/train_$1.log" 2>&1 ||
-      { echo "training $1 failed: see $LOGS/train_$1.log" >&2; return 1; }
+    first=$(steps_done "$1") start=$(date +%s)
+    OMP_NUM_THREADS=1 $PY -m dexbev.train "$1" ${STOP:+--stop-at "$(date -d "@$STOP" '+%F %T')"} \
+      >"$LOGS/train_$1.log" 2>&1 || status=$?
+    if ((status == CUT_OFF)); then publish_resume "$1" "${first:-0}" "$start"; return 0; fi
+    ((status == 0)) || { echo "training $1 failed: see $LOGS/train_$1.log" >&2; return 1; }
   fi
-  cmp -s "$STORAGE/training/$1/result.json" "$RECORD/$1/result.json" || publish_training "$1"
+  cmp -s "$STORAGE/training/$1/result.json" "$RECORD/$1/result.json" || publish_training "$1" "${first:-0}" "$start"
   evaluate "$1"
 }
 for e in $EXPERIMENTS; do  # the next one starts as soon as either core is free

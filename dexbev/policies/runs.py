@@ -1,6 +1,6 @@
 """What makes a training run the same run: its resume key, the resume state written every
-``train.checkpoint_every`` steps, a finished run found again, the checkpoint a fine-tuning run starts from, and
-the processes of a data-parallel run."""
+``train.checkpoint_every`` steps, a finished run found again, the checkpoint a fine-tuning run starts from, the
+processes of a data-parallel run, and a run cut off at its stop time (a session's end)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import fcntl
 import json
 import os
 import sys
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -15,11 +16,16 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from dexbev.config import TrainConfig, config_hash
-from dexbev.io import atomic_path, file_sha256
+from dexbev.io import atomic_path, file_sha256, write_json
 from dexbev.paths import project_path
 
 #: Training settings that change how a run executes, not what it computes (left out of the resume key).
 EXECUTION_KEYS = ("workers", "nproc_per_node", "checkpoint_every", "max_minutes", "log_images_every")
+#: Wall-clock time (Unix seconds) at which a training stops at its next resume state. ``python -m dexbev.train
+#: --stop-at`` sets it, for itself and the processes ``torchrun`` starts; a session's queue uses it for its end.
+STOP_AT_ENV = "DEXBEV_TRAIN_STOP_AT"
+#: Written to the run's folder by a run cut off at its stop time (what ``torchrun``'s launcher reports).
+CUT_OFF_FILE = "cut_off.json"
 #: Steps timed before a run with a time budget (``train.max_minutes``) shortens its schedule to fit it.
 TIMING_STEPS = 50
 
@@ -144,3 +150,35 @@ def one_training_at_a_time(out: str | Path, rank: int = 0):
             yield
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+class TrainingCutOff(Exception):
+    """A training that stopped at its stop time right after writing its resume state: rerun it to go on."""
+
+
+def stop_time() -> float | None:
+    """This process's stop time (``STOP_AT_ENV``), or None: train to the end."""
+    value = os.environ.get(STOP_AT_ENV, "")
+    return float(value) if value else None
+
+
+def stop_at_the_stop_time(out: Path, rank: int, world: int, steps_done: int, total: int) -> None:
+    """Called by every process right after a resume state is written (the processes are at the same step): past
+    the stop time, process 0 writes ``CUT_OFF_FILE`` and every process raises ``TrainingCutOff``. The processes
+    agree (a maximum over them) so none is left waiting in the next step's gradient exchange."""
+    stop = stop_time()
+    if stop is None:
+        return
+    due = torch.tensor([float(time.time() >= stop)])
+    if world > 1:
+        torch.distributed.all_reduce(due, op=torch.distributed.ReduceOp.MAX)
+    if not due.item():
+        return
+    when = time.strftime("%Y-%m-%d %H:%M:%S %Z", time.localtime(stop))
+    message = (
+        f"{out}: cut off at its stop time ({when}) after {steps_done} of {total} steps; its resume state "
+        f"{out / 'resume.pt'} holds them: rerun the same command to go on from there"
+    )
+    if rank == 0:
+        write_json(out / CUT_OFF_FILE, {"steps_done": steps_done, "total_steps": total, "message": message})
+    raise TrainingCutOff(message)

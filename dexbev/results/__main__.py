@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dexbev.results.queries import failure_modes, format_table, success_grid, suite_summary
+from dexbev.results.queries import failure_modes, format_table, has_view, success_grid, suite_summary
 from dexbev.results.targets import check_targets, load_targets
 
 
@@ -30,6 +30,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if not args.db_file.is_file():
         parser.error(f"{args.db_file}: no such results file (materialise results_db, or run an evaluation first)")
+    if not has_view(args.db_file, "sim_success"):  # a fresh storage: nothing evaluated, so no table to print
+        print(f"{args.db_file}: no evaluated episodes yet, so no tables (an evaluation writes them)")
+        return 0
     if args.summary:
         print(suite_summary(args.db_file, args.like))
         print()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import datetime as dt
 import json
 import os
 import subprocess
@@ -16,7 +17,7 @@ from dexbev.data.checks import load_dataset_config
 from dexbev.data.stages import dataset_paths
 from dexbev.paths import default_storage
 from dexbev.policies.flow.training import train
-from dexbev.policies.runs import one_training_at_a_time
+from dexbev.policies.runs import CUT_OFF_FILE, STOP_AT_ENV, TrainingCutOff, one_training_at_a_time
 from dexbev.train.experiment import train_experiment
 
 
@@ -42,9 +43,32 @@ def train_distributed(
     ]
     env = {**os.environ, **({"DEXBEV_CONF_DIR": str(conf)} if conf else {})}
     subprocess.run(cmd, check=True, env=env)
+    cut_off = Path(out_dir) / CUT_OFF_FILE
+    if cut_off.is_file():  # the processes stopped at the stop time: process 0 left word
+        raise TrainingCutOff(json.loads(cut_off.read_text())["message"])
     result = json.loads((Path(out_dir) / "result.json").read_text())
     result["losses"] = json.loads((Path(out_dir) / "losses.json").read_text())
     return result
+
+
+#: ``python -m dexbev.train``'s exit status for a run cut off at ``--stop-at`` (EX_TEMPFAIL: run it again).
+CUT_OFF_STATUS = 75
+
+
+def parse_stop_time(text: str) -> float:
+    """``--stop-at``: a local date and time (``2026-12-25 10:45``, ISO 8601) or a time of today (``10:45``), as Unix
+    seconds."""
+    try:
+        when = dt.datetime.fromisoformat(text)
+    except ValueError:
+        try:
+            clock = dt.time.fromisoformat(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"not a date and time (2026-12-25 10:45) or a time (10:45): {text!r}"
+            ) from None
+        when = dt.datetime.combine(dt.date.today(), clock)
+    return when.timestamp()
 
 
 def main(argv=None) -> int:
@@ -59,21 +83,45 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--caches", default=None, help="comma-separated BEV cache folders of a flow model (default: its datasets')"
     )
+    parser.add_argument(
+        "--stop-at",
+        type=parse_stop_time,
+        default=None,
+        help="stop at the first resume state after this local time (2026-12-25 10:45, or 10:45 today) and exit "
+        f"{CUT_OFF_STATUS}; the same command resumes it",
+    )
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train.steps=100")
     args = parser.parse_intermixed_args(sys.argv[1:] if argv is None else argv)
     exp = load_experiment_config(args.experiment, args.overrides)
     storage = args.storage or default_storage()
     out = args.out or storage / "training" / exp.name
-    nproc = TrainConfig.of(exp).nproc_per_node
-    if nproc > 1 and "WORLD_SIZE" not in os.environ and not args.caches:  # not yet under torchrun: start it
-        result = train_distributed(exp.name, args.overrides, storage, out, nproc)
-    elif args.caches:
-        with one_training_at_a_time(out, int(os.environ.get("RANK", 0))):
-            result = train(exp, args.caches.split(","), out)
-    else:
-        result = train_experiment(exp, [dataset_paths(storage, load_dataset_config(d)) for d in exp.datasets], out)
-    if int(os.environ.get("RANK", 0)) == 0:
+    rank = int(os.environ.get("RANK", 0))
+    if args.stop_at is not None:
+        os.environ[STOP_AT_ENV] = repr(args.stop_at)  # torchrun's processes inherit it
+    if rank == 0:
+        (out / CUT_OFF_FILE).unlink(missing_ok=True)  # an earlier session's word
+    try:
+        result = _train(exp, args, storage, out)
+    except TrainingCutOff as cut_off:
+        if rank == 0:
+            print(cut_off, file=sys.stderr)
+        if torch.distributed.is_initialized():  # a process under torchrun: it ends cleanly, its launcher exits 75
+            torch.distributed.barrier()  # gloo's teardown hangs in a process whose peer has already gone
+            torch.distributed.destroy_process_group()
+            return 0
+        return CUT_OFF_STATUS
+    if rank == 0:
         print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=2))
     if torch.distributed.is_initialized():
         torch.distributed.destroy_process_group()
     return 0
+
+
+def _train(exp, args: argparse.Namespace, storage: Path, out: Path) -> dict:
+    nproc = TrainConfig.of(exp).nproc_per_node
+    if nproc > 1 and "WORLD_SIZE" not in os.environ and not args.caches:  # not yet under torchrun: start it
+        return train_distributed(exp.name, args.overrides, storage, out, nproc)
+    if args.caches:
+        with one_training_at_a_time(out, int(os.environ.get("RANK", 0))):
+            return train(exp, args.caches.split(","), out)
+    return train_experiment(exp, [dataset_paths(storage, load_dataset_config(d)) for d in exp.datasets], out)

@@ -31,6 +31,24 @@ def test_views_over_partitions_and_an_empty_fixed_table(tmp_path):
         assert con.sql("SELECT count(*) FROM real_robot").fetchall()[0][0] == 0
 
 
+def test_the_tables_of_a_fresh_storage_say_nothing_is_evaluated_yet(tmp_path, capsys):
+    """A results file with no evaluation (a fresh storage, as the result queue's end sees one when a session only
+    trained) prints one line and exits 0, and with an evaluation the same command prints the grid."""
+    from dexbev.results.__main__ import main
+
+    results = tmp_path / "results"
+    refresh_views(results)
+    db = results / "results.duckdb"
+    assert main([str(db), "--summary", "--failures", "--targets", "conf/targets/suite.yaml"]) == 0
+    assert (
+        capsys.readouterr().out.strip() == f"{db}: no evaluated episodes yet, so no tables (an evaluation writes them)"
+    )
+    row = {"experiment": "exp", "task": "lift", "robot": "panda", "condition": "official", "success": True}
+    write_rows(results, "sim_evaluation", "exp__official", [row])
+    refresh_views(results)
+    assert main([str(db)]) == 0 and "| exp | lift | panda | 1/1 = 100% [" in capsys.readouterr().out
+
+
 def test_partition_names_are_validated(tmp_path):
     with pytest.raises(ValueError, match="invalid results partition"):
         write_rows(tmp_path, "sim_evaluation", "../escape", [])

@@ -1,7 +1,9 @@
 """Training runs: the learning-rate schedule in closed form, a run that crashes and resumes from its
-resume state with the same losses, and fine-tuning from a checkpoint that the new one names."""
+resume state with the same losses, a run cut off at its stop time and resumed by the same command, and fine-tuning
+from a checkpoint that the new one names."""
 
 import hashlib
+import json
 import math
 import time
 
@@ -144,3 +146,37 @@ def test_a_second_training_of_one_folder_says_who_trains_there_and_waits(tmp_pat
     assert f"pid {first.pid} is training here; waiting" in capsys.readouterr().err
     with one_training_at_a_time(tmp_path, rank=1), one_training_at_a_time(tmp_path, rank=0):
         pass  # torchrun's ranks train one folder together: one lock each
+
+
+def test_a_training_stops_at_its_stop_time_and_the_same_command_goes_on(sim_storage, tmp_path, capsys, monkeypatch):
+    """`python -m dexbev.train ... --stop-at <time>` (a session's end): past that time the run stops at its next
+    resume state and exits 75; the same command without it resumes there and finishes the schedule."""
+    from dexbev.policies.runs import CUT_OFF_FILE, STOP_AT_ENV
+    from dexbev.train.cli import CUT_OFF_STATUS, main, parse_stop_time
+
+    storage, _ = sim_storage
+    out = tmp_path / "run"
+    command = [
+        "ladder_state",
+        *("--caches", str(storage / "cache" / "sim_lift_panda"), "--out", str(out)),
+        *("train.steps=12", "train.batch_size=8", "train.warmup_steps=2", "+train.checkpoint_every=5"),
+    ]
+    monkeypatch.setenv(STOP_AT_ENV, "")  # undone after the test: main sets it for its process
+    assert main([*command, "--stop-at", "2000-01-01 00:00"]) == CUT_OFF_STATUS  # long past: the first resume state
+    assert "cut off at its stop time (2000-01-01 00:00:00" in capsys.readouterr().err
+    assert "after 5 of 12 steps" in (out / CUT_OFF_FILE).read_text()
+    assert len(torch.load(out / "resume.pt", weights_only=True)["losses"]) == 5
+    assert not (out / "checkpoint.pt").exists()
+
+    monkeypatch.setenv(STOP_AT_ENV, "")  # the next session: no stop time
+    assert main(command) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["resumed_from"] == 5 and result["steps"] == 12
+    assert not (out / CUT_OFF_FILE).exists() and not (out / "resume.pt").exists()
+    # A finished run is reused as it is, whatever the stop time.
+    assert main([*command, "--stop-at", "23:59"]) == 0 and '"reused": true' in capsys.readouterr().out
+    assert parse_stop_time("10:45") == pytest.approx(
+        time.mktime(time.strptime(time.strftime("%Y-%m-%d") + " 10:45", "%Y-%m-%d %H:%M"))
+    )
+    with pytest.raises(Exception, match="not a date and time"):
+        parse_stop_time("at ten")

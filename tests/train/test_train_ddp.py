@@ -28,6 +28,28 @@ def test_torchrun_two_processes_write_one_checkpoint(sim_storage, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("experiment", ["suite_dexbev", "result_lerobot_act"])
+def test_both_processes_stop_at_the_stop_time_at_one_resume_state(experiment, sim_storage, tmp_path, monkeypatch):
+    """Past the stop time both processes stop after the same step's resume state (neither is left waiting in a
+    gradient exchange), the launcher raises `TrainingCutOff`, and the same command resumes there."""
+    from dexbev.policies.runs import STOP_AT_ENV, TrainingCutOff
+
+    storage, _ = sim_storage
+    out = tmp_path / "cut"
+    overrides = [*ONE_DATASET, "train.steps=6", "train.batch_size=4", "train.checkpoint_every=2"]
+    overrides += ["train.max_minutes=null"] if "lerobot" in experiment else []
+    monkeypatch.setenv(STOP_AT_ENV, "946684800")  # 2000-01-01: long past
+    with pytest.raises(TrainingCutOff, match="after 2 of 6 steps"):
+        train_distributed(experiment, overrides, storage, out, nproc=2)
+    assert len(torch.load(out / "resume.pt", weights_only=True)["losses"]) == 2
+    monkeypatch.delenv(STOP_AT_ENV)
+    result = train_distributed(experiment, overrides, storage, out, nproc=2)
+    if experiment == "suite_dexbev":  # the flow policy's record says where it resumed
+        assert result["resumed_from"] == 2
+    assert len(result["losses"]) == 6 and not (out / "resume.pt").exists()
+
+
+@pytest.mark.slow
 def test_a_lerobot_baseline_trains_under_torchrun(sim_storage, tmp_path):
     from lerobot.policies.factory import get_policy_class
 

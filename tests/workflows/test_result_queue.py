@@ -79,3 +79,93 @@ def test_the_plan_names_each_schedule_and_a_restore_needs_no_data(tmp_path):
     assert planned == sorted(load_experiment_config("screen_lerobot_act_cpu").datasets), out
     alone = _plan(storage, record, tmp_path, "screen_lerobot_act_today")
     assert "to restore" in alone and not [line for line in alone.splitlines() if line.startswith("dataset ")], alone
+
+
+QUEUE_EXPERIMENT = """# @package _global_
+defaults:
+  - /model@model: state
+  - /train@train: state
+  - _self_
+name: queue_state
+datasets: [queue_lift]
+automation: on_demand
+train: {steps: 12, batch_size: 8, warmup_steps: 2, checkpoint_every: 5}
+eval:
+  task: lift
+  episodes: 1
+  seed: 1000
+  replan_steps: 8
+  noise_scale: 1.0
+  workers: 1
+  control: {rate: 0.1, lag_m: 0.01, grip_margin: 0.1}
+  robots:
+    panda: queue_lift
+"""
+
+
+def _queue(tmp: Path, record: Path, **env: str) -> str:
+    env = dict(
+        os.environ,
+        COMMIT="1",
+        JOBS="1",
+        CELLS="official",
+        RECORD=str(record),
+        DAGSTER_HOME=str(tmp / "dagster_home"),
+        DEXBEV_CONF_DIR=str(tmp / "conf"),
+        **env,
+    )
+    env.pop("DEXBEV_STORAGE", None)
+    cmd = ["bash", "scripts/result_runs.sh", str(tmp / "storage"), "queue_state"]
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return done.stdout
+
+
+def _git(repo: Path, *args: str) -> str:
+    return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True).stdout
+
+
+def test_a_training_cut_off_at_the_sessions_end_is_committed_and_the_next_run_finishes_it(tmp_path):
+    """A training past its stop time (the session's end) stops at a resume state: the queue publishes and commits
+    it, with the part it trained in `command.txt`; the next run resumes it, and publishing the finished checkpoint
+    commits the resume state's deletion and names both parts."""
+    import shutil
+
+    shutil.copytree(ROOT / "conf", tmp_path / "conf")
+    lift = (tmp_path / "conf" / "dataset" / "sim_lift_panda.yaml").read_text()
+    lift = lift.replace("name: sim_lift_panda", "name: queue_lift").replace("n_episodes: 3", "n_episodes: 2")
+    (tmp_path / "conf" / "dataset" / "queue_lift.yaml").write_text(lift)
+    (tmp_path / "conf" / "experiment" / "queue_state.yaml").write_text(QUEUE_EXPERIMENT)
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    _git(repo, "init", "-q")
+    _git(repo, "config", "user.email", "queue@example.org")
+    _git(repo, "config", "user.name", "queue")
+    _git(repo, "commit", "-q", "--allow-empty", "-m", "start")
+    record = repo / "checkpoints"
+
+    out = _queue(tmp_path, record, DEXBEV_TRAIN_STOP_AT="946684800")  # 2000-01-01: past, at its first resume state
+    assert "queue_state: cut off at STOP_AT after 5 steps" in out, out
+    assert "its resume state after 5 steps, cut off" in _git(repo, "log", "-1", "--format=%s")
+    assert _git(repo, "ls-files", "checkpoints").split() == [
+        "checkpoints/queue_state/command.txt",
+        "checkpoints/queue_state/resume.pt",
+    ]
+    command = (record / "queue_state" / "command.txt").read_text()
+    assert command.startswith(
+        "JOBS=1 scripts/result_runs.sh ../storage queue_state    # steps 0-5 at"
+    )  # as the repo sees it
+    assert command.rstrip().endswith(", cut off at STOP_AT"), command
+    assert not (tmp_path / "storage" / "results" / "sim_evaluation" / "queue_state__official.parquet").exists()
+
+    out = _queue(tmp_path, record)
+    assert "queue_state: to train (12 steps, 5 done: it resumes)" in out, out
+    result = json.loads((record / "queue_state" / "result.json").read_text())
+    assert result["resumed_from"] == 5 and result["steps"] == 12
+    tracked = _git(repo, "ls-files", "checkpoints").split()
+    assert "checkpoints/queue_state/resume.pt" not in tracked and not (record / "queue_state" / "resume.pt").exists()
+    assert "checkpoints/queue_state/checkpoint.pt" in tracked
+    assert "checkpoints/queue_state/sim_evaluation/queue_state__official.parquet" in tracked  # its cell, evaluated
+    command = (record / "queue_state" / "command.txt").read_text()
+    assert "# steps 5-12 at commit" in command and ", resumed from steps 0-5 at commit" in command, command
+    assert "cut off" not in command

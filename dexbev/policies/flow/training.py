@@ -31,6 +31,7 @@ from dexbev.policies.runs import (
     resume_key,
     save_resume,
     seconds_of_every_process,
+    stop_at_the_stop_time,
 )
 from dexbev.progress import progress_bar
 
@@ -252,18 +253,20 @@ def run_loop(run: TrainingRun, start: float, progress: bool, wandb_run) -> bool:
                 wandb_run.log(record, step=len(losses))
             bar.update(1)
             bar.set_postfix(loss=f"{losses[-1]:.3f}")
-            if run.rank == 0 and every and len(losses) % every == 0 and len(losses) < run.steps:
-                save_resume(
-                    run.resume_path,
-                    run.key,
-                    run.model,
-                    run.ema,
-                    run.optimiser,
-                    losses,
-                    run.aug_generator,
-                    run.steps,
-                    run.cpu_seconds(start),
-                )
+            if every and len(losses) % every == 0 and len(losses) < run.steps:
+                if run.rank == 0:
+                    save_resume(
+                        run.resume_path,
+                        run.key,
+                        run.model,
+                        run.ema,
+                        run.optimiser,
+                        losses,
+                        run.aug_generator,
+                        run.steps,
+                        run.cpu_seconds(start),
+                    )
+                stop_at_the_stop_time(run.out, run.rank, run.world, len(losses), run.steps)
             if len(losses) >= run.steps:
                 break
             if run.cpu_seconds(start) > max_seconds:

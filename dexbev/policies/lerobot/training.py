@@ -48,6 +48,7 @@ from dexbev.policies.runs import (
     model_identity,
     process_group,
     seconds_of_every_process,
+    stop_at_the_stop_time,
 )
 from dexbev.progress import progress_bar
 
@@ -165,8 +166,10 @@ def _train(exp, stores, storage, out: Path, key: str, progress: bool, wandb_run)
                 wandb_run.log({"train/loss": losses[-1], "train/lr": lr}, step=len(losses))
             bar.update(1)
             bar.set_postfix(loss=f"{losses[-1]:.3f}")
-            if rank == 0 and every and len(losses) % every == 0 and len(losses) < total:
-                _save_resume(out / "resume.pt", key, policy, optimiser, losses, elapsed, total)
+            if every and len(losses) % every == 0 and len(losses) < total:
+                if rank == 0:
+                    _save_resume(out / "resume.pt", key, policy, optimiser, losses, elapsed, total)
+                stop_at_the_stop_time(out, rank, world, len(losses), total)
             if len(losses) >= total:
                 break
             if elapsed > budget:
