@@ -14,7 +14,7 @@ from dexbev.config import load_experiment_config
 from dexbev.data import stages
 from dexbev.data.checks import load_dataset_config
 from dexbev.data.fingerprint import source_fingerprint
-from dexbev.data.stages import aligned_hash, dataset_version, raw_hash
+from dexbev.data.stages import aligned_hash, dataset_version, raw_hash, stores_config
 from dexbev.policies import family_of
 from dexbev.policies.lerobot.training import baseline_key
 from dexbev.policies.runs import resume_key
@@ -49,13 +49,20 @@ def _cache_index(dataset: str, before_issue_35: bool = False) -> dict:
     if before_issue_35:  # and before issue 37's table frame
         overrides += ORPHANS["bev_before"].get(dataset, [])
     cfg = load_dataset_config(dataset, overrides)
+    stores = stores_config(cfg)  # a *_head dataset's cache is built on its demos' dataset's aligned store
     files = source_fingerprint(cfg)
     if not before_issue_35:
-        return {"config_hash": dataset_version(cfg, files), "aligned_hash": aligned_hash(cfg, raw_hash(cfg, files))}
+        return {
+            "config_hash": dataset_version(cfg, files),
+            "aligned_hash": aligned_hash(stores, raw_hash(stores, files)),
+        }
     files.pop("generator", None)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(stages, "CACHE_FORMAT", ORPHANS["cache_format_before"])
-        return {"config_hash": dataset_version(cfg, files), "aligned_hash": aligned_hash(cfg, raw_hash(cfg, files))}
+        return {
+            "config_hash": dataset_version(cfg, files),
+            "aligned_hash": aligned_hash(stores, raw_hash(stores, files)),
+        }
 
 
 def test_the_orphaned_list_names_committed_checkpoints():
