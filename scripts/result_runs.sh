@@ -178,8 +178,10 @@ for e in $EXPERIMENTS; do
   [[ ${PENDING[$e]} == - ]] && PENDING[$e]=""
   [[ ${DATASETS[$e]} == - ]] && DATASETS[$e]=""
 done
-# The largest checkpoint committed: the baselines' (float16: ACT 38 MB, Diffusion Policy 59 MB) fit, so a fresh
-# machine evaluates them without their data or a retraining; a submission may carry 512 MiB.
+# The largest checkpoint or resume state committed: the baselines' checkpoints (float16: ACT 38 MB, Diffusion Policy
+# 59 MB) fit, so a fresh machine evaluates them without their data or a retraining; a submission may carry 512 MiB.
+# Their resume states (float32 weights and Adam's moments, about 200 MB) do not: such a row is sized to train in
+# one session (its steps), and one cut off anyway resumes on the same machine alone.
 CHECKPOINT_LIMIT=${CHECKPOINT_LIMIT:-64000000}
 thousands() { sed ':a;s/\B[0-9]\{3\}\>/,&/;ta' <<<"$1"; }
 training_part() {  # $1 first step, $2 last step, $3 start (Unix seconds): "steps 0-37,500 at commit c (date hh:mm-hh:mm UTC)"
@@ -196,10 +198,15 @@ earlier_parts() {  # $1: the parts of a cut-off training that an earlier session
   sed -n 's/.*    # \(steps .*\), cut off at STOP_AT$/\1/p' "$RECORD/$1/command.txt"
 }
 publish_resume() {  # $1 a training cut off at STOP_AT, $2 its first step this session, $3 its start: for the next machine
-  local n before
+  local n before state=$STORAGE/training/$1/resume.pt
   n=$(steps_done "$1")
+  if (($(stat -c %s "$state") > CHECKPOINT_LIMIT)); then  # LeRobot's: float32 weights and Adam's moments, ~200 MB
+    echo "== $1: cut off at STOP_AT after $n steps; its resume state is over $CHECKPOINT_LIMIT bytes: not" \
+      "published, it resumes on this machine only ($state)" >&2
+    return 0
+  fi
   before=$(earlier_parts "$1")
-  mkdir -p "$RECORD/$1" && cp "$STORAGE/training/$1/resume.pt" "$RECORD/$1/resume.pt"
+  mkdir -p "$RECORD/$1" && cp "$state" "$RECORD/$1/resume.pt"
   echo "$(training_command "$1")    # $(training_part "$2" "$n" "$3")${before:+, resumed from $before}, cut off at STOP_AT" \
     >"$RECORD/$1/command.txt"
   echo "== $1: cut off at STOP_AT after $n steps; its resume state is published to $RECORD/$1/resume.pt"

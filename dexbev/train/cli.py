@@ -18,7 +18,7 @@ from dexbev.data.stages import dataset_paths
 from dexbev.paths import default_storage
 from dexbev.policies.flow.training import train
 from dexbev.policies.runs import CUT_OFF_FILE, STOP_AT_ENV, TrainingCutOff, one_training_at_a_time
-from dexbev.train.experiment import train_experiment
+from dexbev.train.experiment import restore_run, train_experiment
 
 
 def train_distributed(
@@ -101,14 +101,13 @@ def main(argv=None) -> int:
     if rank == 0:
         (out / CUT_OFF_FILE).unlink(missing_ok=True)  # an earlier session's word
     try:
-        result = _train(exp, args, storage, out)
+        result = _train(exp, args, storage, out, rank)
     except TrainingCutOff as cut_off:
-        if rank == 0:
-            print(cut_off, file=sys.stderr)
-        if torch.distributed.is_initialized():  # a process under torchrun: it ends cleanly, its launcher exits 75
+        if torch.distributed.is_initialized():  # a process under torchrun: it ends cleanly, its launcher says why
             torch.distributed.barrier()  # gloo's teardown hangs in a process whose peer has already gone
             torch.distributed.destroy_process_group()
             return 0
+        print(cut_off, file=sys.stderr)
         return CUT_OFF_STATUS
     if rank == 0:
         print(json.dumps({k: v for k, v in result.items() if k != "losses"}, indent=2))
@@ -117,11 +116,13 @@ def main(argv=None) -> int:
     return 0
 
 
-def _train(exp, args: argparse.Namespace, storage: Path, out: Path) -> dict:
+def _train(exp, args: argparse.Namespace, storage: Path, out: Path, rank: int) -> dict:
+    if exp.get("restore_from"):  # a committed run: copied, not trained (as the training_run asset does)
+        return restore_run(exp, out)
     nproc = TrainConfig.of(exp).nproc_per_node
     if nproc > 1 and "WORLD_SIZE" not in os.environ and not args.caches:  # not yet under torchrun: start it
         return train_distributed(exp.name, args.overrides, storage, out, nproc)
     if args.caches:
-        with one_training_at_a_time(out, int(os.environ.get("RANK", 0))):
+        with one_training_at_a_time(out, rank):
             return train(exp, args.caches.split(","), out)
     return train_experiment(exp, [dataset_paths(storage, load_dataset_config(d)) for d in exp.datasets], out)

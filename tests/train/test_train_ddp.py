@@ -29,9 +29,12 @@ def test_torchrun_two_processes_write_one_checkpoint(sim_storage, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("experiment", ["suite_dexbev", "result_lerobot_act"])
-def test_both_processes_stop_at_the_stop_time_at_one_resume_state(experiment, sim_storage, tmp_path, monkeypatch):
+def test_both_processes_stop_at_the_stop_time_at_one_resume_state(
+    experiment, sim_storage, tmp_path, monkeypatch, capfd
+):
     """Past the stop time both processes stop after the same step's resume state (neither is left waiting in a
-    gradient exchange), the launcher raises `TrainingCutOff`, and the same command resumes there."""
+    gradient exchange), the launcher raises `TrainingCutOff` (the processes print nothing of it: the launcher's
+    caller says it once), and the same command resumes there."""
     from dexbev.policies.runs import STOP_AT_ENV, TrainingCutOff
 
     storage, _ = sim_storage
@@ -41,6 +44,7 @@ def test_both_processes_stop_at_the_stop_time_at_one_resume_state(experiment, si
     monkeypatch.setenv(STOP_AT_ENV, "946684800")  # 2000-01-01: long past
     with pytest.raises(TrainingCutOff, match="after 2 of 6 steps"):
         train_distributed(experiment, overrides, storage, out, nproc=2)
+    assert "cut off at its stop time" not in capfd.readouterr().err
     assert len(torch.load(out / "resume.pt", weights_only=True)["losses"]) == 2
     monkeypatch.delenv(STOP_AT_ENV)
     result = train_distributed(experiment, overrides, storage, out, nproc=2)

@@ -118,17 +118,16 @@ def _queue(tmp: Path, record: Path, **env: str) -> str:
     cmd = ["bash", "scripts/result_runs.sh", str(tmp / "storage"), "queue_state"]
     done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    return done.stdout
+    return done.stdout + done.stderr
 
 
 def _git(repo: Path, *args: str) -> str:
     return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True).stdout
 
 
-def test_a_training_cut_off_at_the_sessions_end_is_committed_and_the_next_run_finishes_it(tmp_path):
-    """A training past its stop time (the session's end) stops at a resume state: the queue publishes and commits
-    it, with the part it trained in `command.txt`; the next run resumes it, and publishing the finished checkpoint
-    commits the resume state's deletion and names both parts."""
+def _queue_repo(tmp_path: Path) -> Path:
+    """A config tree with `queue_state` (2 Lift demos, 12 steps of the state policy) and a git repository whose
+    `checkpoints/` is the queue's RECORD; the record's path."""
     import shutil
 
     shutil.copytree(ROOT / "conf", tmp_path / "conf")
@@ -142,8 +141,15 @@ def test_a_training_cut_off_at_the_sessions_end_is_committed_and_the_next_run_fi
     _git(repo, "config", "user.email", "queue@example.org")
     _git(repo, "config", "user.name", "queue")
     _git(repo, "commit", "-q", "--allow-empty", "-m", "start")
-    record = repo / "checkpoints"
+    return repo / "checkpoints"
 
+
+def test_a_training_cut_off_at_the_sessions_end_is_committed_and_the_next_run_finishes_it(tmp_path):
+    """A training past its stop time (the session's end) stops at a resume state: the queue publishes and commits
+    it, with the part it trained in `command.txt`; the next run resumes it, and publishing the finished checkpoint
+    commits the resume state's deletion and names both parts."""
+    record = _queue_repo(tmp_path)
+    repo = record.parent
     out = _queue(tmp_path, record, DEXBEV_TRAIN_STOP_AT="946684800")  # 2000-01-01: past, at its first resume state
     assert "queue_state: cut off at STOP_AT after 5 steps" in out, out
     assert "its resume state after 5 steps, cut off" in _git(repo, "log", "-1", "--format=%s")
@@ -169,3 +175,16 @@ def test_a_training_cut_off_at_the_sessions_end_is_committed_and_the_next_run_fi
     command = (record / "queue_state" / "command.txt").read_text()
     assert "# steps 5-12 at commit" in command and ", resumed from steps 0-5 at commit" in command, command
     assert "cut off" not in command
+
+
+def test_a_resume_state_over_the_checkpoint_limit_stays_out_of_git(tmp_path):
+    """A cut-off training whose resume state is over CHECKPOINT_LIMIT (LeRobot's, ~200 MB, over what a git host
+    takes in one file) is neither copied nor committed: the queue says so, and the state stays in the storage, where
+    a rerun on the same machine resumes it."""
+    record = _queue_repo(tmp_path)
+    state = tmp_path / "storage" / "training" / "queue_state" / "resume.pt"
+    out = _queue(tmp_path, record, DEXBEV_TRAIN_STOP_AT="946684800", CHECKPOINT_LIMIT="1000")
+    assert "queue_state: cut off at STOP_AT after 5 steps; its resume state is over 1000 bytes: not published" in out
+    assert state.is_file() and state.stat().st_size > 1000
+    assert not (record / "queue_state").exists()
+    assert _git(record.parent, "ls-files").split() == []
