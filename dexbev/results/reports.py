@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from dexbev.io import atomic_path
-from dexbev.protocol import CONDITIONS, HEADLINE_CONDITIONS
+from dexbev.protocol import CONDITIONS, HEADLINE_CONDITIONS, TUNING
 
 FILES = {
     "tab1": "tab1_official.md",
@@ -38,9 +38,20 @@ class Reports:
 
 
 def _sim_cells(db_file) -> list[dict]:
+    """``sim_success``'s cells less those evaluated on the tuning seeds (``dexbev.protocol.TUNING``): a screen's
+    cells choose settings, they report nothing, so the tables and plots leave them out."""
     from dexbev.results import has_view, query
 
-    cols, rows = query(db_file, "SELECT * FROM sim_success") if has_view(db_file, "sim_success") else ([], [])
+    if not has_view(db_file, "sim_success"):
+        return []
+    sql = "SELECT * FROM sim_success s"
+    if "seed" in query(db_file, "SELECT * FROM sim_evaluation LIMIT 0")[0]:
+        sql += (
+            " WHERE NOT EXISTS (SELECT 1 FROM sim_evaluation e WHERE e.experiment = s.experiment"
+            " AND e.task IS NOT DISTINCT FROM s.task AND e.robot IS NOT DISTINCT FROM s.robot"
+            f" AND e.condition = s.condition AND e.seed BETWEEN {TUNING.start} AND {TUNING.stop - 1})"
+        )
+    cols, rows = query(db_file, sql)
     return [dict(zip(cols, r)) for r in rows]
 
 
@@ -205,7 +216,7 @@ def plot_training_loss(losses: dict[str, list[float]], path: Path, per_step: dic
     per_step = per_step or {}
     by_samples = bool(losses) and all(name in per_step for name in losses)
     fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=110)
-    for name, values in sorted(losses.items()):
+    for i, (name, values) in enumerate(sorted(losses.items())):
         y = np.asarray(values, dtype=float)
         window = max(1, len(y) // 50)  # a running mean: per-step losses are noisy
         smooth = np.convolve(y, np.ones(window) / window, mode="valid") if len(y) >= window else y
@@ -213,7 +224,8 @@ def plot_training_loss(losses: dict[str, list[float]], path: Path, per_step: dic
         if by_samples:
             x = x * per_step[name]
         label = f"{name} ({len(y)} steps" + (f" x {per_step[name]})" if by_samples else ")")
-        ax.plot(x, smooth, label=label, linewidth=1.2)
+        style = ("-", "--", ":")[i // 10 % 3]  # the colours repeat after ten runs; the line style tells them apart
+        ax.plot(x, smooth, label=label, linewidth=1.2, linestyle=style)
     if losses:
         ax.set_yscale("log")
     if by_samples:
@@ -307,7 +319,7 @@ def write_reports(
             continue
         plot(out_dir / FILES[key])
         report.files[key] = out_dir / FILES[key]
-    index = ["# Reports", "", f"Generated from `{db_file}`.", ""]
+    index = ["# Reports", "", f"Generated from `{db_file}`; cells evaluated on the tuning seeds are left out.", ""]
     index += [f"- [{p.name}]({p.name})" for k, p in report.files.items()]
     index += ["", *(f"![{k}]({p.name})" for k, p in report.files.items() if p.suffix == ".png")]
     report.files["index"] = _write_text(out_dir / FILES["index"], "\n".join(index) + "\n")

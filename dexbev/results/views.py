@@ -50,7 +50,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     """The Wilson score interval of ``successes`` / ``n``, in percent (the views' ``wilson_*_pct``, in Python)."""
     p = successes / n
     centre, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return 100 * (centre - half) / (1 + z * z / n), 100 * (centre + half) / (1 + z * z / n)
+    lo, hi = 100 * (centre - half) / (1 + z * z / n), 100 * (centre + half) / (1 + z * z / n)
+    return max(0.0, lo), min(100.0, hi)  # at 0 or n successes rounding falls a hair outside (-0.0 in a table)
 
 
 def wilson_sql(successes: str, n: str, bound: str) -> str:
@@ -58,8 +59,8 @@ def wilson_sql(successes: str, n: str, bound: str) -> str:
     sign = {"lo": "-", "hi": "+"}[bound]
     p = f"({successes} / {n})"
     return (
-        f"round(100 * (({p} + 1.96^2 / (2 * {n})) {sign} 1.96 * sqrt({p} * (1 - {p}) / {n} + 1.96^2 / (4 * {n}^2)))"
-        f" / (1 + 1.96^2 / {n}), 1)"
+        f"greatest(0.0, least(100.0, round(100 * (({p} + 1.96^2 / (2 * {n})) {sign} 1.96 * sqrt({p} * (1 - {p}) / {n}"
+        f" + 1.96^2 / (4 * {n}^2))) / (1 + 1.96^2 / {n}), 1)))"
     )
 
 

@@ -30,7 +30,7 @@ def test_families_are_found_by_name_and_by_model_config():
 def test_a_committed_checkpoint_belongs_to_exactly_one_family(path):
     state = read_checkpoint(path)
     owners = [name for name in policies.FAMILIES if family(name).recognises(state)]
-    expected = "lerobot" if str(state["experiment"]).startswith("result_lerobot") else "flow"
+    expected = "lerobot" if "_lerobot_" in str(state["experiment"]) else "flow"  # result_lerobot_*, suite_lerobot_*
     assert owners == [expected]
     assert family_of(state).name == expected
     assert state.get("family", expected) == expected  # older ones name none: recognised, not rewritten

@@ -9,9 +9,11 @@ from PIL import Image
 from scipy.stats import binomtest
 
 from dexbev.config import load_experiment_config
+from dexbev.protocol import TUNING
 from dexbev.results import refresh_views, write_rows
 from dexbev.results.reports import FILES, read_losses, read_samples_per_step, write_reports
 from dexbev.results.trials import read_trial_log
+from dexbev.results.views import wilson_interval
 from tests.results.test_trials import EXAMPLE
 
 #: (experiment, task, robot, condition) -> successes out of 10
@@ -109,3 +111,28 @@ def test_cli_writes_the_same_files(tmp_path, capsys):
     assert main([str(db), "--out", str(tmp_path / "reports")]) == 0
     printed = capsys.readouterr().out.split()
     assert sorted(printed) == sorted(str(tmp_path / "reports" / f) for f in FILES.values())
+
+
+def test_cells_on_the_tuning_seeds_stay_out_of_the_reports(tmp_path):
+    results = tmp_path / "results"
+    for exp, first in (("suite_dexbev", 1000), ("screen_dexbev", TUNING.start)):  # a reported row and a screen's
+        rows = [
+            {"experiment": exp, "task": "lift", "robot": "panda", "condition": "official", "seed": first + i,
+             "success": i < 3}
+            for i in range(30)
+        ]  # fmt: skip
+        write_rows(results, "sim_evaluation", f"{exp}__lift__panda__official", rows)
+    refresh_views(results)
+    out = write_reports(results / "results.duckdb", tmp_path / "reports")
+    tab1, tab2 = out.files["tab1"].read_text(), out.files["tab2"].read_text()
+    assert f"| suite_dexbev | no | 10.0 {_wilson(3, 30)} (30) |" in tab1  # one robot: no cross-embodiment
+    assert "screen_dexbev" not in tab1 + tab2 and set(out.mean_success) == {("suite_dexbev", "official")}
+
+
+@pytest.mark.parametrize("n", [1, 7, 10, 20, 30, 50, 60, 150])
+def test_the_wilson_interval_at_none_and_all_successes(n):
+    z = 1.96  # closed forms: [0, z²/(n+z²)] for 0 of n and [n/(n+z²), 1] for n of n
+    lo, hi = wilson_interval(0, n)
+    assert f"{lo:.1f}" == "0.0" and hi == pytest.approx(100 * z * z / (n + z * z))
+    lo, hi = wilson_interval(n, n)
+    assert lo == pytest.approx(100 * n / (n + z * z)) and f"{hi:.1f}" == "100.0" and hi <= 100.0
